@@ -1,0 +1,560 @@
+//! Audio input: decoding from bytes (no file I/O, so it runs in wasm too), channel
+//! selection, validation and band-limited resampling to the 32 kHz of all processing.
+//!
+//! WAV (PCM 8/16/24/32-bit integer and 32-bit float, including WAVE_FORMAT_EXTENSIBLE)
+//! is read with `hound`; FLAC and OGG Vorbis with `symphonia`. Resampling uses `rubato`'s
+//! FFT resampler (synchronous, band-limited) behind a streaming [`Resampler`] whose
+//! whole-buffer use ([`resample`]) shares the same code.
+
+use std::io::Cursor;
+
+use rubato::{FftFixedIn, Resampler as _};
+
+use crate::error::AudioError;
+
+/// Two ear signals at one sample rate. `left` and `right` always have the same length.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Stereo {
+    pub left: Vec<f32>,
+    pub right: Vec<f32>,
+    pub sample_rate: u32,
+}
+
+impl Stereo {
+    /// Builds a stereo signal, checking equal lengths and finite samples.
+    pub fn new(left: Vec<f32>, right: Vec<f32>, sample_rate: u32) -> Result<Self, AudioError> {
+        if left.len() != right.len() {
+            return Err(AudioError::LengthMismatch { left: left.len(), right: right.len() });
+        }
+        check_rate(sample_rate)?;
+        for (channel, x) in [&left, &right].into_iter().enumerate() {
+            if let Some((frame, &value)) = x.iter().enumerate().find(|(_, v)| !v.is_finite()) {
+                return Err(AudioError::NonFinite { channel, frame, value });
+            }
+        }
+        Ok(Self { left, right, sample_rate })
+    }
+
+    /// Number of sample frames (per channel).
+    pub fn len(&self) -> usize {
+        self.left.len()
+    }
+
+    pub fn is_empty(&self) -> bool {
+        self.left.is_empty()
+    }
+
+    /// Duration in seconds.
+    pub fn duration_s(&self) -> f64 {
+        self.len() as f64 / f64::from(self.sample_rate)
+    }
+}
+
+/// Which two channels of a multichannel file are the left and right ear.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum ChannelPick {
+    /// Exactly two channels are required: channel 0 = left, channel 1 = right.
+    #[default]
+    Stereo,
+    /// Take these two channels (0-based) as left and right, from a file with any number.
+    Pair(usize, usize),
+}
+
+/// Decoded audio with all its channels (planar), before channel selection.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Decoded {
+    pub channels: Vec<Vec<f32>>,
+    pub sample_rate: u32,
+}
+
+impl Decoded {
+    /// Picks the two ear channels and validates them.
+    pub fn pick(mut self, pick: ChannelPick) -> Result<Stereo, AudioError> {
+        let n = self.channels.len();
+        let (l, r) = match pick {
+            ChannelPick::Stereo => match n {
+                1 => return Err(AudioError::Mono),
+                2 => (0, 1),
+                0 => return Err(AudioError::NoSamples),
+                _ => return Err(AudioError::TooManyChannels { channels: n }),
+            },
+            ChannelPick::Pair(l, r) => {
+                for index in [l, r] {
+                    if index >= n {
+                        return Err(AudioError::NoSuchChannel { index, channels: n });
+                    }
+                }
+                (l, r)
+            }
+        };
+        let right = if l == r { self.channels[r].clone() } else { std::mem::take(&mut self.channels[r]) };
+        let left = std::mem::take(&mut self.channels[l]);
+        if left.is_empty() {
+            return Err(AudioError::NoSamples);
+        }
+        Stereo::new(left, right, self.sample_rate).map_err(|e| match e {
+            // Report the channel index of the file, not of the pair.
+            AudioError::NonFinite { channel, frame, value } => {
+                AudioError::NonFinite { channel: if channel == 0 { l } else { r }, frame, value }
+            }
+            other => other,
+        })
+    }
+}
+
+/// Decodes a whole audio file held in memory and picks its two ear channels.
+pub fn decode(bytes: &[u8], pick: ChannelPick) -> Result<Stereo, AudioError> {
+    decode_all(bytes)?.pick(pick)
+}
+
+/// Decodes, picks the ear channels and resamples to [`crate::SAMPLE_RATE`].
+pub fn decode_32k(bytes: &[u8], pick: ChannelPick) -> Result<Stereo, AudioError> {
+    resample(&decode(bytes, pick)?, crate::SAMPLE_RATE)
+}
+
+/// Decodes every channel of an audio file held in memory.
+pub fn decode_all(bytes: &[u8]) -> Result<Decoded, AudioError> {
+    if bytes.is_empty() {
+        return Err(AudioError::Empty);
+    }
+    let decoded = match bytes.get(..4) {
+        Some(b"RIFF") | Some(b"RIFX") | Some(b"RF64") => decode_wav(bytes)?,
+        _ => decode_symphonia(bytes)?,
+    };
+    check_rate(decoded.sample_rate)?;
+    if decoded.channels.iter().all(Vec::is_empty) {
+        return Err(AudioError::NoSamples);
+    }
+    Ok(decoded)
+}
+
+fn check_rate(rate: u32) -> Result<(), AudioError> {
+    if (1000..=768_000).contains(&rate) {
+        Ok(())
+    } else {
+        Err(AudioError::BadSampleRate { rate })
+    }
+}
+
+fn decode_wav(bytes: &[u8]) -> Result<Decoded, AudioError> {
+    let reader = hound::WavReader::new(Cursor::new(bytes)).map_err(|e| match e {
+        hound::Error::Unsupported => AudioError::Unsupported {
+            detail: "this WAV encoding is not supported (use PCM 8/16/24/32-bit integer or 32-bit float)".into(),
+        },
+        hound::Error::FormatError(msg) => AudioError::NotAudio { detail: format!("WAV header: {msg}") },
+        hound::Error::IoError(e) => AudioError::NotAudio { detail: format!("WAV header is incomplete: {e}") },
+        other => AudioError::NotAudio { detail: other.to_string() },
+    })?;
+    let spec = reader.spec();
+    let n_ch = usize::from(spec.channels);
+    if n_ch == 0 {
+        return Err(AudioError::NotAudio { detail: "WAV header declares 0 channels".into() });
+    }
+    let expected_frames = u64::from(reader.len()) / n_ch as u64;
+    let mut channels: Vec<Vec<f32>> = vec![Vec::with_capacity(expected_frames as usize); n_ch];
+    let mut got: u64 = 0;
+    let mut push = |i: u64, v: f32| {
+        channels[(i % n_ch as u64) as usize].push(v);
+    };
+    let truncated = match spec.sample_format {
+        hound::SampleFormat::Float => {
+            if spec.bits_per_sample != 32 {
+                return Err(AudioError::Unsupported {
+                    detail: format!("{}-bit float WAV (only 32-bit float is supported)", spec.bits_per_sample),
+                });
+            }
+            let mut bad = false;
+            for s in reader.into_samples::<f32>() {
+                match s {
+                    Ok(v) => {
+                        push(got, v);
+                        got += 1;
+                    }
+                    Err(_) => {
+                        bad = true;
+                        break;
+                    }
+                }
+            }
+            bad
+        }
+        hound::SampleFormat::Int => {
+            let bits = spec.bits_per_sample;
+            if !(8..=32).contains(&bits) {
+                return Err(AudioError::Unsupported { detail: format!("{bits}-bit integer WAV") });
+            }
+            let scale = 1.0 / f64::from(1u32 << (bits - 1)) as f32;
+            let mut bad = false;
+            for s in reader.into_samples::<i32>() {
+                match s {
+                    Ok(v) => {
+                        push(got, v as f32 * scale);
+                        got += 1;
+                    }
+                    Err(_) => {
+                        bad = true;
+                        break;
+                    }
+                }
+            }
+            bad
+        }
+    };
+    if truncated || got < u64::from(expected_frames) * n_ch as u64 {
+        return Err(AudioError::Truncated { expected: expected_frames, got: got / n_ch as u64 });
+    }
+    Ok(Decoded { channels, sample_rate: spec.sample_rate })
+}
+
+fn decode_symphonia(bytes: &[u8]) -> Result<Decoded, AudioError> {
+    use symphonia::core::audio::SampleBuffer;
+    use symphonia::core::codecs::{DecoderOptions, CODEC_TYPE_NULL};
+    use symphonia::core::errors::Error as SymErr;
+    use symphonia::core::formats::FormatOptions;
+    use symphonia::core::io::MediaSourceStream;
+    use symphonia::core::meta::MetadataOptions;
+    use symphonia::core::probe::Hint;
+
+    let not_audio = |e: SymErr| AudioError::NotAudio { detail: e.to_string() };
+    let mss = MediaSourceStream::new(Box::new(Cursor::new(bytes.to_vec())), Default::default());
+    let probed = symphonia::default::get_probe()
+        .format(&Hint::new(), mss, &FormatOptions::default(), &MetadataOptions::default())
+        .map_err(|e| AudioError::NotAudio { detail: format!("unrecognised format ({e})") })?;
+    let mut format = probed.format;
+    let track = format
+        .tracks()
+        .iter()
+        .find(|t| t.codec_params.codec != CODEC_TYPE_NULL)
+        .ok_or_else(|| AudioError::NotAudio { detail: "the container holds no audio track".into() })?;
+    let track_id = track.id;
+    let sample_rate = track
+        .codec_params
+        .sample_rate
+        .ok_or_else(|| AudioError::NotAudio { detail: "the audio track has no sample rate".into() })?;
+    let mut decoder = symphonia::default::get_codecs()
+        .make(&track.codec_params, &DecoderOptions::default())
+        .map_err(|e| AudioError::Unsupported { detail: e.to_string() })?;
+    let mut channels: Vec<Vec<f32>> = Vec::new();
+    let mut buf: Option<SampleBuffer<f32>> = None;
+    loop {
+        let packet = match format.next_packet() {
+            Ok(p) => p,
+            Err(SymErr::IoError(e)) if e.kind() == std::io::ErrorKind::UnexpectedEof => break,
+            Err(SymErr::ResetRequired) => break,
+            Err(e) => return Err(not_audio(e)),
+        };
+        if packet.track_id() != track_id {
+            continue;
+        }
+        let audio = match decoder.decode(&packet) {
+            Ok(a) => a,
+            Err(SymErr::DecodeError(_)) => continue, // a corrupt packet: skip it, as players do
+            Err(e) => return Err(not_audio(e)),
+        };
+        let spec = *audio.spec();
+        let n_ch = spec.channels.count();
+        if channels.is_empty() {
+            channels = vec![Vec::new(); n_ch];
+        }
+        let sb = buf.get_or_insert_with(|| SampleBuffer::new(audio.capacity() as u64, spec));
+        if sb.capacity() < audio.frames() * n_ch {
+            *sb = SampleBuffer::new(audio.capacity() as u64, spec);
+        }
+        sb.copy_interleaved_ref(audio);
+        for (i, v) in sb.samples().iter().enumerate() {
+            if let Some(ch) = channels.get_mut(i % n_ch) {
+                ch.push(*v);
+            }
+        }
+    }
+    if channels.is_empty() {
+        return Err(AudioError::NoSamples);
+    }
+    Ok(Decoded { channels, sample_rate })
+}
+
+/// Encodes stereo audio as a 32-bit float WAV file in memory.
+pub fn encode_wav_f32(audio: &Stereo) -> Vec<u8> {
+    let spec = hound::WavSpec {
+        channels: 2,
+        sample_rate: audio.sample_rate,
+        bits_per_sample: 32,
+        sample_format: hound::SampleFormat::Float,
+    };
+    let mut cursor = Cursor::new(Vec::with_capacity(44 + audio.len() * 8));
+    {
+        // Writing into a Vec cannot fail except on allocation failure.
+        let mut w = hound::WavWriter::new(&mut cursor, spec).expect("in-memory WAV header");
+        for (l, r) in audio.left.iter().zip(&audio.right) {
+            w.write_sample(*l).expect("in-memory WAV write");
+            w.write_sample(*r).expect("in-memory WAV write");
+        }
+        w.finalize().expect("in-memory WAV finalize");
+    }
+    cursor.into_inner()
+}
+
+/// Resamples a whole stereo signal (band-limited). The output has
+/// `ceil(len · to / from)` samples, aligned with the input (the resampler's delay removed).
+pub fn resample(audio: &Stereo, to: u32) -> Result<Stereo, AudioError> {
+    if audio.sample_rate == to {
+        return Ok(audio.clone());
+    }
+    let mut rs = Resampler::new(audio.sample_rate, to)?;
+    let (mut left, mut right) = rs.push(&audio.left, &audio.right)?;
+    let (l2, r2) = rs.finish()?;
+    left.extend(l2);
+    right.extend(r2);
+    Ok(Stereo { left, right, sample_rate: to })
+}
+
+/// A streaming stereo resampler (used for the live microphone and for whole files).
+///
+/// `push` returns the output samples that are complete so far; `finish` flushes the rest.
+/// Over a stream, the concatenated output equals what [`resample`] gives for the whole input.
+pub struct Resampler {
+    from: u32,
+    to: u32,
+    inner: Option<FftFixedIn<f32>>,
+    pending: [Vec<f32>; 2],
+    delay_to_skip: usize,
+    consumed: u64,
+    produced: u64,
+}
+
+impl std::fmt::Debug for Resampler {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("Resampler").field("from", &self.from).field("to", &self.to).finish()
+    }
+}
+
+impl Resampler {
+    /// Input chunk size of the FFT resampler (a throughput/latency trade-off: 1024 input
+    /// samples at 48 kHz is 21 ms).
+    const CHUNK: usize = 1024;
+
+    pub fn new(from: u32, to: u32) -> Result<Self, AudioError> {
+        check_rate(from)?;
+        check_rate(to)?;
+        let inner = if from == to {
+            None
+        } else {
+            Some(
+                FftFixedIn::<f32>::new(from as usize, to as usize, Self::CHUNK, 2, 2)
+                    .map_err(|e| AudioError::Resample { from, to, detail: e.to_string() })?,
+            )
+        };
+        let delay_to_skip = inner.as_ref().map_or(0, |r| r.output_delay());
+        Ok(Self { from, to, inner, pending: [Vec::new(), Vec::new()], delay_to_skip, consumed: 0, produced: 0 })
+    }
+
+    /// Output samples owed for the input consumed so far: ceil(consumed · to / from).
+    fn owed(&self) -> u64 {
+        (self.consumed * u64::from(self.to)).div_ceil(u64::from(self.from))
+    }
+
+    fn emit(&mut self, mut out: Vec<Vec<f32>>, limit: Option<u64>) -> (Vec<f32>, Vec<f32>) {
+        let skip = self.delay_to_skip.min(out[0].len());
+        self.delay_to_skip -= skip;
+        let mut r = out.pop().unwrap_or_default();
+        let mut l = out.pop().unwrap_or_default();
+        l.drain(..skip);
+        r.drain(..skip);
+        if let Some(limit) = limit {
+            let keep = limit.saturating_sub(self.produced).min(l.len() as u64) as usize;
+            l.truncate(keep);
+            r.truncate(keep);
+        }
+        self.produced += l.len() as u64;
+        (l, r)
+    }
+
+    /// Feeds samples; returns the resampled samples that are complete.
+    pub fn push(&mut self, left: &[f32], right: &[f32]) -> Result<(Vec<f32>, Vec<f32>), AudioError> {
+        if left.len() != right.len() {
+            return Err(AudioError::LengthMismatch { left: left.len(), right: right.len() });
+        }
+        self.consumed += left.len() as u64;
+        let (from, to) = (self.from, self.to);
+        let Some(inner) = self.inner.as_mut() else {
+            self.produced += left.len() as u64;
+            return Ok((left.to_vec(), right.to_vec()));
+        };
+        self.pending[0].extend_from_slice(left);
+        self.pending[1].extend_from_slice(right);
+        let mut out_l = Vec::new();
+        let mut out_r = Vec::new();
+        let mut start = 0;
+        let mut chunks = Vec::new();
+        while self.pending[0].len() - start >= inner.input_frames_next() {
+            let n = inner.input_frames_next();
+            let chunk = [&self.pending[0][start..start + n], &self.pending[1][start..start + n]];
+            let out = inner.process(&chunk, None).map_err(|e| AudioError::Resample { from, to, detail: e.to_string() })?;
+            chunks.push(out);
+            start += n;
+        }
+        self.pending[0].drain(..start);
+        self.pending[1].drain(..start);
+        for out in chunks {
+            let (l, r) = self.emit(out, None);
+            out_l.extend(l);
+            out_r.extend(r);
+        }
+        Ok((out_l, out_r))
+    }
+
+    /// Flushes the stream: returns the remaining output so that the total output length
+    /// is `ceil(total_input · to / from)`. The resampler is then reset to a fresh state.
+    pub fn finish(&mut self) -> Result<(Vec<f32>, Vec<f32>), AudioError> {
+        let (from, to) = (self.from, self.to);
+        let owed = self.owed();
+        let mut out_l = Vec::new();
+        let mut out_r = Vec::new();
+        if self.inner.is_some() {
+            let mut first = true;
+            while self.produced < owed {
+                let inner = self.inner.as_mut().expect("checked above");
+                let out = if first {
+                    first = false;
+                    let chunk = [&self.pending[0][..], &self.pending[1][..]];
+                    inner.process_partial(Some(&chunk), None)
+                } else {
+                    inner.process_partial::<&[f32]>(None, None)
+                }
+                .map_err(|e| AudioError::Resample { from, to, detail: e.to_string() })?;
+                let (l, r) = self.emit(out, Some(owed));
+                out_l.extend(l);
+                out_r.extend(r);
+            }
+        }
+        *self = Self::new(from, to)?;
+        Ok((out_l, out_r))
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn wav_bytes(spec: hound::WavSpec, frames: usize, f: impl Fn(usize, usize) -> f64) -> Vec<u8> {
+        let mut c = Cursor::new(Vec::new());
+        {
+            let mut w = hound::WavWriter::new(&mut c, spec).unwrap();
+            for i in 0..frames {
+                for ch in 0..usize::from(spec.channels) {
+                    let v = f(i, ch);
+                    match spec.sample_format {
+                        hound::SampleFormat::Float => w.write_sample(v as f32).unwrap(),
+                        hound::SampleFormat::Int => {
+                            let m = f64::from(1u32 << (spec.bits_per_sample - 1));
+                            let q = (v * m).round().clamp(-m, m - 1.0) as i32;
+                            w.write_sample(q).unwrap()
+                        }
+                    }
+                }
+            }
+            w.finalize().unwrap();
+        }
+        c.into_inner()
+    }
+
+    fn spec(ch: u16, bits: u16, float: bool) -> hound::WavSpec {
+        hound::WavSpec {
+            channels: ch,
+            sample_rate: 32_000,
+            bits_per_sample: bits,
+            sample_format: if float { hound::SampleFormat::Float } else { hound::SampleFormat::Int },
+        }
+    }
+
+    #[test]
+    fn every_pcm_depth_and_float_decodes_to_the_same_signal() {
+        let sig = |i: usize, ch: usize| 0.5 * ((i as f64) * 0.01 + ch as f64).sin();
+        for (bits, float, tol) in [(8, false, 1.0 / 100.0), (16, false, 1e-4), (24, false, 1e-6), (32, false, 1e-7), (32, true, 1e-7)] {
+            let bytes = wav_bytes(spec(2, bits, float), 500, sig);
+            let st = decode(&bytes, ChannelPick::Stereo).unwrap();
+            assert_eq!(st.len(), 500);
+            for i in 0..500 {
+                assert!((f64::from(st.left[i]) - sig(i, 0)).abs() < tol, "{bits}-bit left sample {i}");
+                assert!((f64::from(st.right[i]) - sig(i, 1)).abs() < tol, "{bits}-bit right sample {i}");
+            }
+        }
+    }
+
+    #[test]
+    fn mono_many_channels_and_picking() {
+        let mono = wav_bytes(spec(1, 16, false), 10, |_, _| 0.1);
+        assert_eq!(decode(&mono, ChannelPick::Stereo), Err(AudioError::Mono));
+        let eight = wav_bytes(spec(8, 16, false), 10, |_, ch| ch as f64 / 10.0);
+        assert_eq!(decode(&eight, ChannelPick::Stereo), Err(AudioError::TooManyChannels { channels: 8 }));
+        let st = decode(&eight, ChannelPick::Pair(3, 6)).unwrap();
+        assert!((st.left[0] - 0.3).abs() < 1e-3 && (st.right[0] - 0.6).abs() < 1e-3);
+        assert_eq!(decode(&eight, ChannelPick::Pair(3, 8)), Err(AudioError::NoSuchChannel { index: 8, channels: 8 }));
+    }
+
+    #[test]
+    fn empty_truncated_text_and_nan_are_named_errors() {
+        assert_eq!(decode(&[], ChannelPick::Stereo), Err(AudioError::Empty));
+        let good = wav_bytes(spec(2, 16, false), 1000, |_, _| 0.1);
+        let cut = &good[..good.len() - 100];
+        assert!(matches!(decode(cut, ChannelPick::Stereo), Err(AudioError::Truncated { expected: 1000, .. })));
+        assert!(matches!(decode(&good[..20], ChannelPick::Stereo), Err(AudioError::NotAudio { .. })));
+        let text = b"frame,class,azimuth,elevation\n0,1,30,0\n".repeat(20);
+        assert!(matches!(decode(&text, ChannelPick::Stereo), Err(AudioError::NotAudio { .. })));
+        let nan = wav_bytes(spec(2, 32, true), 10, |i, ch| if i == 7 && ch == 1 { f64::NAN } else { 0.0 });
+        assert!(matches!(decode(&nan, ChannelPick::Stereo), Err(AudioError::NonFinite { channel: 1, frame: 7, .. })));
+        let empty = wav_bytes(spec(2, 16, false), 0, |_, _| 0.0);
+        assert_eq!(decode(&empty, ChannelPick::Stereo), Err(AudioError::NoSamples));
+    }
+
+    #[test]
+    fn resampled_length_is_ceil_of_ratio_and_a_tone_survives() {
+        for (from, n) in [(8_000u32, 1usize), (8_000, 4_000), (44_100, 44_100), (48_000, 12_345), (96_000, 9_600)] {
+            let f0 = 1000.0;
+            let x: Vec<f32> =
+                (0..n).map(|i| (2.0 * std::f64::consts::PI * f0 * i as f64 / f64::from(from)).sin() as f32).collect();
+            let st = Stereo::new(x.clone(), x, from).unwrap();
+            let out = resample(&st, 32_000).unwrap();
+            let expect = (n as u64 * 32_000).div_ceil(u64::from(from)) as usize;
+            assert_eq!(out.len(), expect, "length from {from} Hz, {n} samples");
+            assert!(out.left.iter().all(|v| v.is_finite()));
+            if n >= 4000 {
+                // Away from the edges, the output is the same 1 kHz sine at 32 kHz: unit
+                // amplitude, and aligned to within one output sample (rubato's FFT
+                // resampler has a fractional delay for some ratios, e.g. 1/3 sample at 3:2).
+                let m = out.len();
+                let w = 2.0 * std::f64::consts::PI * f0 / 32_000.0;
+                let (mut c, mut s) = (0.0, 0.0);
+                let range = m / 4..3 * m / 4;
+                for i in range.clone() {
+                    c += f64::from(out.left[i]) * (w * i as f64).cos();
+                    s += f64::from(out.left[i]) * (w * i as f64).sin();
+                }
+                let k = 2.0 / range.len() as f64;
+                let (amp, phase) = ((c * k).hypot(s * k), (c * k).atan2(s * k));
+                assert!((amp - 1.0).abs() < 2e-3, "from {from} Hz: amplitude {amp}");
+                assert!((phase / w).abs() < 1.0, "from {from} Hz: delay {} samples", -phase / w);
+            }
+        }
+    }
+
+    #[test]
+    fn streaming_resampler_equals_whole_buffer() {
+        let n = 20_000;
+        let x: Vec<f32> = (0..n).map(|i| ((i * 7919) % 1000) as f32 / 1000.0 - 0.5).collect();
+        let st = Stereo::new(x.clone(), x.iter().map(|v| -v).collect(), 48_000).unwrap();
+        let whole = resample(&st, 32_000).unwrap();
+        let mut rs = Resampler::new(48_000, 32_000).unwrap();
+        let (mut l, mut r) = (Vec::new(), Vec::new());
+        for (a, b) in st.left.chunks(333).zip(st.right.chunks(333)) {
+            let (x, y) = rs.push(a, b).unwrap();
+            l.extend(x);
+            r.extend(y);
+        }
+        let (x, y) = rs.finish().unwrap();
+        l.extend(x);
+        r.extend(y);
+        assert_eq!(l, whole.left);
+        assert_eq!(r, whole.right);
+    }
+}

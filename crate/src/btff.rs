@@ -1,0 +1,426 @@
+//! BTFF: the binaural time-frequency feature of thesis §4.2 (SPEC §3).
+//!
+//! Eight channels, each `T` frames × 64 bands, in the order of [`CHANNELS`]:
+//! `[MS_L, MS_R, V_L, V_R, ITD, ILD, SC_L, SC_R]`.
+//!
+//! Per frame m and bin k, for each ear, `S = 20·log10(max(|P|, 1e-6))` with `P` the STFT of
+//! [`crate::dsp::stft`] (scaled by 1/1280: a full-scale sine peaks near −12 dB).
+//! - MS: `Mel[S]` over 0–16 kHz.
+//! - V: the time derivative of S (forward difference at the first frame, central inside,
+//!   backward at the last, zero when T = 1), then `Mel[]` over 0–16 kHz. `Mel[]` is linear,
+//!   so this equals the same differences taken on the MS bands, which is how it is computed
+//!   (a test checks the equality against the per-bin definition).
+//! - ITD: `atan2(Im Z, Re Z) / ω` with `Z = conj(P_L)·P_R` over bins 1 ..= 96 (15.6 Hz –
+//!   1.5 kHz), in **milliseconds**, positive when the left ear lags (source on the right);
+//!   `Mel[]` over 15.625–1500 Hz. Phase wraps above ≈ 700 Hz for lateral sources: that is
+//!   the thesis's feature and is kept.
+//! - ILD: `S_R − S_L` over bins 320 ..= 1024 (5–16 kHz), `Mel[]` over 5–16 kHz, in dB,
+//!   positive when the right ear is louder.
+//! - SC: `Mel[S_L]`, `Mel[S_R]` over 5–16 kHz, or 64 equal-width bands with
+//!   [`BandScale::Linear`].
+//!
+//! [`Btff::compute`] (whole buffer) and [`BtffStream`] (chunk by chunk, for the live
+//! microphone) share one implementation, so they agree frame for frame.
+
+use std::collections::VecDeque;
+
+use realfft::num_complex::Complex32;
+use serde::{Deserialize, Serialize};
+
+use crate::dsp::stft::Framer;
+use crate::dsp::{BandScale, FilterBank, Stft, StftConfig};
+use crate::error::BtffError;
+
+/// Channel names in the order of the feature tensor.
+pub const CHANNELS: [&str; 8] = ["MS_L", "MS_R", "V_L", "V_R", "ITD", "ILD", "SC_L", "SC_R"];
+/// Number of channels.
+pub const N_CHANNELS: usize = 8;
+/// Bands per channel.
+pub const N_BANDS: usize = 64;
+/// Values per frame (8 channels × 64 bands).
+pub const FRAME_LEN: usize = N_CHANNELS * N_BANDS;
+
+/// Index of each channel in [`CHANNELS`].
+pub mod ch {
+    pub const MS_L: usize = 0;
+    pub const MS_R: usize = 1;
+    pub const V_L: usize = 2;
+    pub const V_R: usize = 3;
+    pub const ITD: usize = 4;
+    pub const ILD: usize = 5;
+    pub const SC_L: usize = 6;
+    pub const SC_R: usize = 7;
+}
+
+/// The BTFF configuration. Everything but `sc_scale` is fixed by SPEC §2–§3; the model file
+/// stores the whole struct and refuses features made with another one.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct BtffConfig {
+    pub sample_rate: u32,
+    pub stft: StftConfig,
+    pub n_bands: usize,
+    /// Lowest and highest FFT bin of the ITD map (1, 96: 15.6 Hz – 1.5 kHz).
+    pub itd_bins: (usize, usize),
+    /// Lowest and highest FFT bin of the ILD and SC maps (320, 1024: 5–16 kHz).
+    pub high_bins: (usize, usize),
+    /// Band spacing of the SC-map.
+    pub sc_scale: BandScale,
+    /// Magnitude floor inside the logarithm (1e-6: −120 dB).
+    pub floor: f32,
+}
+
+impl Default for BtffConfig {
+    fn default() -> Self {
+        Self {
+            sample_rate: crate::SAMPLE_RATE,
+            stft: StftConfig::default(),
+            n_bands: N_BANDS,
+            itd_bins: (1, 96),
+            high_bins: (320, 1024),
+            sc_scale: BandScale::Mel,
+            floor: 1e-6,
+        }
+    }
+}
+
+impl BtffConfig {
+    pub fn with_sc_scale(mut self, sc_scale: BandScale) -> Self {
+        self.sc_scale = sc_scale;
+        self
+    }
+
+    /// Hz between FFT bins.
+    pub fn bin_hz(&self) -> f64 {
+        f64::from(self.sample_rate) / self.stft.n_fft as f64
+    }
+
+    /// Frames of a signal with `samples` samples.
+    pub fn frames(&self, samples: usize) -> usize {
+        self.stft.frames(samples)
+    }
+
+    /// Builds the extractor (plans the FFT, builds the filter banks).
+    pub fn init(&self) -> Btff {
+        Btff::new(*self)
+    }
+
+    /// Frequency range (Hz) of each channel, for axes.
+    pub fn channel_range_hz(&self, channel: usize) -> (f64, f64) {
+        let hz = self.bin_hz();
+        match channel {
+            ch::ITD => (self.itd_bins.0 as f64 * hz, self.itd_bins.1 as f64 * hz),
+            ch::ILD | ch::SC_L | ch::SC_R => (self.high_bins.0 as f64 * hz, self.high_bins.1 as f64 * hz),
+            _ => (0.0, f64::from(self.sample_rate) / 2.0),
+        }
+    }
+
+    /// Unit of each channel's values.
+    pub fn channel_unit(channel: usize) -> &'static str {
+        match channel {
+            ch::ITD => "ms",
+            ch::V_L | ch::V_R => "dB/frame",
+            _ => "dB",
+        }
+    }
+}
+
+/// The raw BTFF of a recording: `[8, T, 64]` float32, C order (channel, frame, band).
+#[derive(Debug, Clone, PartialEq)]
+pub struct Features {
+    frames: usize,
+    data: Vec<f32>,
+}
+
+impl Features {
+    /// Assembles frames (each `[channel][band]`) into the `[8, T, 64]` layout.
+    pub fn from_frames(frames: &[BtffFrame]) -> Self {
+        let t = frames.len();
+        let mut data = vec![0.0; N_CHANNELS * t * N_BANDS];
+        for (m, fr) in frames.iter().enumerate() {
+            for c in 0..N_CHANNELS {
+                let dst = (c * t + m) * N_BANDS;
+                data[dst..dst + N_BANDS].copy_from_slice(&fr.0[c]);
+            }
+        }
+        Self { frames: t, data }
+    }
+
+    /// Wraps `[8, T, 64]` data. Returns `None` when the length is not a multiple of 512.
+    pub fn from_raw(data: Vec<f32>) -> Option<Self> {
+        (data.len() % FRAME_LEN == 0).then(|| Self { frames: data.len() / FRAME_LEN, data })
+    }
+
+    /// Number of frames T.
+    pub fn frames(&self) -> usize {
+        self.frames
+    }
+
+    /// Shape `[8, T, 64]`.
+    pub fn shape(&self) -> [usize; 3] {
+        [N_CHANNELS, self.frames, N_BANDS]
+    }
+
+    /// All values, `[8, T, 64]` C order.
+    pub fn as_slice(&self) -> &[f32] {
+        &self.data
+    }
+
+    pub fn into_vec(self) -> Vec<f32> {
+        self.data
+    }
+
+    /// One channel, `[T, 64]`.
+    pub fn channel(&self, c: usize) -> &[f32] {
+        &self.data[c * self.frames * N_BANDS..(c + 1) * self.frames * N_BANDS]
+    }
+
+    /// Value at (channel, frame, band).
+    pub fn get(&self, c: usize, t: usize, b: usize) -> f32 {
+        self.data[(c * self.frames + t) * N_BANDS + b]
+    }
+}
+
+/// One frame of all eight channels: `[channel][band]`.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct BtffFrame(pub [[f32; N_BANDS]; N_CHANNELS]);
+
+/// The extractor: FFT plan, filter banks and per-frame scratch.
+#[derive(Debug, Clone)]
+pub struct Btff {
+    config: BtffConfig,
+    stft: Stft,
+    full: FilterBank,
+    itd: FilterBank,
+    high: FilterBank,
+    sc: FilterBank,
+    pl: Vec<Complex32>,
+    pr: Vec<Complex32>,
+    sl: Vec<f32>,
+    sr: Vec<f32>,
+    tmp: Vec<f32>,
+    /// 1 / ω (ms per radian) for each ITD bin.
+    inv_omega_ms: Vec<f32>,
+}
+
+impl Btff {
+    /// Builds the extractor. Panics only on an inconsistent configuration (bins beyond
+    /// Nyquist), which cannot come from [`BtffConfig::default`].
+    pub fn new(config: BtffConfig) -> Self {
+        let hz = config.bin_hz();
+        let bins = config.stft.bins();
+        assert!(config.high_bins.1 < bins && config.itd_bins.1 < bins && config.itd_bins.0 > 0, "bins beyond Nyquist");
+        let nyq = f64::from(config.sample_rate) / 2.0;
+        let n = config.n_bands;
+        let full = FilterBank::new(BandScale::Mel, n, 0.0, nyq, hz, 0, bins - 1);
+        let (i0, i1) = config.itd_bins;
+        let itd = FilterBank::new(BandScale::Mel, n, i0 as f64 * hz, i1 as f64 * hz, hz, i0, i1);
+        let (h0, h1) = config.high_bins;
+        let high = FilterBank::new(BandScale::Mel, n, h0 as f64 * hz, h1 as f64 * hz, hz, h0, h1);
+        let sc = FilterBank::new(config.sc_scale, n, h0 as f64 * hz, h1 as f64 * hz, hz, h0, h1);
+        let stft = Stft::new(config.stft);
+        let inv_omega_ms =
+            (i0..=i1).map(|k| (1000.0 / (2.0 * std::f64::consts::PI * k as f64 * hz)) as f32).collect();
+        Self {
+            pl: stft.make_output(),
+            pr: stft.make_output(),
+            sl: vec![0.0; bins],
+            sr: vec![0.0; bins],
+            tmp: vec![0.0; bins],
+            stft,
+            full,
+            itd,
+            high,
+            sc,
+            config,
+            inv_omega_ms,
+        }
+    }
+
+    pub fn config(&self) -> &BtffConfig {
+        &self.config
+    }
+
+    /// The filter bank behind a channel (band centres for axes).
+    pub fn bank(&self, channel: usize) -> &FilterBank {
+        match channel {
+            ch::ITD => &self.itd,
+            ch::ILD => &self.high,
+            ch::SC_L | ch::SC_R => &self.sc,
+            _ => &self.full,
+        }
+    }
+
+    /// The BTFF of a whole recording (both ears at the configured 32 kHz).
+    pub fn compute(&mut self, left: &[f32], right: &[f32]) -> Result<Features, BtffError> {
+        let mut stream = BtffStream::with_extractor(self.clone());
+        let mut frames = stream.push(left, right)?;
+        frames.extend(stream.finish());
+        Ok(Features::from_frames(&frames))
+    }
+
+    /// A streaming extractor with this configuration.
+    pub fn stream(&self) -> BtffStream {
+        BtffStream::with_extractor(self.clone())
+    }
+
+    /// Everything but V for one frame: fills `out` with channels MS, ITD, ILD, SC (V left 0).
+    fn frame(&mut self, left: &[f32], right: &[f32], out: &mut BtffFrame) {
+        self.stft.transform(left, &mut self.pl);
+        self.stft.transform(right, &mut self.pr);
+        let floor2 = self.config.floor * self.config.floor;
+        for (s, p) in self.sl.iter_mut().zip(&self.pl) {
+            *s = 10.0 * p.norm_sqr().max(floor2).log10();
+        }
+        for (s, p) in self.sr.iter_mut().zip(&self.pr) {
+            *s = 10.0 * p.norm_sqr().max(floor2).log10();
+        }
+        let o = &mut out.0;
+        self.full.apply(&self.sl, &mut o[ch::MS_L]);
+        self.full.apply(&self.sr, &mut o[ch::MS_R]);
+        let (i0, i1) = self.config.itd_bins;
+        for (k, t) in (i0..=i1).zip(self.tmp.iter_mut()) {
+            let z = self.pl[k].conj() * self.pr[k];
+            *t = z.im.atan2(z.re) * self.inv_omega_ms[k - i0];
+        }
+        self.itd.apply(&self.tmp, &mut o[ch::ITD]);
+        let (h0, h1) = self.config.high_bins;
+        for (t, (l, r)) in self.tmp.iter_mut().zip(self.sl[h0..=h1].iter().zip(&self.sr[h0..=h1])) {
+            *t = r - l;
+        }
+        self.high.apply(&self.tmp, &mut o[ch::ILD]);
+        self.sc.apply(&self.sl[h0..=h1], &mut o[ch::SC_L]);
+        self.sc.apply(&self.sr[h0..=h1], &mut o[ch::SC_R]);
+        o[ch::V_L] = [0.0; N_BANDS];
+        o[ch::V_R] = [0.0; N_BANDS];
+    }
+}
+
+/// Streaming BTFF: push blocks of samples as they arrive, get finished frames back.
+///
+/// A frame is returned once its window is complete and the next frame is known (the
+/// V-map's central difference needs it): ≈ 40 ms + 20 ms behind the newest sample.
+/// `finish` returns the rest, so that the total is `ceil(samples / 640)` frames, equal to
+/// [`Btff::compute`] on the whole buffer.
+#[derive(Debug, Clone)]
+pub struct BtffStream {
+    btff: Btff,
+    framer_l: Framer,
+    framer_r: Framer,
+    /// Frames computed but not yet returned (at most 2), with the frame before them.
+    pending: VecDeque<BtffFrame>,
+    previous: Option<BtffFrame>,
+    finished: bool,
+}
+
+impl BtffStream {
+    pub fn new(config: BtffConfig) -> Self {
+        Self::with_extractor(Btff::new(config))
+    }
+
+    fn with_extractor(btff: Btff) -> Self {
+        let cfg = btff.config.stft;
+        Self {
+            btff,
+            framer_l: Framer::new(cfg),
+            framer_r: Framer::new(cfg),
+            pending: VecDeque::new(),
+            previous: None,
+            finished: false,
+        }
+    }
+
+    pub fn config(&self) -> &BtffConfig {
+        &self.btff.config
+    }
+
+    /// Samples pushed so far per ear.
+    pub fn samples_pushed(&self) -> u64 {
+        self.framer_l.samples_pushed()
+    }
+
+    /// Starts over (as new).
+    pub fn reset(&mut self) {
+        *self = Self::with_extractor(self.btff.clone());
+    }
+
+    /// Pushes a block of both ears' samples; returns the frames that are now final.
+    pub fn push(&mut self, left: &[f32], right: &[f32]) -> Result<Vec<BtffFrame>, BtffError> {
+        if self.finished {
+            return Err(BtffError::Finished);
+        }
+        if left.len() != right.len() {
+            return Err(BtffError::LengthMismatch { left: left.len(), right: right.len() });
+        }
+        let base = self.framer_l.samples_pushed();
+        for (ear, x) in [("left", left), ("right", right)] {
+            if let Some((i, &value)) = x.iter().enumerate().find(|(_, v)| !v.is_finite()) {
+                return Err(BtffError::NonFinite { ear, index: base + i as u64, value });
+            }
+        }
+        self.framer_l.push(left);
+        self.framer_r.push(right);
+        let mut out = Vec::new();
+        self.drain(false, &mut out);
+        Ok(out)
+    }
+
+    /// Ends the input: returns the remaining frames (zero-padded at the end, SPEC §2).
+    pub fn finish(&mut self) -> Vec<BtffFrame> {
+        let mut out = Vec::new();
+        if self.finished {
+            return out;
+        }
+        self.drain(true, &mut out);
+        // The last frame: backward difference (or zero when it is the only one).
+        if let Some(mut last) = self.pending.pop_front() {
+            let prev = self.previous;
+            set_v(&mut last, prev.as_ref(), None);
+            out.push(last);
+        }
+        self.finished = true;
+        out
+    }
+
+    fn drain(&mut self, flush: bool, out: &mut Vec<BtffFrame>) {
+        loop {
+            let (fl, fr) = if flush {
+                match (self.framer_l.next_final_frame(), self.framer_r.next_final_frame()) {
+                    (Some(l), Some(r)) => (l.to_vec(), r.to_vec()),
+                    _ => break,
+                }
+            } else {
+                match (self.framer_l.next_frame(), self.framer_r.next_frame()) {
+                    (Some(l), Some(r)) => (l.to_vec(), r.to_vec()),
+                    _ => break,
+                }
+            };
+            self.framer_l.advance();
+            self.framer_r.advance();
+            let mut frame = BtffFrame([[0.0; N_BANDS]; N_CHANNELS]);
+            self.btff.frame(&fl, &fr, &mut frame);
+            self.pending.push_back(frame);
+            if self.pending.len() == 2 {
+                let next = self.pending[1];
+                let mut cur = self.pending.pop_front().expect("two pending");
+                let prev = self.previous;
+                set_v(&mut cur, prev.as_ref(), Some(&next));
+                self.previous = Some(cur);
+                out.push(cur);
+            }
+        }
+    }
+}
+
+/// Fills the V channels of `cur` from the MS channels of its neighbours (Eq. 4.10–4.11).
+fn set_v(cur: &mut BtffFrame, prev: Option<&BtffFrame>, next: Option<&BtffFrame>) {
+    for (v, ms) in [(ch::V_L, ch::MS_L), (ch::V_R, ch::MS_R)] {
+        for b in 0..N_BANDS {
+            cur.0[v][b] = match (prev, next) {
+                (Some(p), Some(n)) => 0.5 * (n.0[ms][b] - p.0[ms][b]),
+                (None, Some(n)) => n.0[ms][b] - cur.0[ms][b],
+                (Some(p), None) => cur.0[ms][b] - p.0[ms][b],
+                (None, None) => 0.0,
+            };
+        }
+    }
+}

@@ -1,0 +1,8 @@
+//! `biseld corpus` (being built; see the data issue).
+
+#[derive(Debug, clap::Args)]
+pub struct Args {}
+
+pub fn run(_a: Args) -> anyhow::Result<()> {
+    anyhow::bail!("`biseld corpus` is not built yet")
+}

@@ -1,0 +1,8 @@
+//! `biseld hrtf` (being built; see the data issue).
+
+#[derive(Debug, clap::Args)]
+pub struct Args {}
+
+pub fn run(_a: Args) -> anyhow::Result<()> {
+    anyhow::bail!("`biseld hrtf` is not built yet")
+}

@@ -1,0 +1,41 @@
+//! File helpers of the CLI: reading audio with a clear error, and atomic writes (a
+//! temporary name, then rename), so no half-written file is ever taken as complete.
+
+use std::path::Path;
+
+use anyhow::Context as _;
+use biseld::audio::{self, ChannelPick, Stereo};
+
+/// `--channels L,R` (0-based), or two channels by default.
+#[derive(Debug, Clone, Copy)]
+pub struct ChannelArg(pub ChannelPick);
+
+impl std::str::FromStr for ChannelArg {
+    type Err = String;
+    fn from_str(s: &str) -> Result<Self, Self::Err> {
+        let bad = || format!("'{s}' is not two 0-based channel indices: write them as L,R, e.g. 0,1");
+        let (l, r) = s.split_once(',').ok_or_else(bad)?;
+        let l = l.trim().parse().map_err(|_| bad())?;
+        let r = r.trim().parse().map_err(|_| bad())?;
+        Ok(Self(ChannelPick::Pair(l, r)))
+    }
+}
+
+/// Reads an audio file, picks the ear channels and resamples it to 32 kHz.
+pub fn read_audio_32k(path: &Path, channels: Option<ChannelArg>) -> anyhow::Result<Stereo> {
+    let bytes = std::fs::read(path).with_context(|| format!("cannot read {}", path.display()))?;
+    let pick = channels.map_or(ChannelPick::Stereo, |c| c.0);
+    audio::decode_32k(&bytes, pick).with_context(|| format!("cannot use {} as binaural audio", path.display()))
+}
+
+/// Writes `bytes` to `path` atomically: to `path.partial` first, then renamed.
+pub fn write_atomic(path: &Path, bytes: &[u8]) -> anyhow::Result<()> {
+    if let Some(dir) = path.parent().filter(|d| !d.as_os_str().is_empty()) {
+        std::fs::create_dir_all(dir).with_context(|| format!("cannot create folder {}", dir.display()))?;
+    }
+    let mut tmp = path.as_os_str().to_owned();
+    tmp.push(".partial");
+    let tmp = std::path::PathBuf::from(tmp);
+    std::fs::write(&tmp, bytes).with_context(|| format!("cannot write {}", tmp.display()))?;
+    std::fs::rename(&tmp, path).with_context(|| format!("cannot rename {} to {}", tmp.display(), path.display()))
+}

@@ -1,0 +1,54 @@
+//! Command-line interface: argument parsing and the subcommands, each in its own module.
+//! File I/O lives here, never in the library.
+
+mod corpus;
+mod features;
+mod hrtf;
+mod io;
+mod render;
+mod synth;
+pub mod plot;
+
+use clap::{Parser, Subcommand};
+
+/// BiSELD: binaural sound event localization and detection.
+///
+/// Works on two-channel recordings (left ear, right ear). All processing runs at 32 kHz;
+/// other sample rates are resampled (band-limited) on input.
+/// Coordinates: azimuth 0° front, +90° right, −90° left, 180° back; elevation +90° top.
+#[derive(Debug, Parser)]
+#[command(name = "biseld", version, about, long_about)]
+pub struct Cli {
+    #[command(subcommand)]
+    pub command: Command,
+}
+
+#[derive(Debug, Subcommand)]
+pub enum Command {
+    /// Extract the 8-channel binaural time-frequency feature (BTFF) of a recording.
+    ///
+    /// Writes the raw (not standardized) BTFF as NPY, little-endian float32, C order, shape
+    /// [8, T, 64] with T = ceil(samples / 640) frames of 20 ms, channels
+    /// [MS_L, MS_R, V_L, V_R, ITD, ILD, SC_L, SC_R]: magnitude spectra (dB), their time
+    /// derivative (dB/frame), interaural time difference (ms, + = source on the right),
+    /// interaural level difference (dB, + = right louder), spectral cues (dB, 5–16 kHz).
+    Features(features::Args),
+    /// HRTF sets: import (SOFA or KAIST text layout) and inspect.
+    Hrtf(hrtf::Args),
+    /// Render a mono sound from one direction through an HRTF (binaural WAV out).
+    Render(render::Args),
+    /// The sound-event corpus: build it from Debian packages and synthesis.
+    Corpus(corpus::Args),
+    /// Synthesize the Binaural Set (60-s binaural mixtures + label CSVs).
+    Synth(synth::Args),
+}
+
+pub fn run(cli: Cli) -> anyhow::Result<()> {
+    match cli.command {
+        Command::Features(a) => features::run(a),
+        Command::Hrtf(a) => hrtf::run(a),
+        Command::Render(a) => render::run(a),
+        Command::Corpus(a) => corpus::run(a),
+        Command::Synth(a) => synth::run(a),
+    }
+}

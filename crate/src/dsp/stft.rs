@@ -1,0 +1,249 @@
+//! Short-time Fourier transform with the BTFF framing of SPEC §2.
+//!
+//! Frame m's window starts at sample `hop·m − hop/2` (zero outside the signal), so frame m
+//! is centred on the hop that begins at `hop·m`; the number of frames of an N-sample signal
+//! is `ceil(N / hop)`. Spectra are scaled by `1 / win_len` (thesis Eq. 4.7) and use the
+//! frame-local time origin (a per-frame phase factor that cancels in every BTFF map).
+//! Bin k is at `k · sample_rate / n_fft` Hz; bins 0 ..= n_fft/2 are returned.
+
+use std::sync::Arc;
+
+use realfft::num_complex::Complex32;
+use realfft::{RealFftPlanner, RealToComplex};
+use serde::{Deserialize, Serialize};
+
+/// Framing and FFT parameters. The defaults are SPEC §2's and are what the model expects.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+pub struct StftConfig {
+    /// Samples between frame starts (640 = 20 ms at 32 kHz).
+    pub hop: usize,
+    /// Periodic Hann window length (1280 = 40 ms).
+    pub win_len: usize,
+    /// FFT size (2048: 1025 bins 15.625 Hz apart at 32 kHz).
+    pub n_fft: usize,
+}
+
+impl Default for StftConfig {
+    fn default() -> Self {
+        Self { hop: 640, win_len: 1280, n_fft: 2048 }
+    }
+}
+
+impl StftConfig {
+    /// Number of frames of a signal of `samples` samples: `ceil(samples / hop)`.
+    pub fn frames(&self, samples: usize) -> usize {
+        samples.div_ceil(self.hop)
+    }
+
+    /// Number of non-negative-frequency bins, `n_fft/2 + 1`.
+    pub fn bins(&self) -> usize {
+        self.n_fft / 2 + 1
+    }
+
+    /// Offset of the window start before the frame's hop start (hop/2 = 320).
+    pub fn lead(&self) -> usize {
+        self.hop / 2
+    }
+
+    pub fn init(&self) -> Stft {
+        Stft::new(*self)
+    }
+}
+
+/// A planned real FFT with its window and scratch buffers (plan once, reuse).
+#[derive(Clone)]
+pub struct Stft {
+    config: StftConfig,
+    fft: Arc<dyn RealToComplex<f32>>,
+    /// Periodic Hann window with the 1/win_len scale folded in.
+    window: Vec<f32>,
+    input: Vec<f32>,
+    scratch: Vec<Complex32>,
+}
+
+impl std::fmt::Debug for Stft {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("Stft").field("config", &self.config).finish()
+    }
+}
+
+impl Stft {
+    /// Plans the FFT. Panics only on a configuration with `win_len > n_fft` or `hop == 0`,
+    /// which are programming errors (the shipped configurations are fixed).
+    pub fn new(config: StftConfig) -> Self {
+        assert!(config.hop > 0 && config.win_len <= config.n_fft, "invalid STFT configuration {config:?}");
+        let fft = RealFftPlanner::<f32>::new().plan_fft_forward(config.n_fft);
+        let scale = 1.0 / config.win_len as f64;
+        let window = (0..config.win_len)
+            .map(|n| {
+                let w = 0.5 - 0.5 * (2.0 * std::f64::consts::PI * n as f64 / config.win_len as f64).cos();
+                (w * scale) as f32
+            })
+            .collect();
+        let input = fft.make_input_vec();
+        let scratch = fft.make_scratch_vec();
+        Self { config, fft, window, input, scratch }
+    }
+
+    pub fn config(&self) -> &StftConfig {
+        &self.config
+    }
+
+    /// A zeroed output buffer of `bins()` complex values.
+    pub fn make_output(&self) -> Vec<Complex32> {
+        self.fft.make_output_vec()
+    }
+
+    /// Transforms one frame. `frame` holds the `win_len` samples under the window (already
+    /// zero where outside the signal); `out` receives `bins()` values.
+    pub fn transform(&mut self, frame: &[f32], out: &mut [Complex32]) {
+        debug_assert_eq!(frame.len(), self.config.win_len);
+        for ((d, x), w) in self.input.iter_mut().zip(frame).zip(&self.window) {
+            *d = x * w;
+        }
+        self.input[self.config.win_len..].fill(0.0);
+        // Lengths come from the plan itself, so process cannot fail.
+        self.fft
+            .process_with_scratch(&mut self.input, out, &mut self.scratch)
+            .expect("FFT buffers sized by the plan");
+    }
+}
+
+/// Collects samples and yields complete frames of `win_len` samples, hop by hop, with the
+/// zero lead-in of SPEC §2. Shared by the streaming and the whole-buffer BTFF.
+#[derive(Debug, Clone)]
+pub struct Framer {
+    config: StftConfig,
+    buf: Vec<f32>,
+    /// Samples pushed so far (not counting the zero lead-in).
+    pushed: u64,
+    /// Frames emitted so far.
+    emitted: u64,
+}
+
+impl Framer {
+    pub fn new(config: StftConfig) -> Self {
+        Self { config, buf: vec![0.0; config.lead()], pushed: 0, emitted: 0 }
+    }
+
+    pub fn push(&mut self, x: &[f32]) {
+        self.buf.extend_from_slice(x);
+        self.pushed += x.len() as u64;
+    }
+
+    /// The next complete frame, if the samples for it have all arrived.
+    pub fn next_frame(&mut self) -> Option<&[f32]> {
+        self.take(false)
+    }
+
+    /// After the input has ended: the remaining frames (zero-padded) up to `ceil(N/hop)`.
+    pub fn next_final_frame(&mut self) -> Option<&[f32]> {
+        self.take(true)
+    }
+
+    fn take(&mut self, flush: bool) -> Option<&[f32]> {
+        let win_len = self.config.win_len;
+        // `buf` always starts at the next frame's window start (see `advance`).
+        let total = self.config.frames(self.pushed as usize) as u64;
+        if flush {
+            if self.emitted >= total {
+                return None;
+            }
+            if self.buf.len() < win_len {
+                self.buf.resize(win_len, 0.0);
+            }
+        } else if self.buf.len() < win_len {
+            return None;
+        }
+        self.emitted += 1;
+        Some(&self.buf[..win_len])
+    }
+
+    /// Advances past the frame last returned (call after using it).
+    pub fn advance(&mut self) {
+        let hop = self.config.hop.min(self.buf.len());
+        self.buf.drain(..hop);
+    }
+
+    pub fn frames_emitted(&self) -> u64 {
+        self.emitted
+    }
+
+    pub fn samples_pushed(&self) -> u64 {
+        self.pushed
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// Naive DFT of the windowed, scaled frame (the reference of RustFFT's own tests).
+    fn naive(frame: &[f32], cfg: &StftConfig) -> Vec<(f64, f64)> {
+        let n = cfg.n_fft as f64;
+        (0..cfg.bins())
+            .map(|k| {
+                let mut re = 0.0;
+                let mut im = 0.0;
+                for (i, x) in frame.iter().enumerate() {
+                    let w = 0.5 - 0.5 * (2.0 * std::f64::consts::PI * i as f64 / cfg.win_len as f64).cos();
+                    let a = -2.0 * std::f64::consts::PI * (k * i) as f64 / n;
+                    re += f64::from(*x) * w * a.cos();
+                    im += f64::from(*x) * w * a.sin();
+                }
+                (re / cfg.win_len as f64, im / cfg.win_len as f64)
+            })
+            .collect()
+    }
+
+    #[test]
+    fn fft_matches_naive_dft() {
+        let cfg = StftConfig::default();
+        let mut stft = cfg.init();
+        // Fixed pseudo-random frame (LCG), as RustFFT's accuracy tests use a fixed seed.
+        let mut s = 12345u64;
+        let frame: Vec<f32> = (0..cfg.win_len)
+            .map(|_| {
+                s = s.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
+                ((s >> 33) as f64 / (1u64 << 31) as f64 - 0.5) as f32
+            })
+            .collect();
+        let mut out = stft.make_output();
+        stft.transform(&frame, &mut out);
+        let reference = naive(&frame, &cfg);
+        for (k, (o, (re, im))) in out.iter().zip(reference).enumerate() {
+            assert!((f64::from(o.re) - re).abs() < 2e-6 && (f64::from(o.im) - im).abs() < 2e-6, "bin {k}");
+        }
+    }
+
+    #[test]
+    fn framer_counts_and_positions() {
+        let cfg = StftConfig::default();
+        for n in [0usize, 1, 639, 640, 641, 1280, 5000] {
+            let x: Vec<f32> = (1..=n).map(|i| i as f32).collect();
+            let mut fr = Framer::new(cfg);
+            fr.push(&x);
+            let mut starts = Vec::new();
+            loop {
+                let f = match fr.next_frame() {
+                    Some(f) => f.to_vec(),
+                    None => match fr.next_final_frame() {
+                        Some(f) => f.to_vec(),
+                        None => break,
+                    },
+                };
+                // Frame m starts at 640m − 320: its first non-zero value tells where.
+                starts.push(f);
+                fr.advance();
+            }
+            assert_eq!(starts.len(), cfg.frames(n), "n = {n}");
+            for (m, f) in starts.iter().enumerate() {
+                for (j, v) in f.iter().enumerate() {
+                    let idx = (640 * m + j) as i64 - 320;
+                    let expect = if idx >= 0 && (idx as usize) < n { (idx + 1) as f32 } else { 0.0 };
+                    assert_eq!(*v, expect, "n = {n}, frame {m}, offset {j}");
+                }
+            }
+        }
+    }
+}

@@ -1,0 +1,37 @@
+//! BiSELD: binaural sound event localization and detection.
+//!
+//! The core library. It holds no file, network or browser I/O, so the same code runs in
+//! the native CLI and in the browser (`wasm32-unknown-unknown`). A recording travels:
+//! [`audio::decode`] → [`audio::Resampler`] (to 32 kHz) → [`btff::Btff`] (the eight-channel
+//! binaural time-frequency feature of the thesis, §4.2) → the model.
+//!
+//! Conventions (SPEC §2): 32 kHz, hop 640, periodic Hann window 1280, FFT 2048; azimuth
+//! 0° front, +90° right; classes in [`CLASS_NAMES`] order.
+
+pub mod audio;
+pub mod btff;
+pub mod dsp;
+pub mod error;
+pub mod npy;
+pub mod viz;
+
+pub use error::{AudioError, BtffError, NpyError};
+
+/// The sample rate of all processing, in Hz (SPEC §2).
+pub const SAMPLE_RATE: u32 = 32_000;
+
+/// The 12 sound event classes, indexed as SPEC §2 fixes them.
+pub const CLASS_NAMES: [&str; 12] = [
+    "alarm",
+    "baby",
+    "cough",
+    "crash",
+    "dog",
+    "female_scream",
+    "female_speech",
+    "fire",
+    "knock",
+    "male_scream",
+    "male_speech",
+    "phone",
+];

@@ -1,0 +1,114 @@
+//! Plain visualisation helpers shared by the CLI's PNGs and the browser's canvases:
+//! a perceptually uniform, colour-blind-safe colour map (viridis) and heatmap rasterizing.
+//! No drawing backend here: callers put the RGBA bytes where they need them.
+
+/// The viridis colour map (matplotlib's, CC0), sampled at 10 even anchors and interpolated.
+const VIRIDIS: [[f32; 3]; 10] = [
+    [68.0, 1.0, 84.0],
+    [72.0, 40.0, 120.0],
+    [62.0, 73.0, 137.0],
+    [49.0, 104.0, 142.0],
+    [38.0, 130.0, 142.0],
+    [31.0, 158.0, 137.0],
+    [53.0, 183.0, 121.0],
+    [110.0, 206.0, 88.0],
+    [181.0, 222.0, 43.0],
+    [253.0, 231.0, 37.0],
+];
+
+/// Viridis colour for `t` in [0, 1] (clamped; NaN maps to 0).
+pub fn viridis(t: f32) -> [u8; 3] {
+    let t = if t.is_nan() { 0.0 } else { t.clamp(0.0, 1.0) };
+    let x = t * (VIRIDIS.len() - 1) as f32;
+    let i = (x.floor() as usize).min(VIRIDIS.len() - 2);
+    let a = x - i as f32;
+    let mut out = [0u8; 3];
+    for (c, o) in out.iter_mut().enumerate() {
+        *o = (VIRIDIS[i][c] * (1.0 - a) + VIRIDIS[i + 1][c] * a).round() as u8;
+    }
+    out
+}
+
+/// A robust colour range of `values`: the 1st–99th percentile, or ±the 99th percentile of
+/// |x| when `symmetric` (for signed maps: ITD, ILD, V). Never empty, never NaN.
+pub fn color_range(values: &[f32], symmetric: bool) -> (f32, f32) {
+    let mut v: Vec<f32> = values.iter().copied().filter(|x| x.is_finite()).collect();
+    if v.is_empty() {
+        return (0.0, 1.0);
+    }
+    let pct = |v: &mut Vec<f32>, p: f64| {
+        let k = ((v.len() - 1) as f64 * p).round() as usize;
+        *v.select_nth_unstable_by(k, f32::total_cmp).1
+    };
+    let (lo, hi) = if symmetric {
+        let mut a: Vec<f32> = v.iter().map(|x| x.abs()).collect();
+        let m = pct(&mut a, 0.99);
+        (-m, m)
+    } else {
+        (pct(&mut v, 0.01), pct(&mut v, 0.99))
+    };
+    if hi - lo > 1e-6 {
+        (lo, hi)
+    } else {
+        (lo - 0.5, lo + 0.5)
+    }
+}
+
+/// Rasterizes a `[frames, bands]` map (row-major) into `width × height` RGBA pixels:
+/// time runs left to right, the lowest band is at the bottom. Each pixel takes the nearest
+/// frame and band (frames are subsampled when there are more than pixels).
+pub fn heatmap_rgba(values: &[f32], frames: usize, bands: usize, width: usize, height: usize, range: (f32, f32)) -> Vec<u8> {
+    let mut out = vec![0u8; width * height * 4];
+    if frames == 0 || bands == 0 || width == 0 || height == 0 {
+        return out;
+    }
+    let span = range.1 - range.0;
+    for y in 0..height {
+        let b = ((height - 1 - y) * bands) / height;
+        for x in 0..width {
+            let t = (x * frames) / width;
+            let v = values[t * bands + b];
+            let [r, g, bl] = viridis((v - range.0) / span);
+            let o = (y * width + x) * 4;
+            out[o..o + 4].copy_from_slice(&[r, g, bl, 255]);
+        }
+    }
+    out
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn viridis_ends_and_monotone_lightness() {
+        assert_eq!(viridis(0.0), [68, 1, 84]);
+        assert_eq!(viridis(1.0), [253, 231, 37]);
+        assert_eq!(viridis(f32::NAN), viridis(0.0));
+        // Perceptual ordering: luma rises monotonically along the map.
+        let luma = |c: [u8; 3]| 0.299 * f32::from(c[0]) + 0.587 * f32::from(c[1]) + 0.114 * f32::from(c[2]);
+        let l: Vec<f32> = (0..=100).map(|i| luma(viridis(i as f32 / 100.0))).collect();
+        assert!(l.windows(2).all(|w| w[1] >= w[0] - 0.5));
+    }
+
+    #[test]
+    fn ranges_are_robust() {
+        let mut v: Vec<f32> = (0..1000).map(|i| i as f32).collect();
+        v.push(f32::NAN);
+        v.push(1e9);
+        let (lo, hi) = color_range(&v, false);
+        assert!((lo - 10.0).abs() < 2.0 && hi < 1001.0, "{lo} {hi}");
+        assert_eq!(color_range(&[2.0; 5], false), (1.5, 2.5));
+        let (a, b) = color_range(&[-3.0, 1.0, 2.0], true);
+        assert_eq!(a, -b);
+    }
+
+    #[test]
+    fn heatmap_orientation() {
+        // 2 frames × 2 bands: band 1 of frame 1 is the maximum → top-right pixel is yellow.
+        let v = [0.0, 0.0, 0.0, 1.0];
+        let img = heatmap_rgba(&v, 2, 2, 2, 2, (0.0, 1.0));
+        assert_eq!(&img[4..8], &[253, 231, 37, 255]);
+        assert_eq!(&img[8..12], &[68, 1, 84, 255]);
+    }
+}

@@ -1,0 +1,56 @@
+#!/usr/bin/env bash
+# Installs what building, serving and testing BiSELD web needs, only where it is missing.
+# Idempotent; safe to run as root on a fresh Debian machine (no standard input needed).
+# Usage: scripts/install-tools.sh [core|web|browser|python|all]   (default: all)
+set -euo pipefail
+what="${1:-all}"
+export DEBIAN_FRONTEND=noninteractive
+SUDO=""; [ "$(id -u)" -ne 0 ] && SUDO="sudo"
+WASM_BINDGEN_VERSION=0.2.130   # must equal the wasm-bindgen pin in Cargo.toml
+TRUNK_VERSION='^0.21'          # trunk 0.22 needs rustc >= 1.96.1 (TOOLCHAIN.md)
+
+log() { printf '[install %s] %s\n' "$(date +%T)" "$*"; }
+apt_updated=0
+apt_need() { # apt_need PKG... : installs the packages that are not installed
+  local missing=()
+  for p in "$@"; do dpkg-query -W -f='${Status}' "$p" 2>/dev/null | grep -q "install ok installed" || missing+=("$p"); done
+  [ ${#missing[@]} -eq 0 ] && return 0
+  if [ $apt_updated -eq 0 ]; then log "apt-get update"; $SUDO apt-get update -qq; apt_updated=1; fi
+  log "apt-get install ${missing[*]}"
+  $SUDO apt-get install -y -qq --no-install-recommends "${missing[@]}" >/dev/null
+}
+
+core() {
+  command -v cargo >/dev/null || { echo "cargo not found: install Rust with rustup (stable >= 1.95) first" >&2; exit 1; }
+  apt_need libmysofa1 fonts-dejavu-core
+}
+web() {
+  rustup target list --installed | grep -qx wasm32-unknown-unknown || { log "rustup target add wasm32-unknown-unknown"; rustup target add wasm32-unknown-unknown; }
+  if ! wasm-bindgen --version 2>/dev/null | grep -q "$WASM_BINDGEN_VERSION"; then
+    log "cargo install wasm-bindgen-cli $WASM_BINDGEN_VERSION (about 7 min)"
+    # Not --locked: its lock file pins a webpki-roots release that crates.io no longer serves.
+    cargo install wasm-bindgen-cli --version "$WASM_BINDGEN_VERSION"
+  fi
+  if ! trunk --version 2>/dev/null | grep -q '^trunk 0\.21'; then
+    log "cargo install trunk $TRUNK_VERSION (about 10 min)"
+    cargo install --locked trunk --version "$TRUNK_VERSION"
+  fi
+}
+browser() {
+  apt_need chromium chromium-driver
+  command -v npm >/dev/null || apt_need nodejs npm
+  if [ ! -x tests/browser/node_modules/.bin/playwright-core ] && [ -f tests/browser/package.json ]; then
+    log "npm ci (playwright-core)"; (cd tests/browser && npm ci --no-audit --no-fund --silent)
+  fi
+}
+python() {
+  python3 -c 'import numpy, librosa, soundfile' 2>/dev/null && return 0
+  log "pip install numpy librosa soundfile"
+  python3 -m pip install -q --disable-pip-version-check numpy librosa soundfile
+}
+case "$what" in
+  core) core ;; web) web ;; browser) browser ;; python) python ;;
+  all) core; web; browser; python ;;
+  *) echo "unknown part '$what': use core, web, browser, python or all" >&2; exit 2 ;;
+esac
+log "done ($what)"
