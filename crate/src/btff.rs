@@ -424,3 +424,133 @@ fn set_v(cur: &mut BtffFrame, prev: Option<&BtffFrame>, next: Option<&BtffFrame>
         }
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// A straightforward f64 implementation of SPEC §3 with a naive DFT and the per-bin
+    /// V definition (difference of S per bin, then Mel), for a short signal.
+    fn reference(left: &[f32], right: &[f32], cfg: &BtffConfig, btff: &Btff) -> Vec<[[f64; N_BANDS]; N_CHANNELS]> {
+        let (hop, win, nfft) = (cfg.stft.hop, cfg.stft.win_len, cfg.stft.n_fft);
+        let t = cfg.frames(left.len());
+        let bins = nfft / 2 + 1;
+        let spec = |x: &[f32], m: usize| -> Vec<(f64, f64)> {
+            (0..bins)
+                .map(|k| {
+                    let (mut re, mut im) = (0.0, 0.0);
+                    for j in 0..win {
+                        let n = (hop * m + j) as i64 - (hop / 2) as i64;
+                        if n < 0 || n as usize >= x.len() {
+                            continue;
+                        }
+                        let w = 0.5 - 0.5 * (2.0 * std::f64::consts::PI * j as f64 / win as f64).cos();
+                        let a = -2.0 * std::f64::consts::PI * (k * j) as f64 / nfft as f64;
+                        re += f64::from(x[n as usize]) * w * a.cos();
+                        im += f64::from(x[n as usize]) * w * a.sin();
+                    }
+                    (re / win as f64, im / win as f64)
+                })
+                .collect()
+        };
+        let db = |p: (f64, f64)| 20.0 * p.0.hypot(p.1).max(1e-6).log10();
+        let mel = |bank: &FilterBank, v: &[f64]| -> [f64; N_BANDS] {
+            let mut o = [0.0; N_BANDS];
+            for (b, row) in bank.dense().iter().enumerate() {
+                o[b] = row.iter().zip(v).map(|(w, x)| f64::from(*w) * x).sum();
+            }
+            o
+        };
+        let pl: Vec<_> = (0..t).map(|m| spec(left, m)).collect();
+        let pr: Vec<_> = (0..t).map(|m| spec(right, m)).collect();
+        let sl: Vec<Vec<f64>> = pl.iter().map(|f| f.iter().map(|p| db(*p)).collect()).collect();
+        let sr: Vec<Vec<f64>> = pr.iter().map(|f| f.iter().map(|p| db(*p)).collect()).collect();
+        let hz = cfg.bin_hz();
+        (0..t)
+            .map(|m| {
+                let mut o = [[0.0; N_BANDS]; N_CHANNELS];
+                o[ch::MS_L] = mel(&btff.full, &sl[m]);
+                o[ch::MS_R] = mel(&btff.full, &sr[m]);
+                for (c, s) in [(ch::V_L, &sl), (ch::V_R, &sr)] {
+                    let d: Vec<f64> = (0..bins)
+                        .map(|k| match t {
+                            1 => 0.0,
+                            _ if m == 0 => s[1][k] - s[0][k],
+                            _ if m == t - 1 => s[m][k] - s[m - 1][k],
+                            _ => 0.5 * (s[m + 1][k] - s[m - 1][k]),
+                        })
+                        .collect();
+                    o[c] = mel(&btff.full, &d);
+                }
+                let itd: Vec<f64> = (1..=96)
+                    .map(|k| {
+                        let (a, b) = (pl[m][k], pr[m][k]);
+                        // conj(a)·b
+                        let (re, im) = (a.0 * b.0 + a.1 * b.1, a.0 * b.1 - a.1 * b.0);
+                        im.atan2(re) / (2.0 * std::f64::consts::PI * k as f64 * hz) * 1000.0
+                    })
+                    .collect();
+                o[ch::ITD] = mel(&btff.itd, &itd);
+                let ild: Vec<f64> = (320..=1024).map(|k| sr[m][k] - sl[m][k]).collect();
+                o[ch::ILD] = mel(&btff.high, &ild);
+                o[ch::SC_L] = mel(&btff.sc, &sl[m][320..=1024]);
+                o[ch::SC_R] = mel(&btff.sc, &sr[m][320..=1024]);
+                o
+            })
+            .collect()
+    }
+
+    fn noise(n: usize, seed: u64) -> Vec<f32> {
+        let mut s = seed;
+        (0..n)
+            .map(|_| {
+                s = s.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
+                ((s >> 33) as f64 / (1u64 << 31) as f64 - 0.5) as f32
+            })
+            .collect()
+    }
+
+    #[test]
+    fn matches_a_naive_f64_reference_of_spec_3() {
+        for scale in [BandScale::Mel, BandScale::Linear] {
+            let cfg = BtffConfig::default().with_sc_scale(scale);
+            let mut btff = cfg.init();
+            // 7 frames: noise with a gap of silence, different in each ear.
+            let n = 640 * 6 + 100;
+            let mut l = noise(n, 7);
+            let r: Vec<f32> = noise(n, 8).iter().zip(&l).map(|(a, b)| 0.3 * a + 0.7 * b).collect();
+            l[1500..2200].fill(0.0);
+            let f = btff.compute(&l, &r).unwrap();
+            assert_eq!(f.frames(), 7);
+            let want = reference(&l, &r, &cfg, &btff);
+            for (m, w) in want.iter().enumerate() {
+                for c in 0..N_CHANNELS {
+                    for b in 0..N_BANDS {
+                        let (got, exp) = (f64::from(f.get(c, m, b)), w[c][b]);
+                        let tol = if c == ch::ITD { 1e-4 } else { 2e-3 };
+                        assert!((got - exp).abs() < tol, "{} frame {m} band {b}: {got} vs {exp}", CHANNELS[c]);
+                    }
+                }
+            }
+        }
+    }
+
+    #[test]
+    fn single_frame_has_zero_v() {
+        let mut btff = BtffConfig::default().init();
+        let f = btff.compute(&noise(300, 1), &noise(300, 2)).unwrap();
+        assert_eq!(f.frames(), 1);
+        assert!(f.channel(ch::V_L).iter().chain(f.channel(ch::V_R)).all(|v| *v == 0.0));
+    }
+
+    #[test]
+    fn push_errors_are_typed() {
+        let mut s = BtffConfig::default().init().stream();
+        assert_eq!(s.push(&[0.0; 3], &[0.0; 2]), Err(BtffError::LengthMismatch { left: 3, right: 2 }));
+        assert!(matches!(s.push(&[0.0, f32::NAN], &[0.0; 2]), Err(BtffError::NonFinite { ear: "left", index: 1, .. })));
+        s.push(&[0.0; 10], &[0.0; 10]).unwrap();
+        assert!(matches!(s.push(&[0.0], &[f32::INFINITY]), Err(BtffError::NonFinite { ear: "right", index: 10, .. })));
+        assert_eq!(s.finish().len(), 1);
+        assert_eq!(s.push(&[0.0], &[0.0]), Err(BtffError::Finished));
+    }
+}

@@ -8,11 +8,22 @@
 //! Conventions (SPEC §2): 32 kHz, hop 640, periodic Hann window 1280, FFT 2048; azimuth
 //! 0° front, +90° right; classes in [`CLASS_NAMES`] order.
 
+pub mod accdoa;
 pub mod audio;
 pub mod btff;
+pub mod chunk;
+pub mod corpus;
 pub mod dsp;
 pub mod error;
+pub mod geometry;
+pub mod hrtf;
+pub mod labels;
+pub mod metrics;
+#[cfg(feature = "model")]
+pub mod model;
 pub mod npy;
+pub mod render;
+pub mod synth;
 pub mod viz;
 
 pub use error::{AudioError, BtffError, NpyError};

@@ -39,3 +39,23 @@ pub fn write_atomic(path: &Path, bytes: &[u8]) -> anyhow::Result<()> {
     std::fs::write(&tmp, bytes).with_context(|| format!("cannot write {}", tmp.display()))?;
     std::fs::rename(&tmp, path).with_context(|| format!("cannot rename {} to {}", tmp.display(), path.display()))
 }
+
+/// Reads a mono audio file and resamples it to 32 kHz.
+pub fn read_mono_32k(path: &Path) -> anyhow::Result<Vec<f32>> {
+    let bytes = std::fs::read(path).with_context(|| format!("cannot read {}", path.display()))?;
+    let decoded = audio::decode_all(&bytes).with_context(|| format!("cannot use {} as audio", path.display()))?;
+    if decoded.channels.len() != 1 {
+        anyhow::bail!(
+            "{} has {} channels; a mono sound (1 channel) is needed here: mix it down or extract one channel first",
+            path.display(),
+            decoded.channels.len()
+        );
+    }
+    let rate = decoded.sample_rate;
+    let x = decoded.channels.into_iter().next().unwrap_or_default();
+    if rate == biseld::SAMPLE_RATE {
+        return Ok(x);
+    }
+    let st = Stereo::new(x.clone(), x, rate).with_context(|| format!("cannot use {} as audio", path.display()))?;
+    Ok(audio::resample(&st, biseld::SAMPLE_RATE).with_context(|| format!("cannot resample {}", path.display()))?.left)
+}

@@ -2,11 +2,17 @@
 //! File I/O lives here, never in the library.
 
 mod corpus;
+#[cfg(feature = "model")]
+mod eval;
 mod features;
 mod hrtf;
+#[cfg(feature = "model")]
+mod infer;
 mod io;
 mod render;
 mod synth;
+#[cfg(feature = "model")]
+mod train;
 pub mod plot;
 
 use clap::{Parser, Subcommand};
@@ -41,6 +47,20 @@ pub enum Command {
     Corpus(corpus::Args),
     /// Synthesize the Binaural Set (60-s binaural mixtures + label CSVs).
     Synth(synth::Args),
+    /// Train BiSELDnet (trinity-lite, trinity-paper or crnn) on a Binaural Set folder.
+    ///
+    /// 5-s sequences, ACCDOA targets, MSE, Adam, validation SELD error each epoch, early
+    /// stopping; writes RUN/best.biseld, RUN/last.biseld, RUN/metrics.csv, RUN/curve.png
+    /// and a resumable checkpoint (--resume RUN).
+    #[cfg(feature = "model")]
+    Train(train::Args),
+    /// Score a model on a data split: ER20, F20, LE_CD, LR_CD, SED/DOA/SELD error and the
+    /// front/back confusion rate (DCASE 2021 metrics over 1-s segments).
+    #[cfg(feature = "model")]
+    Eval(eval::Args),
+    /// Run a model on one recording and write its predictions as label CSV.
+    #[cfg(feature = "model")]
+    Infer(infer::Args),
 }
 
 pub fn run(cli: Cli) -> anyhow::Result<()> {
@@ -50,5 +70,11 @@ pub fn run(cli: Cli) -> anyhow::Result<()> {
         Command::Render(a) => render::run(a),
         Command::Corpus(a) => corpus::run(a),
         Command::Synth(a) => synth::run(a),
+        #[cfg(feature = "model")]
+        Command::Train(a) => train::run(a),
+        #[cfg(feature = "model")]
+        Command::Eval(a) => eval::run(a),
+        #[cfg(feature = "model")]
+        Command::Infer(a) => infer::run(a),
     }
 }

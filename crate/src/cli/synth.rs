@@ -1,8 +1,304 @@
-//! `biseld synth` (being built; see the data issue).
+//! `biseld synth`: write the Binaural Set (60-s binaural mixtures + label CSVs) from a
+//! corpus and an HRIR set. The mixing itself is `biseld::synth` (pure, shared with
+//! on-the-fly training); this module reads clips, writes files atomically, resumes.
+
+use std::path::{Path, PathBuf};
+use std::time::Instant;
+
+use anyhow::{bail, Context as _};
+use biseld::audio::{self, Stereo};
+use biseld::corpus::{Background, CorpusIndex, EventClip};
+use biseld::hrtf::format::fnv1a64;
+use biseld::render::Convolver;
+use biseld::synth::{self, ClipSource, DirectionSet, SplitCounts, SynthConfig, SynthError, SynthSplit};
+use serde::{Deserialize, Serialize};
+
+use super::io::write_atomic;
 
 #[derive(Debug, clap::Args)]
-pub struct Args {}
+pub struct Args {
+    /// Corpus folder (holds `corpus.json`, `events/`, `background/`; `biseld corpus build`).
+    #[arg(long)]
+    pub corpus: PathBuf,
+    /// HRIR set (`.hrir`; default set: public/hrtf/mit_kemar.hrir).
+    #[arg(long)]
+    pub hrtf: PathBuf,
+    /// Output folder: train/ valid/ test/ test-h/ test-v/ test-offgrid/ and meta.json.
+    #[arg(long)]
+    pub out: PathBuf,
+    /// Training files; valid = test = test-offgrid = ⌈3N/14⌉, test-h = test-v = ⌈3N/28⌉.
+    #[arg(long, default_value_t = synth::DEFAULT_TRAIN_FILES)]
+    pub files: usize,
+    /// Background SNR in dB over the events' active frames, or `clean`.
+    #[arg(long, default_value = "clean", allow_hyphen_values = true)]
+    pub snr: String,
+    /// Directions of train and valid (test splits: grid48, horizontal, median, off-grid).
+    #[arg(long, value_enum, default_value = "all")]
+    pub directions: DirArg,
+    /// Seed: the same seed, corpus, HRTF, build and machine give byte-identical files.
+    #[arg(long, default_value_t = 1)]
+    pub seed: u64,
+    /// `paper`: the thesis's counts (Table 4.2; ×5 with --snr, Tables 4.3–4.6). Written
+    /// as meta.json only, for on-the-fly synthesis in training, unless --materialize.
+    #[arg(long, value_enum)]
+    pub preset: Option<PresetArg>,
+    /// With --preset paper: write all the audio anyway (≈ 15 GB clean, 77 GB noisy).
+    #[arg(long)]
+    pub materialize: bool,
+    /// Per-event random gain range, ± dB.
+    #[arg(long, default_value_t = 10.0)]
+    pub gain_db: f32,
+    /// Delete what an earlier run left in --out and start again (otherwise a run with the
+    /// same settings resumes, skipping complete files).
+    #[arg(long)]
+    pub restart: bool,
+}
 
-pub fn run(_a: Args) -> anyhow::Result<()> {
-    anyhow::bail!("`biseld synth` is not built yet")
+#[derive(Debug, Clone, Copy, clap::ValueEnum)]
+pub enum DirArg {
+    Grid48,
+    Horizontal,
+    Median,
+    All,
+}
+
+#[derive(Debug, Clone, Copy, clap::ValueEnum)]
+pub enum PresetArg {
+    Paper,
+}
+
+impl From<DirArg> for DirectionSet {
+    fn from(d: DirArg) -> Self {
+        match d {
+            DirArg::Grid48 => DirectionSet::Grid48,
+            DirArg::Horizontal => DirectionSet::Horizontal,
+            DirArg::Median => DirectionSet::Median,
+            DirArg::All => DirectionSet::All,
+        }
+    }
+}
+
+/// `meta.json` of a Binaural Set.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Meta {
+    pub format: String,
+    /// Everything that determines the files: a resumed run must match it.
+    pub settings: Settings,
+    /// Files per split on disk (0 for splits of an on-the-fly set).
+    pub counts: SplitCounts,
+    pub total_files: usize,
+    /// Audio written (false: an on-the-fly set, `--preset paper` without --materialize).
+    pub materialized: bool,
+    pub complete: bool,
+    /// SNR achieved, over all files (dB): min, mean, max; null when clean.
+    pub snr_achieved_db: Option<(f64, f64, f64)>,
+    /// HRTF directions used per split.
+    pub directions_per_split: Vec<(String, usize)>,
+    pub snr_definition: String,
+    pub build: String,
+}
+
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Settings {
+    pub config: SynthConfig,
+    pub hrtf_file: String,
+    pub hrtf_name: String,
+    pub hrtf_fnv1a64: String,
+    pub corpus_manifest_sha256: String,
+    pub corpus_index_fnv1a64: String,
+}
+
+const SNR_DEFINITION: &str = "10·log10(P_events / P_background), P = mean square over both channels of the samples in the 100-ms frames where at least one event is active";
+
+/// Reads clips from the corpus folder.
+struct FileClips {
+    dir: PathBuf,
+}
+
+impl ClipSource for FileClips {
+    fn event(&self, clip: &EventClip) -> Result<Vec<f32>, SynthError> {
+        let path = self.dir.join(&clip.path);
+        let bad = |detail: String| SynthError::BadClip { id: clip.id.clone(), detail: format!("{}: {detail}", path.display()) };
+        let bytes = std::fs::read(&path).map_err(|e| bad(format!("cannot read it ({e}); rebuild the corpus")))?;
+        let d = audio::decode_all(&bytes).map_err(|e| bad(e.to_string()))?;
+        if d.channels.len() != 1 || d.sample_rate != biseld::SAMPLE_RATE {
+            return Err(bad(format!(
+                "{} channels at {} Hz; event clips must be mono at 32000 Hz: rebuild the corpus",
+                d.channels.len(),
+                d.sample_rate
+            )));
+        }
+        Ok(d.channels.into_iter().next().unwrap_or_default())
+    }
+
+    fn background(&self, bg: &Background) -> Result<Stereo, SynthError> {
+        let path = self.dir.join(&bg.path);
+        let bad = |detail: String| SynthError::BadBackground { id: bg.id.clone(), detail: format!("{}: {detail}", path.display()) };
+        let bytes = std::fs::read(&path).map_err(|e| bad(format!("cannot read it ({e}); rebuild the corpus")))?;
+        let st = audio::decode(&bytes, audio::ChannelPick::Stereo).map_err(|e| bad(e.to_string()))?;
+        if st.sample_rate != biseld::SAMPLE_RATE {
+            return Err(bad(format!("{} Hz; backgrounds must be 32000 Hz: rebuild the corpus", st.sample_rate)));
+        }
+        Ok(st)
+    }
+}
+
+fn parse_snr(s: &str) -> anyhow::Result<Option<f32>> {
+    if s.eq_ignore_ascii_case("clean") || s.eq_ignore_ascii_case("none") {
+        return Ok(None);
+    }
+    let v: f32 = s.trim_end_matches("dB").trim().parse().with_context(|| format!("--snr {s}: give a number of dB (e.g. 20) or `clean`"))?;
+    Ok(Some(v))
+}
+
+pub fn load_corpus(dir: &Path) -> anyhow::Result<(CorpusIndex, Vec<u8>)> {
+    let path = dir.join("corpus.json");
+    let bytes = std::fs::read(&path)
+        .with_context(|| format!("cannot read {} (build the corpus first: `biseld corpus build --out {}`)", path.display(), dir.display()))?;
+    let index: CorpusIndex = serde_json::from_slice(&bytes)
+        .with_context(|| format!("{} is not a valid corpus index: rebuild the corpus", path.display()))?;
+    if index.version != CorpusIndex::VERSION {
+        bail!("{} has index version {}, this build reads {}: rebuild the corpus", path.display(), index.version, CorpusIndex::VERSION);
+    }
+    Ok((index, bytes))
+}
+
+pub fn run(a: Args) -> anyhow::Result<()> {
+    let t0 = Instant::now();
+    let (corpus, corpus_bytes) = load_corpus(&a.corpus)?;
+    let hrtf_bytes = std::fs::read(&a.hrtf).with_context(|| {
+        format!("cannot read the HRTF file {} (the default set is public/hrtf/mit_kemar.hrir)", a.hrtf.display())
+    })?;
+    let hrtf = biseld::hrtf::format::from_bytes(&hrtf_bytes).with_context(|| format!("cannot use {} as an HRIR set", a.hrtf.display()))?;
+    let snr_db = parse_snr(&a.snr)?;
+    let paper = matches!(a.preset, Some(PresetArg::Paper));
+    let counts = if paper { SplitCounts::paper(snr_db.is_some()) } else { SplitCounts::from_train(a.files) };
+    let cfg = SynthConfig { seed: a.seed, snr_db, directions: a.directions.into(), gain_db: a.gain_db, counts, ..SynthConfig::default() };
+    let planner = synth::Planner::new(&corpus, &hrtf, &cfg).context("cannot plan the Binaural Set")?;
+    let settings = Settings {
+        config: cfg.clone(),
+        hrtf_file: a.hrtf.file_name().map(|n| n.to_string_lossy().into_owned()).unwrap_or_default(),
+        hrtf_name: hrtf.info().name.clone(),
+        hrtf_fnv1a64: format!("{:016x}", fnv1a64(&hrtf_bytes)),
+        corpus_manifest_sha256: corpus.manifest_sha256.clone(),
+        corpus_index_fnv1a64: format!("{:016x}", fnv1a64(&corpus_bytes)),
+    };
+    let materialize = !paper || a.materialize;
+    let directions_per_split: Vec<(String, usize)> =
+        SynthSplit::ALL.iter().map(|s| (s.name().to_string(), planner.directions(*s).len())).collect();
+    let mut meta = Meta {
+        format: "biseld-binaural-set/1".into(),
+        settings: settings.clone(),
+        counts,
+        total_files: counts.total(),
+        materialized: materialize,
+        complete: false,
+        snr_achieved_db: None,
+        directions_per_split,
+        snr_definition: SNR_DEFINITION.into(),
+        build: concat!("biseld ", env!("CARGO_PKG_VERSION")).into(),
+    };
+    let meta_path = a.out.join("meta.json");
+    if meta_path.exists() && !a.restart {
+        let old: Meta = serde_json::from_slice(&std::fs::read(&meta_path)?)
+            .with_context(|| format!("{} is unreadable: use --restart or another --out", meta_path.display()))?;
+        if old.settings != settings {
+            bail!(
+                "{} holds a Binaural Set made with other settings (seed, SNR, directions, counts, HRTF or corpus differ): use --restart to replace it, or another --out",
+                a.out.display()
+            );
+        }
+        if old.complete {
+            eprintln!("{} is already complete ({} files); nothing to do", a.out.display(), old.total_files);
+            return Ok(());
+        }
+        eprintln!("resuming the unfinished set in {}", a.out.display());
+    }
+    for s in SynthSplit::ALL {
+        let dir = a.out.join(s.name());
+        if a.restart && dir.exists() {
+            std::fs::remove_dir_all(&dir).with_context(|| format!("cannot remove {}", dir.display()))?;
+        }
+        if materialize {
+            std::fs::create_dir_all(&dir).with_context(|| format!("cannot create {}", dir.display()))?;
+            // Leftovers of an interrupted write are never complete files: remove them.
+            for e in std::fs::read_dir(&dir)?.flatten() {
+                if e.path().extension().is_some_and(|x| x == "partial") {
+                    let _ = std::fs::remove_file(e.path());
+                }
+            }
+        }
+    }
+    write_atomic(&meta_path, &pretty(&meta)?)?;
+    if !materialize {
+        eprintln!(
+            "wrote {} (on-the-fly set, {} files per epoch; no audio): a trainer renders each file with biseld::synth::{{Planner::plan, render_file}} from (corpus, seed). Add --materialize to write the audio.",
+            meta_path.display(),
+            counts.total()
+        );
+        meta.complete = true;
+        write_atomic(&meta_path, &pretty(&meta)?)?;
+        return Ok(());
+    }
+    let source = FileClips { dir: a.corpus.clone() };
+    let mut conv = Convolver::new(hrtf.filter_len());
+    let total = counts.total();
+    let (mut done, mut skipped) = (0usize, 0usize);
+    let mut snrs: Vec<f64> = Vec::new();
+    let t_files = Instant::now();
+    for s in SynthSplit::ALL {
+        let dir = a.out.join(s.name());
+        for i in 0..counts.get(s) {
+            let stem = format!("{}_{:05}", s.name().replace('-', "_"), i);
+            let wav = dir.join(format!("{stem}.wav"));
+            let csv = dir.join(format!("{stem}.csv"));
+            done += 1;
+            // The CSV is written after the WAV (both via a temporary name): both present = complete.
+            if wav.exists() && csv.exists() {
+                skipped += 1;
+                continue;
+            }
+            let plan = planner.plan(s, i as u64);
+            let (audio, labels, stats) =
+                synth::render_file(&corpus, &hrtf, &plan, &source, &mut conv).with_context(|| format!("cannot synthesize {stem}"))?;
+            if let Some(v) = stats.snr_db {
+                snrs.push(v);
+            }
+            write_atomic(&wav, &audio::encode_wav_f32(&audio))?;
+            write_atomic(&csv, biseld::labels::write(&labels).as_bytes())?;
+            let made = done - skipped;
+            let el = t_files.elapsed().as_secs_f64();
+            let rate = made as f64 / el.max(1e-9);
+            let eta = (total - done) as f64 / rate.max(1e-9);
+            eprint!("\r[{:<12}] {done:>5}/{total} files ({:.1} files/s, ETA {:>4.0} s)   ", s.name(), rate, eta);
+        }
+    }
+    eprintln!();
+    // Only when every file was made by this run (a resumed run did not measure the rest).
+    if !snrs.is_empty() && skipped == 0 {
+        let min = snrs.iter().copied().fold(f64::INFINITY, f64::min);
+        let max = snrs.iter().copied().fold(f64::NEG_INFINITY, f64::max);
+        let mean = snrs.iter().sum::<f64>() / snrs.len() as f64;
+        meta.snr_achieved_db = Some((round3(min), round3(mean), round3(max)));
+    }
+    meta.complete = true;
+    write_atomic(&meta_path, &pretty(&meta)?)?;
+    eprintln!(
+        "wrote {} files ({} already there) to {} in {:.1} s",
+        total - skipped,
+        skipped,
+        a.out.display(),
+        t0.elapsed().as_secs_f64()
+    );
+    Ok(())
+}
+
+fn round3(v: f64) -> f64 {
+    (v * 1000.0).round() / 1000.0
+}
+
+fn pretty(m: &Meta) -> anyhow::Result<Vec<u8>> {
+    let mut v = serde_json::to_vec_pretty(m)?;
+    v.push(b'\n');
+    Ok(v)
 }

@@ -1,0 +1,264 @@
+//! Long-recording chunking (SPEC §2), shared by the CLI (`infer`, `eval`) and the browser.
+//!
+//! The network sees windows of [`ChunkConfig::window`] feature frames (250 = 5 s) and
+//! returns `window / ratio` output frames (50). The feature sequence is zero-padded at the
+//! end to a multiple of `ratio` (5) frames, and the last window is zero-padded to full
+//! length; windows start every `hop` frames (250 by default: no overlap). With a smaller hop,
+//! outputs of overlapping windows are averaged frame by frame.
+//!
+//! The model itself is a closure, so this module knows nothing of burn: it receives a batch
+//! of windows as `[n, 8, window, 64]` (C order) and returns `[n, window / ratio, 36]`.
+
+use serde::{Deserialize, Serialize};
+use thiserror::Error;
+
+use crate::accdoa::N_OUTPUTS;
+use crate::btff::{N_BANDS, N_CHANNELS};
+
+/// How a long feature sequence is cut into model windows.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+pub struct ChunkConfig {
+    /// Feature frames per window (250).
+    pub window: usize,
+    /// Feature frames between window starts (250; smaller values overlap and average).
+    pub hop: usize,
+    /// Feature frames per output frame (5).
+    pub ratio: usize,
+    /// Windows per model call.
+    pub batch: usize,
+}
+
+impl Default for ChunkConfig {
+    fn default() -> Self {
+        Self { window: 250, hop: 250, ratio: 5, batch: 8 }
+    }
+}
+
+/// A chunking request that cannot work, or a model call that failed.
+#[derive(Debug, Error, Clone, PartialEq)]
+pub enum ChunkError {
+    #[error("invalid chunking: {0}")]
+    Config(String),
+    #[error("the feature buffer holds {got} values, not 8 × {frames} × 64 = {want}: pass the [8, T, 64] BTFF of the recording")]
+    FeatureShape { got: usize, frames: usize, want: usize },
+    #[error("the model returned {got} values for {windows} windows instead of {want} ({windows} × {per} frames × 36)")]
+    OutputShape { got: usize, windows: usize, want: usize, per: usize },
+    #[error("the model failed on a batch of windows: {0}")]
+    Model(String),
+}
+
+impl ChunkConfig {
+    pub fn with_hop(mut self, hop: usize) -> Self {
+        self.hop = hop;
+        self
+    }
+
+    /// Checks that the window is a positive multiple of the ratio and the hop a multiple of
+    /// the ratio within (0, window].
+    pub fn validate(&self) -> Result<(), ChunkError> {
+        let bad = |m: String| Err(ChunkError::Config(m));
+        if self.ratio == 0 || self.window == 0 || self.window % self.ratio != 0 {
+            return bad(format!("window {} must be a positive multiple of the pooling ratio {}", self.window, self.ratio));
+        }
+        if self.hop == 0 || self.hop > self.window || self.hop % self.ratio != 0 {
+            return bad(format!(
+                "hop {} must be a multiple of {} between {} and the window length {}",
+                self.hop, self.ratio, self.ratio, self.window
+            ));
+        }
+        if self.batch == 0 {
+            return bad("batch must be at least 1".into());
+        }
+        Ok(())
+    }
+
+    /// Output frames of a recording with `frames` feature frames: `ceil(frames / ratio)`.
+    pub fn output_frames(&self, frames: usize) -> usize {
+        frames.div_ceil(self.ratio.max(1))
+    }
+
+    /// Start frames of the windows covering `frames` feature frames (at least one window).
+    pub fn window_starts(&self, frames: usize) -> Vec<usize> {
+        let padded = self.output_frames(frames) * self.ratio;
+        let mut starts = vec![0];
+        while starts[starts.len() - 1] + self.window < padded {
+            let next = starts[starts.len() - 1] + self.hop;
+            starts.push(next);
+        }
+        starts
+    }
+}
+
+/// Copies feature frames `start .. start + window` of `[8, T, 64]` into `dst`
+/// (`[8, window, 64]`), zero beyond the end.
+pub fn window_into(features: &[f32], frames: usize, start: usize, window: usize, dst: &mut [f32]) {
+    dst.fill(0.0);
+    let take = frames.saturating_sub(start).min(window);
+    for c in 0..N_CHANNELS {
+        let src = &features[(c * frames + start) * N_BANDS..(c * frames + start + take) * N_BANDS];
+        dst[c * window * N_BANDS..(c * window + take) * N_BANDS].copy_from_slice(src);
+    }
+}
+
+/// Runs `model` over a whole `[8, frames, 64]` feature buffer (already standardized) and
+/// returns `ceil(frames / ratio) × 36` outputs, row-major. `model(batch, n)` gets `n`
+/// windows as `[n, 8, window, 64]` and must return `[n, window / ratio, 36]`.
+pub fn run_chunked<F>(features: &[f32], frames: usize, config: &ChunkConfig, mut model: F) -> Result<Vec<f32>, ChunkError>
+where
+    F: FnMut(&[f32], usize) -> Result<Vec<f32>, String>,
+{
+    config.validate()?;
+    let want = N_CHANNELS * frames * N_BANDS;
+    if features.len() != want {
+        return Err(ChunkError::FeatureShape { got: features.len(), frames, want });
+    }
+    let n_out = config.output_frames(frames);
+    let per = config.window / config.ratio;
+    let starts = config.window_starts(frames);
+    let mut sum = vec![0.0f32; n_out * N_OUTPUTS];
+    let mut count = vec![0u32; n_out];
+    let win_len = N_CHANNELS * config.window * N_BANDS;
+    for group in starts.chunks(config.batch) {
+        let mut batch = vec![0.0f32; group.len() * win_len];
+        for (i, &s) in group.iter().enumerate() {
+            window_into(features, frames, s, config.window, &mut batch[i * win_len..(i + 1) * win_len]);
+        }
+        let out = model(&batch, group.len()).map_err(ChunkError::Model)?;
+        let want = group.len() * per * N_OUTPUTS;
+        if out.len() != want {
+            return Err(ChunkError::OutputShape { got: out.len(), windows: group.len(), want, per });
+        }
+        for (i, &s) in group.iter().enumerate() {
+            let first = s / config.ratio;
+            for t in 0..per {
+                let j = first + t;
+                if j >= n_out {
+                    break;
+                }
+                let src = &out[(i * per + t) * N_OUTPUTS..(i * per + t + 1) * N_OUTPUTS];
+                for (d, v) in sum[j * N_OUTPUTS..(j + 1) * N_OUTPUTS].iter_mut().zip(src) {
+                    *d += *v;
+                }
+                count[j] += 1;
+            }
+        }
+    }
+    for (j, &n) in count.iter().enumerate() {
+        if n > 1 {
+            for v in &mut sum[j * N_OUTPUTS..(j + 1) * N_OUTPUTS] {
+                *v /= n as f32;
+            }
+        }
+    }
+    Ok(sum)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// A fake "model": output frame t of a window = mean of the window's ITD channel band 0
+    /// over feature frames 5t..5t+4, repeated over the 36 outputs. Features carry their frame
+    /// index, so the output tells which frames were seen.
+    fn fake_model(cfg: ChunkConfig) -> impl FnMut(&[f32], usize) -> Result<Vec<f32>, String> {
+        move |batch: &[f32], n: usize| {
+            let w = cfg.window;
+            let per = w / cfg.ratio;
+            let mut out = Vec::with_capacity(n * per * 36);
+            for i in 0..n {
+                let win = &batch[i * 8 * w * 64..(i + 1) * 8 * w * 64];
+                for t in 0..per {
+                    let m: f32 = (0..cfg.ratio).map(|k| win[(4 * w + t * cfg.ratio + k) * 64]).sum::<f32>() / cfg.ratio as f32;
+                    out.extend(std::iter::repeat(m).take(36));
+                }
+            }
+            Ok(out)
+        }
+    }
+
+    fn features(frames: usize) -> Vec<f32> {
+        let mut f = vec![0.0; 8 * frames * 64];
+        for c in 0..8 {
+            for t in 0..frames {
+                for b in 0..64 {
+                    f[(c * frames + t) * 64 + b] = (t + 1) as f32;
+                }
+            }
+        }
+        f
+    }
+
+    #[test]
+    fn windows_cover_and_pad() {
+        let cfg = ChunkConfig::default();
+        assert_eq!(cfg.window_starts(1), vec![0]);
+        assert_eq!(cfg.window_starts(250), vec![0]);
+        assert_eq!(cfg.window_starts(251), vec![0, 250]);
+        assert_eq!(cfg.window_starts(3000), (0..12).map(|i| i * 250).collect::<Vec<_>>());
+        assert_eq!(cfg.output_frames(3000), 600);
+        assert_eq!(cfg.output_frames(3001), 601);
+        let o = ChunkConfig::default().with_hop(125);
+        assert_eq!(o.window_starts(500), vec![0, 125, 250]);
+    }
+
+    #[test]
+    fn outputs_line_up_with_frames() {
+        // 503 frames: padded to 505 → 101 output frames, three windows (0, 250, 500).
+        let cfg = ChunkConfig { batch: 2, ..Default::default() };
+        let frames = 503;
+        let out = run_chunked(&features(frames), frames, &cfg, fake_model(cfg)).unwrap();
+        assert_eq!(out.len(), 101 * 36);
+        for j in 0..100 {
+            let want = (5 * j + 3) as f32; // mean of (5j+1 ..= 5j+5)
+            assert!((out[j * 36] - want).abs() < 1e-4, "frame {j}: {}", out[j * 36]);
+        }
+        // Last output frame: feature frames 500..502 hold 501..503, 503–504 are zero padding.
+        assert!((out[100 * 36] - (501.0 + 502.0 + 503.0) / 5.0).abs() < 1e-4);
+    }
+
+    #[test]
+    fn overlap_averages_to_the_same_for_a_local_model() {
+        // The fake model is frame-local, so overlapped averaging must give the same values.
+        let frames = 777;
+        let plain = ChunkConfig::default();
+        let over = ChunkConfig::default().with_hop(50);
+        let a = run_chunked(&features(frames), frames, &plain, fake_model(plain)).unwrap();
+        let b = run_chunked(&features(frames), frames, &over, fake_model(over)).unwrap();
+        assert_eq!(a.len(), b.len());
+        for (x, y) in a.iter().zip(&b) {
+            assert!((x - y).abs() < 1e-3, "{x} vs {y}");
+        }
+        // And a model that returns the window index shows the averaging itself.
+        let mut call = 0.0f32;
+        let counting = |_: &[f32], n: usize| {
+            let mut v = Vec::new();
+            for _ in 0..n {
+                v.extend(std::iter::repeat(call).take(50 * 36));
+                call += 1.0;
+            }
+            Ok(v)
+        };
+        let cfg = ChunkConfig { hop: 125, batch: 1, ..Default::default() };
+        let out = run_chunked(&features(500), 500, &cfg, counting).unwrap();
+        // Windows 0 (frames 0–49), 1 (25–74), 2 (50–99): output 30 is the mean of 0 and 1.
+        assert_eq!(out[10 * 36], 0.0);
+        assert_eq!(out[30 * 36], 0.5);
+        assert_eq!(out[60 * 36], 1.5);
+        assert_eq!(out[90 * 36], 2.0);
+    }
+
+    #[test]
+    fn bad_inputs_are_errors() {
+        let cfg = ChunkConfig::default();
+        assert!(matches!(run_chunked(&[0.0; 10], 3, &cfg, fake_model(cfg)), Err(ChunkError::FeatureShape { .. })));
+        for bad in [ChunkConfig { hop: 0, ..cfg }, ChunkConfig { hop: 7, ..cfg }, ChunkConfig { hop: 255, ..cfg }, ChunkConfig { window: 252, ..cfg }] {
+            assert!(matches!(bad.validate(), Err(ChunkError::Config(_))), "{bad:?}");
+        }
+        let short = |_: &[f32], _: usize| Ok(vec![0.0; 3]);
+        assert!(matches!(run_chunked(&features(10), 10, &cfg, short), Err(ChunkError::OutputShape { .. })));
+        let failing = |_: &[f32], _: usize| Err("boom".to_string());
+        assert_eq!(run_chunked(&features(10), 10, &cfg, failing), Err(ChunkError::Model("boom".into())));
+        // Zero frames: no output, but no panic either.
+        assert_eq!(run_chunked(&[], 0, &cfg, fake_model(cfg)).unwrap().len(), 0);
+    }
+}

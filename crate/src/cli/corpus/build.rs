@@ -1,0 +1,621 @@
+//! `biseld corpus build`: the pipeline. Pure steps come from `biseld::corpus`; this file
+//! orders them, runs the external programs and writes the files.
+//!
+//! Crash safety: every file is written under a temporary name and renamed; `corpus.json`
+//! is removed at the start and written last, so an interrupted build never looks complete.
+//! A rerun reuses the package cache and rewrites everything else (the build is deterministic,
+//! so unchanged inputs give identical files); files of an earlier build that the new index
+//! does not list are deleted.
+
+use std::collections::{BTreeMap, BTreeSet, HashMap};
+use std::fmt::Write as _;
+use std::path::{Path, PathBuf};
+use std::time::Instant;
+
+use anyhow::{bail, Context as _};
+use biseld::audio::{self, Decoded, Stereo};
+use biseld::corpus::attribution;
+use biseld::corpus::manifest::{sha256_hex, Role};
+use biseld::corpus::rng::{hash_str, mix64, Rng};
+use biseld::corpus::synth_sounds::{self, SynthKind};
+use biseld::corpus::{signal, split, Background, CorpusIndex, EventClip, Split, BACKGROUND_SECONDS, EVENT_SAMPLES};
+use biseld::{CLASS_NAMES, SAMPLE_RATE};
+
+use super::{debs, tts, BuildArgs};
+use crate::cli::io::write_atomic;
+
+/// Variants rendered per synthesis setting (one family).
+const VARIANTS_PER_SETTING: usize = 3;
+/// Most 5-s windows taken from one long real recording (one family).
+const MAX_WINDOWS: usize = 3;
+/// Level of backgrounds, dBFS RMS (the synthesizer scales them to the SNR it is asked for).
+const BACKGROUND_DBFS: f32 = -30.0;
+
+/// Where a sample came from.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, PartialOrd, Ord)]
+enum Origin {
+    Recorded,
+    Tts,
+    Procedural,
+}
+
+/// An event sample before its split is known.
+#[derive(Debug)]
+struct Sample {
+    id: String,
+    class: usize,
+    family: String,
+    origin: Origin,
+    source: String,
+    licence: String,
+    rate_orig: u32,
+    audio: Vec<f32>,
+    active: Vec<bool>,
+    bw99: f32,
+    edge: f32,
+}
+
+fn slug(s: &str) -> String {
+    let mut out = String::new();
+    for ch in s.chars() {
+        if ch.is_ascii_alphanumeric() {
+            out.push(ch.to_ascii_lowercase());
+        } else if !out.ends_with('-') {
+            out.push('-');
+        }
+    }
+    out.trim_matches('-').to_string()
+}
+
+/// Mono, 32 kHz, with its own leading/trailing silence removed.
+fn to_mono_32k(d: &Decoded, what: &str) -> anyhow::Result<Vec<f32>> {
+    let mono = signal::downmix(&d.channels);
+    if mono.is_empty() {
+        bail!("{what} decodes to no samples: the manifest entry is wrong; regenerate the manifest");
+    }
+    let st = Stereo { left: mono.clone(), right: mono, sample_rate: d.sample_rate };
+    let r = resample_32k(st).with_context(|| format!("cannot resample {what}"))?;
+    Ok(signal::trim_silence(&r.left).to_vec())
+}
+
+/// `audio::resample` to 32 kHz. Works around a failure of the streaming resampler's
+/// flush when the input length is a multiple of its 1024-sample chunk ("Insufficient
+/// buffer size 0"): such inputs get one zero sample appended, and the output is cut back
+/// to ceil(len · 32000 / rate) samples.
+fn resample_32k(mut st: Stereo) -> anyhow::Result<Stereo> {
+    let len = st.len();
+    let want = (len as u64 * u64::from(SAMPLE_RATE)).div_ceil(u64::from(st.sample_rate)) as usize;
+    if st.sample_rate != SAMPLE_RATE && len % 1024 == 0 {
+        st.left.push(0.0);
+        st.right.push(0.0);
+    }
+    let mut r = audio::resample(&st, SAMPLE_RATE)?;
+    r.left.truncate(want);
+    r.right.truncate(want);
+    Ok(r)
+}
+
+fn finish_sample(mut audio: Vec<f32>, id: String, class: usize, family: String, origin: Origin, source: String, licence: String, rate_orig: u32) -> Option<Sample> {
+    signal::normalize_level(&mut audio);
+    let active = signal::activity(&audio);
+    if !active.iter().any(|&a| a) {
+        eprintln!("  skipping {id}: no active frame (silent)");
+        return None;
+    }
+    let bw99 = signal::bandwidth_99(&audio, SAMPLE_RATE);
+    let edge = signal::upper_edge_hz(&audio, SAMPLE_RATE, 60.0);
+    Some(Sample { id, class, family, origin, source, licence, rate_orig, audio, active, bw99, edge })
+}
+
+fn join_licences<'a>(it: impl IntoIterator<Item = &'a str>) -> String {
+    let set: BTreeSet<&str> = it.into_iter().collect();
+    set.into_iter().collect::<Vec<_>>().join(" AND ")
+}
+
+pub fn run(a: BuildArgs) -> anyhow::Result<()> {
+    let t0 = Instant::now();
+    let (manifest, text) = super::load_manifest(a.manifest.as_ref())?;
+    let manifest_sha = sha256_hex(text.as_bytes());
+    let out = a.out.clone();
+    std::fs::create_dir_all(&out).with_context(|| format!("cannot create the output folder {}", out.display()))?;
+    let index_path = out.join("corpus.json");
+    if index_path.exists() {
+        std::fs::remove_file(&index_path).with_context(|| format!("cannot remove the old {}", index_path.display()))?;
+    }
+    let cache = a.cache.clone().unwrap_or_else(|| out.join(".cache"));
+    let work = out.join(".work.partial");
+    if work.exists() {
+        std::fs::remove_dir_all(&work).with_context(|| format!("cannot clean {}", work.display()))?;
+    }
+    std::fs::create_dir_all(&work).with_context(|| format!("cannot create {}", work.display()))?;
+    eprintln!("corpus build → {} (manifest {} files, sha256 {}…, seed {})", out.display(), manifest.files.len(), &manifest_sha[..12], a.seed);
+
+    // Tools.
+    let mut updated = false;
+    for tool in ["apt-get", "dpkg-deb"] {
+        if !debs::have(tool) {
+            bail!("`{tool}` is not available: the corpus is built from Debian packages and needs apt-get and dpkg-deb (a Debian or Ubuntu system)");
+        }
+    }
+    if !debs::have("espeak-ng") || !debs::have("flite") {
+        if a.no_install {
+            bail!("espeak-ng and flite are needed for the speech clips: install them (apt-get install espeak-ng flite) or drop --no-install");
+        }
+        eprintln!("[tools] installing espeak-ng and flite with apt-get …");
+        debs::apt_install(&["espeak-ng", "flite"], &mut updated)?;
+    }
+    let espeak_v = debs::package_version("espeak-ng").unwrap_or_else(|| "unknown".into());
+    let flite_v = debs::package_version("flite").unwrap_or_else(|| "unknown".into());
+    eprintln!("[tools] espeak-ng {espeak_v}, flite {flite_v}");
+
+    // 1. Packages.
+    let t_dl = Instant::now();
+    let pkgs = manifest.packages();
+    let mut deb_paths = BTreeMap::new();
+    let mut deb_bytes = 0u64;
+    let mut downloaded_now = 0u64;
+    for (i, (pkg, ver)) in pkgs.iter().enumerate() {
+        let (path, fresh) = debs::ensure_deb(&cache, pkg, ver, &mut updated)?;
+        let size = std::fs::metadata(&path).map(|m| m.len()).unwrap_or(0);
+        deb_bytes += size;
+        if fresh {
+            downloaded_now += size;
+        }
+        eprintln!("[package {}/{}] {pkg} {ver}: {:.1} MB {}", i + 1, pkgs.len(), size as f64 / 1e6, if fresh { "downloaded" } else { "cached" });
+        deb_paths.insert(pkg.to_string(), path);
+    }
+    let dl_s = t_dl.elapsed().as_secs_f64();
+
+    // 2. Extract, verify, decode.
+    let t_ex = Instant::now();
+    let mut decoded: HashMap<usize, Decoded> = HashMap::new();
+    for (i, (pkg, path)) in deb_paths.iter().enumerate() {
+        let files = debs::read_package_files(&manifest, pkg, path, &work)?;
+        let n = files.len();
+        for (idx, bytes) in files {
+            let f = &manifest.files[idx];
+            let d = audio::decode_all(&bytes).with_context(|| format!("cannot decode {pkg}:{} (sha256 verified)", f.path))?;
+            decoded.insert(idx, d);
+        }
+        eprintln!("[verify {}/{}] {pkg}: {n} files, sha256 ok", i + 1, deb_paths.len());
+    }
+    let ex_s = t_ex.elapsed().as_secs_f64();
+
+    // 3. Real events.
+    let t_ev = Instant::now();
+    let mut samples: Vec<Sample> = Vec::new();
+    let mut per_family: HashMap<String, usize> = HashMap::new();
+    for unit in manifest.event_units() {
+        let f0 = &manifest.files[unit[0]];
+        let class = f0.class.unwrap_or(0);
+        let mut parts = Vec::new();
+        let mut rate_orig = u32::MAX;
+        for &i in &unit {
+            let f = &manifest.files[i];
+            let d = &decoded[&i];
+            rate_orig = rate_orig.min(d.sample_rate);
+            parts.push(to_mono_32k(d, &format!("{}:{}", f.package, f.path))?);
+        }
+        let x = signal::concat_with_gaps(&parts, SAMPLE_RATE as usize / 4);
+        let k = per_family.entry(f0.family.clone()).or_insert(0);
+        let starts = signal::loud_windows(&x, EVENT_SAMPLES, MAX_WINDOWS);
+        let paths: Vec<&str> = unit.iter().map(|&i| manifest.files[i].path.as_str()).collect();
+        let licence = join_licences(unit.iter().map(|&i| manifest.files[i].licence.as_str()));
+        for &s in &starts {
+            let id = format!("{}-{}", slug(&f0.family), *k);
+            *k += 1;
+            let mut rng = Rng::new(hash_str(&format!("{}/{id}", a.seed)));
+            let clip = signal::fit_to_length(&x, EVENT_SAMPLES, s, rng.f64());
+            let window = if x.len() > EVENT_SAMPLES { format!(" @{:.2}s", s as f64 / f64::from(SAMPLE_RATE)) } else { String::new() };
+            let source = format!("deb:{}={}:{}{window}", f0.package, f0.version, paths.join(" + "));
+            if let Some(smp) = finish_sample(clip, id, class, f0.family.clone(), Origin::Recorded, source, licence.clone(), rate_orig) {
+                samples.push(smp);
+            }
+        }
+    }
+    let n_real = samples.len();
+    eprintln!("[events] {n_real} recorded samples from {} manifest units", manifest.event_units().len());
+
+    // 4. Speech synthesis.
+    let voices = tts::voices();
+    let n_utt: usize = voices.iter().map(|v| v.clips).sum();
+    let mut done = 0;
+    for v in &voices {
+        for k in 0..v.clips {
+            let utt = tts::render(v, k, a.seed, &work)?;
+            let d = audio::decode_all(&utt.wav).with_context(|| format!("cannot decode the output of {}", utt.recipe))?;
+            let x = to_mono_32k(&d, &utt.recipe)?;
+            let start = signal::loud_windows(&x, EVENT_SAMPLES, 1)[0];
+            let id = format!("{}-{k}", slug(&v.family()));
+            let mut rng = Rng::new(hash_str(&format!("{}/{id}", a.seed)));
+            let clip = signal::fit_to_length(&x, EVENT_SAMPLES, start, rng.f64());
+            let (ver, lic) = if v.program == "espeak-ng" { (&espeak_v, "GPL-3.0-or-later") } else { (&flite_v, "LicenseRef-CMU-Flite") };
+            let source = format!("tts:{} {ver}: {}", v.program, utt.recipe);
+            if let Some(s) = finish_sample(clip, id, v.class, v.family(), Origin::Tts, source, lic.into(), d.sample_rate) {
+                samples.push(s);
+            }
+            done += 1;
+        }
+        eprint!("\r[speech] {done}/{n_utt} utterances");
+    }
+    eprintln!();
+
+    // 5. Procedural top-up.
+    let mut have = [0usize; 12];
+    for s in &samples {
+        have[s.class] += 1;
+    }
+    let mut tasks: Vec<(SynthKind, usize, usize)> = Vec::new();
+    for kind in SynthKind::ALL {
+        let need = a.per_class.saturating_sub(have[kind.class()]);
+        let settings = need.div_ceil(VARIANTS_PER_SETTING);
+        for s in 0..settings {
+            for v in 0..VARIANTS_PER_SETTING {
+                tasks.push((kind, s, v));
+            }
+        }
+    }
+    let seed = a.seed;
+    let total_tasks = tasks.len();
+    let progress = std::sync::atomic::AtomicUsize::new(0);
+    let threads = std::thread::available_parallelism().map(|n| n.get()).unwrap_or(1).clamp(1, 8);
+    let chunk = total_tasks.div_ceil(threads).max(1);
+    let synth: Vec<Option<Sample>> = std::thread::scope(|sc| {
+        let handles: Vec<_> = tasks
+            .chunks(chunk)
+            .map(|part| {
+                let progress = &progress;
+                sc.spawn(move || {
+                    part.iter()
+                        .map(|&(kind, s, v)| {
+                            let setting = mix64(seed ^ hash_str(kind.name())).wrapping_add(s as u64);
+                            let x = kind.render(setting, v as u64);
+                            let family = format!("synth-{}-s{s:02}", kind.name().replace('_', "-"));
+                            let id = format!("{family}-v{v}");
+                            let source = format!("synth:{} setting {s} variant {v} (seed {seed})", kind.name());
+                            let n = progress.fetch_add(1, std::sync::atomic::Ordering::Relaxed) + 1;
+                            if n % 25 == 0 || n == total_tasks {
+                                eprint!("\r[synthesis] {n}/{total_tasks} clips");
+                            }
+                            finish_sample(x, id, kind.class(), family, Origin::Procedural, source, "CC0-1.0".into(), SAMPLE_RATE)
+                        })
+                        .collect::<Vec<_>>()
+                })
+            })
+            .collect();
+        handles.into_iter().flat_map(|h| h.join().unwrap_or_default()).collect()
+    });
+    eprintln!();
+    samples.extend(synth.into_iter().flatten());
+    let ev_s = t_ev.elapsed().as_secs_f64();
+
+    // 6. Splits, per class; real and generated families separately.
+    let mut split_of: HashMap<String, Split> = HashMap::new();
+    let mut split_notes: Vec<String> = Vec::new();
+    for class in 0..CLASS_NAMES.len() {
+        for real in [true, false] {
+            let mut fams: BTreeMap<String, usize> = BTreeMap::new();
+            for s in samples.iter().filter(|s| s.class == class && (s.origin == Origin::Recorded) == real) {
+                *fams.entry(s.family.clone()).or_insert(0) += 1;
+            }
+            let list: Vec<(String, usize)> = fams.into_iter().collect();
+            let assign = split::assign(&list, a.seed ^ if real { 0 } else { 0xA5A5 } ^ class as u64);
+            let c = split::counts(&list, &assign);
+            if real && c.iter().sum::<usize>() < 20 {
+                split_notes.push(format!(
+                    "{}: {} recorded samples from {} source families → train {}, valid {}, test {} (rule for small sets: see docs/DATA.md)",
+                    CLASS_NAMES[class],
+                    c.iter().sum::<usize>(),
+                    list.len(),
+                    c[0],
+                    c[1],
+                    c[2]
+                ));
+            }
+            for (fam, sp) in assign {
+                if let Some(prev) = split_of.insert(fam.clone(), sp) {
+                    if prev != sp {
+                        bail!("family {fam} appears in two classes with different splits; make family names unique per class in the manifest");
+                    }
+                }
+            }
+        }
+        let rates: Vec<u32> = samples.iter().filter(|s| s.class == class).map(|s| s.rate_orig).collect();
+        if let Err((narrow, total)) = signal::check_band_mix(&rates) {
+            bail!(
+                "class {}: {narrow} of {total} samples come from band-limited sources (≤ 16 kHz sample rate); they must be a minority \
+                 (ILD/SC cues live in 5–16 kHz): add full-band sources for this class to the manifest",
+                CLASS_NAMES[class]
+            );
+        }
+    }
+
+    // 7. Backgrounds.
+    let t_bg = Instant::now();
+    let bg_len = BACKGROUND_SECONDS * SAMPLE_RATE as usize;
+    struct Bg {
+        id: String,
+        family: String,
+        synthetic: bool,
+        source: String,
+        licence: String,
+        left: Vec<f32>,
+        right: Vec<f32>,
+    }
+    let mut bgs: Vec<Bg> = Vec::new();
+    for (i, f) in manifest.files.iter().enumerate().filter(|(_, f)| f.role == Role::Background) {
+        let d = &decoded[&i];
+        let (l, r) = if d.channels.len() >= 2 {
+            (d.channels[0].clone(), d.channels[1].clone())
+        } else {
+            // Mono: decorrelate the ears by a circular shift of a third of the clip.
+            let x = d.channels[0].clone();
+            let mut y = x.clone();
+            y.rotate_left(x.len() / 3);
+            (x, y)
+        };
+        let st = resample_32k(Stereo { left: l, right: r, sample_rate: d.sample_rate }).with_context(|| format!("cannot resample {}", f.path))?;
+        let (mut l, mut r) = signal::loop_to_length(&st.left, &st.right, bg_len, SAMPLE_RATE as usize);
+        signal::normalize_stereo(&mut l, &mut r, BACKGROUND_DBFS);
+        let looped = if st.left.len() < bg_len { format!(", looped from {:.1} s", st.duration_s()) } else { String::new() };
+        bgs.push(Bg {
+            id: slug(&f.family),
+            family: f.family.clone(),
+            synthetic: false,
+            source: format!("deb:{}={}:{} ({} ch, {} Hz{looped})", f.package, f.version, f.path, d.channels.len(), d.sample_rate),
+            licence: f.licence.clone(),
+            left: l,
+            right: r,
+        });
+    }
+    let real_bg_fams: Vec<(String, usize)> = bgs.iter().map(|b| (b.family.clone(), 1)).collect();
+    let mut bg_split: HashMap<String, Split> = split::assign(&real_bg_fams, a.seed ^ 0xB6).into_iter().collect();
+    // Synthetic ambiences: traffic (procedural + the manifest's passing-vehicle recordings),
+    // babble (speech clips of the same split), street (both).
+    let mut synth_fams: Vec<(String, usize)> = Vec::new();
+    for k in 0..6 {
+        synth_fams.push((format!("synth-traffic-s{k}"), 1));
+        synth_fams.push((format!("synth-babble-s{k}"), 1));
+    }
+    for k in 0..4 {
+        synth_fams.push((format!("synth-street-s{k}"), 1));
+    }
+    let synth_assign = split::assign(&synth_fams, a.seed ^ 0xB7);
+    let ingredients: Vec<(Vec<f32>, &str, String)> = manifest
+        .files
+        .iter()
+        .enumerate()
+        .filter(|(_, f)| f.role == Role::Ingredient)
+        .map(|(i, f)| Ok((to_mono_32k(&decoded[&i], &f.path)?, f.licence.as_str(), format!("{}:{}", f.package, f.path))))
+        .collect::<anyhow::Result<_>>()?;
+    for (fam, _) in &synth_fams {
+        let sp = synth_assign[fam];
+        let s_seed = hash_str(&format!("{}/{fam}", a.seed));
+        let mut rng = Rng::new(s_seed);
+        let (mut l, mut r) = (vec![0.0f32; bg_len], vec![0.0f32; bg_len]);
+        let mut licences: BTreeSet<String> = BTreeSet::new();
+        let mut parts: Vec<String> = Vec::new();
+        let is_traffic = fam.contains("traffic") || fam.contains("street");
+        let is_babble = fam.contains("babble") || fam.contains("street");
+        if is_traffic {
+            let (tl, tr) = synth_sounds::traffic(s_seed, bg_len);
+            l.iter_mut().zip(&tl).for_each(|(a, b)| *a += b);
+            r.iter_mut().zip(&tr).for_each(|(a, b)| *a += b);
+            licences.insert("CC0-1.0".into());
+            parts.push("procedural traffic".into());
+            if !ingredients.is_empty() {
+                for _ in 0..rng.int(2, 6) {
+                    let (clip, lic, name) = &ingredients[rng.int(0, ingredients.len() - 1)];
+                    let at = rng.int(0, bg_len.saturating_sub(clip.len()));
+                    let gain = 10f32.powf(rng.range(-12.0, -3.0) as f32 / 20.0) * 4.0;
+                    synth_sounds::pan_into(&mut l, &mut r, clip, at, rng.range(-1.0, 1.0), gain);
+                    licences.insert((*lic).to_string());
+                    if !parts.contains(name) {
+                        parts.push(name.clone());
+                    }
+                }
+            }
+        }
+        if is_babble {
+            let speech: Vec<&Sample> = samples.iter().filter(|s| (s.class == 6 || s.class == 10) && split_of.get(&s.family) == Some(&sp)).collect();
+            let clips: Vec<&[f32]> = speech.iter().map(|s| signal::trim_silence(&s.audio)).collect();
+            let talkers = rng.int(6, 14);
+            let (bl, br) = synth_sounds::babble(&clips, talkers, s_seed, bg_len);
+            let g = if is_traffic { 0.5 } else { 1.0 };
+            l.iter_mut().zip(&bl).for_each(|(a, b)| *a += b * g);
+            r.iter_mut().zip(&br).for_each(|(a, b)| *a += b * g);
+            for s in &speech {
+                licences.insert(s.licence.clone());
+            }
+            parts.push(format!("babble of {talkers} talkers from the {} split's {} speech clips", sp.name(), speech.len()));
+        }
+        signal::normalize_stereo(&mut l, &mut r, BACKGROUND_DBFS);
+        bg_split.insert(fam.clone(), sp);
+        bgs.push(Bg {
+            id: fam.clone(),
+            family: fam.clone(),
+            synthetic: true,
+            source: format!("synth: {} (seed {})", parts.join(" + "), a.seed),
+            licence: join_licences(licences.iter().map(String::as_str)),
+            left: l,
+            right: r,
+        });
+    }
+    let bg_s = t_bg.elapsed().as_secs_f64();
+
+    // 8. Write files.
+    let t_wr = Instant::now();
+    let mut clips: Vec<EventClip> = Vec::new();
+    let mut expected: BTreeSet<PathBuf> = BTreeSet::new();
+    let mut seen_ids: BTreeSet<String> = BTreeSet::new();
+    samples.sort_by(|x, y| (x.class, &x.id).cmp(&(y.class, &y.id)));
+    for (n, s) in samples.iter().enumerate() {
+        if !seen_ids.insert(s.id.clone()) {
+            bail!("two samples share the id {}: make manifest family names unique", s.id);
+        }
+        let sp = split_of[&s.family];
+        let rel = format!("events/{}/{}/{}.wav", sp.name(), CLASS_NAMES[s.class], s.id);
+        let path = out.join(&rel);
+        write_atomic(&path, &signal::encode_mono_wav_f32(&s.audio, SAMPLE_RATE))?;
+        expected.insert(path);
+        clips.push(EventClip {
+            id: s.id.clone(),
+            class: s.class,
+            split: sp,
+            path: rel,
+            source: s.source.clone(),
+            family: s.family.clone(),
+            synthetic: s.origin != Origin::Recorded,
+            sample_rate_orig: s.rate_orig,
+            bandwidth_hz: s.bw99,
+            licence: s.licence.clone(),
+            active: s.active.clone(),
+        });
+        if (n + 1) % 50 == 0 || n + 1 == samples.len() {
+            eprint!("\r[write] {}/{} event clips", n + 1, samples.len());
+        }
+    }
+    eprintln!();
+    let mut backgrounds = Vec::new();
+    for b in &bgs {
+        let sp = bg_split[&b.family];
+        let rel = format!("background/{}/{}.wav", sp.name(), b.id);
+        let path = out.join(&rel);
+        let st = Stereo { left: b.left.clone(), right: b.right.clone(), sample_rate: SAMPLE_RATE };
+        write_atomic(&path, &audio::encode_wav_f32(&st))?;
+        expected.insert(path);
+        backgrounds.push(Background {
+            id: b.id.clone(),
+            split: sp,
+            path: rel,
+            source: b.source.clone(),
+            synthetic: b.synthetic,
+            licence: b.licence.clone(),
+            seconds: BACKGROUND_SECONDS as f32,
+        });
+    }
+    eprintln!("[write] {} backgrounds", backgrounds.len());
+    let removed = remove_stale(&out, &expected)?;
+    if removed > 0 {
+        eprintln!("[clean] removed {removed} files of an earlier build");
+    }
+    let wr_s = t_wr.elapsed().as_secs_f64();
+
+    clips.sort_by(|x, y| (x.split, x.class, &x.id).cmp(&(y.split, y.class, &y.id)));
+    backgrounds.sort_by(|x, y| (x.split, &x.id).cmp(&(y.split, &y.id)));
+    let index = CorpusIndex { version: CorpusIndex::VERSION, manifest_sha256: manifest_sha.clone(), clips, backgrounds };
+
+    // 9. Attribution, report, index (last).
+    let attr = attribution::render(&manifest, &super::generated_sources(&espeak_v, &flite_v), "# Attribution of this corpus\n\nGenerated by `biseld corpus build` from the committed manifest.");
+    write_atomic(&out.join("ATTRIBUTION.md"), attr.as_bytes())?;
+    let total_s = t0.elapsed().as_secs_f64();
+    let timings = [("packages", dl_s), ("extract+verify+decode", ex_s), ("events", ev_s), ("backgrounds", bg_s), ("write", wr_s), ("total", total_s)];
+    let report = render_report(&index, &samples, &split_notes, deb_bytes, downloaded_now, &timings, &espeak_v, &flite_v, a.seed);
+    write_atomic(&out.join("REPORT.md"), report.as_bytes())?;
+    let json = serde_json::to_vec_pretty(&index).context("cannot serialize corpus.json")?;
+    let _ = std::fs::remove_dir_all(&work);
+    write_atomic(&index_path, &json)?;
+    eprintln!("{report}");
+    eprintln!("done in {total_s:.0} s: {} event clips, {} backgrounds → {}", index.clips.len(), index.backgrounds.len(), index_path.display());
+    Ok(())
+}
+
+/// Deletes files under events/ and background/ that the new index does not list (and
+/// leftover `.partial` files). Returns how many were removed.
+fn remove_stale(out: &Path, expected: &BTreeSet<PathBuf>) -> anyhow::Result<usize> {
+    fn walk(dir: &Path, files: &mut Vec<PathBuf>) {
+        if let Ok(rd) = std::fs::read_dir(dir) {
+            for e in rd.flatten() {
+                let p = e.path();
+                if p.is_dir() {
+                    walk(&p, files);
+                } else {
+                    files.push(p);
+                }
+            }
+        }
+    }
+    let mut files = Vec::new();
+    walk(&out.join("events"), &mut files);
+    walk(&out.join("background"), &mut files);
+    let mut n = 0;
+    for f in files {
+        if !expected.contains(&f) {
+            std::fs::remove_file(&f).with_context(|| format!("cannot remove the stale file {}", f.display()))?;
+            n += 1;
+        }
+    }
+    Ok(n)
+}
+
+fn median(mut v: Vec<f32>) -> f32 {
+    if v.is_empty() {
+        return 0.0;
+    }
+    v.sort_by(|a, b| a.partial_cmp(b).unwrap_or(std::cmp::Ordering::Equal));
+    v[v.len() / 2]
+}
+
+#[allow(clippy::too_many_arguments)]
+fn render_report(index: &CorpusIndex, samples: &[Sample], notes: &[String], deb_bytes: u64, downloaded: u64, timings: &[(&str, f64)], espeak: &str, flite: &str, seed: u64) -> String {
+    let mut s = String::new();
+    let _ = writeln!(s, "# Corpus build report\n");
+    let _ = writeln!(s, "manifest sha256 `{}`, seed {seed}, espeak-ng {espeak}, flite {flite}\n", index.manifest_sha256);
+    let _ = writeln!(s, "Packages: {:.1} MB of .deb files ({:.1} MB downloaded in this run).\n", deb_bytes as f64 / 1e6, downloaded as f64 / 1e6);
+    let _ = writeln!(s, "## Event clips per class\n");
+    let _ = writeln!(s, "Seconds: clips × 5 s; active: seconds of active 100-ms frames. Band-limited: source sample rate ≤ 16 kHz. bw99: median frequency below which 99 % of the energy lies; edge: median upper band edge (−60 dB).\n");
+    let _ = writeln!(s, "| class | clips | recorded | tts | procedural | seconds | active s (rec / gen) | train/valid/test | band-limited | bw99 Hz | edge Hz |");
+    let _ = writeln!(s, "|---|---|---|---|---|---|---|---|---|---|---|");
+    let mut tot = [0usize; 4];
+    for (c, name) in CLASS_NAMES.iter().enumerate() {
+        let cs: Vec<&Sample> = samples.iter().filter(|x| x.class == c).collect();
+        let count = |o: Origin| cs.iter().filter(|x| x.origin == o).count();
+        let act = |rec: bool| cs.iter().filter(|x| (x.origin == Origin::Recorded) == rec).map(|x| x.active.iter().filter(|&&a| a).count()).sum::<usize>() as f64 * 0.1;
+        let sp: Vec<usize> = Split::ALL.iter().map(|&p| index.clips.iter().filter(|x| x.class == c && x.split == p).count()).collect();
+        let narrow = cs.iter().filter(|x| signal::is_narrowband(x.rate_orig)).count();
+        let (r, t, p) = (count(Origin::Recorded), count(Origin::Tts), count(Origin::Procedural));
+        tot[0] += cs.len();
+        tot[1] += r;
+        tot[2] += t;
+        tot[3] += p;
+        let _ = writeln!(
+            s,
+            "| {c} {name} | {} | {r} | {t} | {p} | {} | {:.1} / {:.1} | {}/{}/{} | {narrow} ({:.0} %) | {:.0} | {:.0} |",
+            cs.len(),
+            cs.len() * 5,
+            act(true),
+            act(false),
+            sp[0],
+            sp[1],
+            sp[2],
+            100.0 * narrow as f64 / cs.len().max(1) as f64,
+            median(cs.iter().map(|x| x.bw99).collect()),
+            median(cs.iter().map(|x| x.edge).collect()),
+        );
+    }
+    let _ = writeln!(s, "| all | {} | {} | {} | {} | {} | | | | | |\n", tot[0], tot[1], tot[2], tot[3], tot[0] * 5);
+    let _ = writeln!(s, "Source sample rates per class (clips):\n");
+    for (c, name) in CLASS_NAMES.iter().enumerate() {
+        let mut rates: BTreeMap<u32, usize> = BTreeMap::new();
+        for x in samples.iter().filter(|x| x.class == c) {
+            *rates.entry(x.rate_orig).or_insert(0) += 1;
+        }
+        let list: Vec<String> = rates.iter().map(|(r, n)| format!("{r} Hz × {n}")).collect();
+        let _ = writeln!(s, "- {name}: {}", list.join(", "));
+    }
+    let _ = writeln!(s, "\n## Splits of small recorded sets (< 20 recorded samples)\n");
+    for n in notes {
+        let _ = writeln!(s, "- {n}");
+    }
+    let _ = writeln!(s, "\n## Backgrounds\n");
+    for sp in Split::ALL {
+        let b: Vec<&Background> = index.backgrounds.iter().filter(|b| b.split == sp).collect();
+        let synth = b.iter().filter(|b| b.synthetic).count();
+        let _ = writeln!(s, "- {}: {} ({} recorded, {} synthetic), {} s each", sp.name(), b.len(), b.len() - synth, synth, BACKGROUND_SECONDS);
+    }
+    let _ = writeln!(s, "\n## Timings (s)\n");
+    for (k, v) in timings {
+        let _ = writeln!(s, "- {k}: {v:.1}");
+    }
+    s
+}

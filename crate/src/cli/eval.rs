@@ -1,0 +1,99 @@
+//! `biseld eval`: scores a model file on a split of a Binaural Set folder (SPEC §6).
+
+use std::path::PathBuf;
+use std::time::Instant;
+
+use anyhow::Context as _;
+use biseld::chunk::ChunkConfig;
+use biseld::metrics::{Averaging, MetricsConfig, SeldAccumulator};
+use biseld::model::Predictor;
+use burn::tensor::Device;
+
+use super::io::write_atomic;
+use super::train::{features_cached, list_split};
+
+#[derive(Debug, clap::Args)]
+pub struct Args {
+    /// Model file (from `biseld train`, e.g. RUN/best.biseld).
+    #[arg(long)]
+    pub model: PathBuf,
+    /// Data folder with the split sub-folders (WAV + CSV pairs).
+    #[arg(long)]
+    pub data: PathBuf,
+    /// Split folder to score: test, test-h, test-v, valid, train, …
+    #[arg(long, default_value = "test")]
+    pub split: String,
+    /// Also write the scores as JSON (top-level keys ER20, F20, LE_CD, LR_CD, SED_error,
+    /// DOA_error, SELD_error, front_back_confusion).
+    #[arg(long)]
+    pub json: Option<PathBuf>,
+    /// Activity threshold on the ACCDOA vector norm.
+    #[arg(long, default_value_t = 0.5)]
+    pub threshold: f32,
+    /// Window hop in feature frames (250 = no overlap; smaller overlaps and averages).
+    #[arg(long, default_value_t = 250)]
+    pub hop: usize,
+    /// Average the joint metrics per class (macro) instead of pooling (micro, thesis).
+    #[arg(long)]
+    pub macro_average: bool,
+    /// Use at most this many files.
+    #[arg(long)]
+    pub max_files: Option<usize>,
+}
+
+pub fn run(a: Args) -> anyhow::Result<()> {
+    let bytes = std::fs::read(&a.model).with_context(|| format!("cannot read the model file {}", a.model.display()))?;
+    let pred = Predictor::from_bytes(&bytes, Device::flex()).with_context(|| format!("cannot use {}", a.model.display()))?;
+    let items = list_split(&a.data, &a.split, a.max_files)?;
+    let chunk = ChunkConfig::default().with_hop(a.hop);
+    chunk.validate()?;
+    let averaging = if a.macro_average { Averaging::Macro } else { Averaging::Micro };
+    let mut acc = SeldAccumulator::new(MetricsConfig { averaging, ..Default::default() });
+    let btff = pred.btff_config();
+    let t0 = Instant::now();
+    for it in &items {
+        let f = features_cached(it, &btff, None)?;
+        let rows = pred.predict(&f, &chunk, a.threshold).with_context(|| format!("inference on {} failed", it.wav.display()))?;
+        acc.add(&it.labels, &rows, Some(f.frames().div_ceil(5) as u32));
+    }
+    let s = acc.scores();
+    let j = s.joint;
+    println!("{} on {}/{} ({} files, {:.1} s)", a.model.display(), a.data.display(), a.split, items.len(), t0.elapsed().as_secs_f64());
+    println!("| ER20 | F20 (%) | SED err | LE_CD (°) | LR_CD (%) | DOA err | SELD err |");
+    println!("|---|---|---|---|---|---|---|");
+    println!(
+        "| {:.3} | {:.1} | {:.3} | {:.1} | {:.1} | {:.3} | {:.3} |",
+        j.er,
+        100.0 * j.f,
+        j.sed_error,
+        j.le,
+        100.0 * j.lr,
+        j.doa_error,
+        j.seld_error
+    );
+    println!(
+        "location-unaware segment SED: ER {:.3}, F {:.1} %; frame-wise DOA: LE {:.1}°, LR {:.1} %",
+        s.sed.er,
+        100.0 * s.sed.f,
+        s.doa.le,
+        100.0 * s.doa.lr
+    );
+    match s.front_back_confusion {
+        Some(r) => println!("front/back confusion: {:.1} % of {} frame pairs (references > 10° from ±90°)", 100.0 * r, s.front_back_pairs),
+        None => println!("front/back confusion: no qualifying frame pairs"),
+    }
+    if let Some(path) = a.json {
+        let v = serde_json::json!({
+            "ER20": j.er, "F20": j.f, "LE_CD": j.le, "LR_CD": j.lr,
+            "SED_error": j.sed_error, "DOA_error": j.doa_error, "SELD_error": j.seld_error,
+            "front_back_confusion": s.front_back_confusion,
+            "front_back_pairs": s.front_back_pairs,
+            "segment_sed": s.sed, "framewise_doa": s.doa, "counts": s.counts,
+            "split": a.split, "files": items.len(), "averaging": averaging,
+            "model": a.model.display().to_string(), "threshold": a.threshold, "hop": a.hop,
+        });
+        write_atomic(&path, &serde_json::to_vec_pretty(&v)?)?;
+        eprintln!("wrote {}", path.display());
+    }
+    Ok(())
+}

@@ -1,0 +1,78 @@
+//! `biseld infer`: predictions of a model for one recording, in the label CSV format.
+
+use std::path::PathBuf;
+use std::time::Instant;
+
+use anyhow::Context as _;
+use biseld::chunk::ChunkConfig;
+use biseld::model::Predictor;
+use burn::tensor::Device;
+
+use super::io::{read_audio_32k, write_atomic, ChannelArg};
+
+#[derive(Debug, clap::Args)]
+pub struct Args {
+    /// Binaural recording (WAV, FLAC, OGG; any sample rate; left and right ear).
+    pub input: PathBuf,
+    /// Model file (from `biseld train`).
+    #[arg(long)]
+    pub model: PathBuf,
+    /// Output CSV: `frame,class,azimuth,elevation` per active class and 100-ms frame.
+    #[arg(long)]
+    pub out: PathBuf,
+    /// Activity threshold on the ACCDOA vector norm.
+    #[arg(long, default_value_t = 0.5)]
+    pub threshold: f32,
+    /// Window hop in feature frames (250 = no overlap; smaller overlaps and averages).
+    #[arg(long, default_value_t = 250)]
+    pub hop: usize,
+    /// Which two channels are the left and right ear (0-based), e.g. 0,1.
+    #[arg(long, value_name = "L,R")]
+    pub channels: Option<ChannelArg>,
+}
+
+pub fn run(a: Args) -> anyhow::Result<()> {
+    let bytes = std::fs::read(&a.model).with_context(|| format!("cannot read the model file {}", a.model.display()))?;
+    let pred = Predictor::from_bytes(&bytes, Device::flex()).with_context(|| format!("cannot use {}", a.model.display()))?;
+    let audio = read_audio_32k(&a.input, a.channels)?;
+    let chunk = ChunkConfig::default().with_hop(a.hop);
+    let t0 = Instant::now();
+    let feats = pred.btff_config().init().compute(&audio.left, &audio.right).context("BTFF extraction failed")?;
+    let t1 = Instant::now();
+    let rows = pred.predict(&feats, &chunk, a.threshold).context("inference failed")?;
+    let events = biseld::accdoa::events(
+        &rows
+            .iter()
+            .map(|r| biseld::accdoa::Detection {
+                frame: r.frame,
+                class: r.class,
+                direction: biseld::geometry::Direction::new(r.azimuth as f32, r.elevation as f32),
+                norm: 1.0,
+            })
+            .collect::<Vec<_>>(),
+        1,
+    );
+    write_atomic(&a.out, biseld::labels::write(&rows).as_bytes())?;
+    eprintln!(
+        "{}: {:.1} s of audio → {} rows, {} events → {} (features {:.2} s, network {:.2} s)",
+        a.input.display(),
+        audio.duration_s(),
+        rows.len(),
+        events.len(),
+        a.out.display(),
+        (t1 - t0).as_secs_f64(),
+        t1.elapsed().as_secs_f64()
+    );
+    for e in events.iter().take(20) {
+        let (s, t) = e.span_s();
+        eprintln!(
+            "  {:>5.1}–{:>5.1} s  {:<14} az {:>4.0}° el {:>3.0}°",
+            s,
+            t,
+            biseld::CLASS_NAMES[usize::from(e.class)],
+            e.direction.azimuth,
+            e.direction.elevation
+        );
+    }
+    Ok(())
+}

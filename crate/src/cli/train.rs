@@ -1,0 +1,445 @@
+//! `biseld train`: trains BiSELDnet on a Binaural Set folder (SPEC §4–§5, issue 4).
+//!
+//! Data: `DIR/{train,valid}/*.wav` with same-name `.csv` labels. The BTFF of every file is
+//! computed once and cached as NPY under `RUN/cache/` (with the BTFF configuration beside
+//! it), so epochs and resumed runs do not recompute it. Writes into `RUN/`:
+//! `config.json` (the training configuration), `metrics.csv` (one row per epoch),
+//! `best.biseld` (best validation SELD error) and `last.biseld` (model files), `ckpt/`
+//! (weights, Adam state and progress; rewritten every epoch and at least every
+//! `--checkpoint-minutes` inside an epoch) and `curve.png`.
+
+use std::path::{Path, PathBuf};
+use std::time::Instant;
+
+use anyhow::{bail, Context as _};
+use biseld::btff::{BtffConfig, Features};
+use biseld::labels::{self, LabelRow};
+use biseld::metrics::MetricsConfig;
+use biseld::model::config::{ModelConfig, PRESETS};
+use biseld::model::train::{sequences, Checkpoint, EvalRecording, Sequence, SplitMix, TrainConfig, TrainState, Trainer};
+use biseld::model::{ModelFile, ModelHeader, Standardization};
+use burn::tensor::Device;
+
+use super::features::ScaleArg;
+use super::io::{read_audio_32k, write_atomic};
+
+#[derive(Debug, clap::Args)]
+pub struct Args {
+    /// The data folder (from `biseld synth`): `train/` and `valid/` with WAV + CSV pairs.
+    #[arg(long)]
+    pub data: PathBuf,
+    /// Network: trinity-lite, trinity-paper or crnn.
+    #[arg(long, default_value = "trinity-lite")]
+    pub model: String,
+    /// Run folder for checkpoints, model files and the metrics history.
+    #[arg(long, required_unless_present = "resume")]
+    pub out: Option<PathBuf>,
+    /// Continue the run in this folder from its last checkpoint (its config.json wins over
+    /// the other options, except --epochs, --patience and --max-minutes).
+    #[arg(long)]
+    pub resume: Option<PathBuf>,
+    /// Adam learning rate.
+    #[arg(long, default_value_t = 1e-3)]
+    pub lr: f64,
+    /// Sequences (5 s each) per batch.
+    #[arg(long, default_value_t = 16)]
+    pub batch: usize,
+    /// Maximum number of epochs.
+    #[arg(long, default_value_t = 1000)]
+    pub epochs: usize,
+    /// Early stopping: epochs without a better validation SELD error.
+    #[arg(long, default_value_t = 50)]
+    pub patience: usize,
+    /// Seed of initialization and batch order.
+    #[arg(long, default_value_t = 1)]
+    pub seed: u64,
+    /// Write a resumable checkpoint at least this often inside an epoch.
+    #[arg(long, default_value_t = 10.0)]
+    pub checkpoint_minutes: f64,
+    /// Stop (after a checkpoint) once this much training time has passed in this session.
+    #[arg(long)]
+    pub max_minutes: Option<f64>,
+    /// SC-map band spacing of the features (stored with the model).
+    #[arg(long, value_enum, default_value = "mel")]
+    pub sc_scale: ScaleArg,
+    /// Noise augmentation: a folder of two-channel background WAVs. Each training file gets
+    /// one extra copy with a random background segment mixed in at a random SNR within
+    /// --snr-range (the clean copy stays).
+    #[arg(long)]
+    pub noise_dir: Option<PathBuf>,
+    /// SNR range of the noise augmentation in dB, as MIN,MAX.
+    #[arg(long, default_value = "0,30", value_name = "MIN,MAX")]
+    pub snr_range: String,
+    /// Use at most this many files per split (quick runs).
+    #[arg(long)]
+    pub max_files: Option<usize>,
+}
+
+/// A labelled recording of a split.
+pub struct Item {
+    pub name: String,
+    pub wav: PathBuf,
+    pub labels: Vec<LabelRow>,
+}
+
+/// The WAV + CSV pairs of `DIR/split`, sorted by name.
+pub fn list_split(data: &Path, split: &str, max: Option<usize>) -> anyhow::Result<Vec<Item>> {
+    let dir = data.join(split);
+    let rd = std::fs::read_dir(&dir)
+        .with_context(|| format!("cannot read the split folder {} (expected DIR/{split}/*.wav with .csv labels, as `biseld synth` writes)", dir.display()))?;
+    let mut wavs: Vec<PathBuf> = rd
+        .filter_map(|e| e.ok().map(|e| e.path()))
+        .filter(|p| p.extension().is_some_and(|e| e.eq_ignore_ascii_case("wav")))
+        .collect();
+    wavs.sort();
+    if let Some(m) = max {
+        wavs.truncate(m);
+    }
+    let mut items = Vec::new();
+    for wav in wavs {
+        let csv = wav.with_extension("csv");
+        let text = std::fs::read_to_string(&csv)
+            .with_context(|| format!("{} has no label file {} (every WAV needs its same-name CSV)", wav.display(), csv.display()))?;
+        let rows = labels::parse(&text).with_context(|| format!("bad labels in {}", csv.display()))?;
+        let name = wav.file_stem().map(|s| s.to_string_lossy().into_owned()).unwrap_or_default();
+        items.push(Item { name, wav, labels: rows });
+    }
+    if items.is_empty() {
+        bail!("{} holds no WAV files", dir.display());
+    }
+    Ok(items)
+}
+
+/// The raw BTFF of a recording, from `cache` when present there (NPY), else computed (and
+/// stored there when a cache folder is given).
+pub fn features_cached(item: &Item, btff: &BtffConfig, cache: Option<&Path>) -> anyhow::Result<Features> {
+    let path = cache.map(|c| c.join(format!("{}.npy", item.name)));
+    if let Some(p) = path.as_ref().filter(|p| p.exists()) {
+        let bytes = std::fs::read(p).with_context(|| format!("cannot read {}", p.display()))?;
+        let (shape, data) = biseld::npy::read_f32(&bytes).with_context(|| format!("bad cache file {} (delete it)", p.display()))?;
+        if shape.len() == 3 && shape[0] == 8 && shape[2] == 64 {
+            if let Some(f) = Features::from_raw(data) {
+                return Ok(f);
+            }
+        }
+    }
+    let audio = read_audio_32k(&item.wav, None)?;
+    let f = btff.init().compute(&audio.left, &audio.right).with_context(|| format!("BTFF of {} failed", item.wav.display()))?;
+    if let Some(p) = path {
+        write_atomic(&p, &biseld::npy::write_f32(&f.shape(), f.as_slice()))?;
+    }
+    Ok(f)
+}
+
+/// Prepares the cache folder for `btff`: a folder per configuration, so a changed
+/// configuration never reads stale features.
+fn cache_dir(run: &Path, split: &str, btff: &BtffConfig) -> anyhow::Result<PathBuf> {
+    let tag = match btff.sc_scale {
+        biseld::dsp::BandScale::Mel => "mel",
+        biseld::dsp::BandScale::Linear => "linear",
+    };
+    let dir = run.join("cache").join(tag).join(split);
+    std::fs::create_dir_all(&dir).with_context(|| format!("cannot create {}", dir.display()))?;
+    write_atomic(&dir.join("btff.json"), &serde_json::to_vec_pretty(btff)?)?;
+    Ok(dir)
+}
+
+/// Mixes a random segment of a random noise file into `item`'s audio at a random SNR and
+/// returns its BTFF.
+fn noisy_features(item: &Item, btff: &BtffConfig, noise: &[PathBuf], snr: (f64, f64), rng: &mut SplitMix) -> anyhow::Result<Features> {
+    let audio = read_audio_32k(&item.wav, None)?;
+    let npath = &noise[(rng.next() % noise.len() as u64) as usize];
+    let n = read_audio_32k(npath, None)?;
+    let len = audio.left.len();
+    let off = if n.left.len() > len { (rng.next() % (n.left.len() - len) as u64) as usize } else { 0 };
+    let pick = |v: &[f32], i: usize| v[(off + i) % v.len().max(1)];
+    let rms = |a: &[f32], b: &[f32]| ((a.iter().chain(b).map(|x| f64::from(*x).powi(2)).sum::<f64>()) / (2 * a.len().max(1)) as f64).sqrt();
+    let s_rms = rms(&audio.left, &audio.right);
+    let nl: Vec<f32> = (0..len).map(|i| pick(&n.left, i)).collect();
+    let nr: Vec<f32> = (0..len).map(|i| pick(&n.right, i)).collect();
+    let n_rms = rms(&nl, &nr).max(1e-12);
+    let snr_db = snr.0 + (snr.1 - snr.0) * rng.uniform();
+    let g = (s_rms / n_rms / 10f64.powf(snr_db / 20.0)) as f32;
+    let left: Vec<f32> = audio.left.iter().zip(&nl).map(|(s, x)| s + g * x).collect();
+    let right: Vec<f32> = audio.right.iter().zip(&nr).map(|(s, x)| s + g * x).collect();
+    Ok(btff.init().compute(&left, &right)?)
+}
+
+fn write_checkpoint(run: &Path, ck: &Checkpoint) -> anyhow::Result<()> {
+    let tmp = run.join("ckpt.tmp");
+    let _ = std::fs::remove_dir_all(&tmp);
+    std::fs::create_dir_all(&tmp)?;
+    std::fs::write(tmp.join("model.bpk"), &ck.model)?;
+    std::fs::write(tmp.join("optim.bpk"), &ck.optimizer)?;
+    std::fs::write(tmp.join("state.json"), serde_json::to_vec_pretty(&ck.state)?)?;
+    let cur = run.join("ckpt");
+    let old = run.join("ckpt.old");
+    let _ = std::fs::remove_dir_all(&old);
+    if cur.exists() {
+        std::fs::rename(&cur, &old)?;
+    }
+    std::fs::rename(&tmp, &cur)?;
+    let _ = std::fs::remove_dir_all(&old);
+    Ok(())
+}
+
+fn read_checkpoint(run: &Path) -> anyhow::Result<Checkpoint> {
+    for dir in [run.join("ckpt"), run.join("ckpt.old")] {
+        if dir.join("state.json").exists() {
+            let state: TrainState = serde_json::from_slice(&std::fs::read(dir.join("state.json"))?)
+                .with_context(|| format!("bad {}", dir.join("state.json").display()))?;
+            return Ok(Checkpoint { model: std::fs::read(dir.join("model.bpk"))?, optimizer: std::fs::read(dir.join("optim.bpk"))?, state });
+        }
+    }
+    bail!("{} holds no checkpoint (ckpt/state.json): start a new run with --out", run.display())
+}
+
+fn parse_range(s: &str) -> anyhow::Result<(f64, f64)> {
+    let (a, b) = s.split_once(',').with_context(|| format!("--snr-range '{s}' is not MIN,MAX in dB, e.g. 0,30"))?;
+    let (a, b): (f64, f64) = (a.trim().parse()?, b.trim().parse()?);
+    if !(a <= b) {
+        bail!("--snr-range {a},{b}: MIN must not exceed MAX");
+    }
+    Ok((a, b))
+}
+
+pub fn run(a: Args) -> anyhow::Result<()> {
+    let started = Instant::now();
+    let (run_dir, mut config, resuming) = match (&a.resume, &a.out) {
+        (Some(r), _) => {
+            let cfg: TrainConfig = serde_json::from_slice(
+                &std::fs::read(r.join("config.json")).with_context(|| format!("{} is not a run folder (no config.json)", r.display()))?,
+            )?;
+            (r.clone(), cfg, true)
+        }
+        (None, Some(o)) => {
+            let model = ModelConfig::preset(&a.model)
+                .with_context(|| format!("unknown model '{}': choose one of {}", a.model, PRESETS.join(", ")))?;
+            let cfg = TrainConfig { lr: a.lr, batch: a.batch, max_epochs: a.epochs, patience: a.patience, seed: a.seed, ..TrainConfig::new(model) };
+            (o.clone(), cfg, false)
+        }
+        (None, None) => bail!("give --out RUN for a new run or --resume RUN to continue one"),
+    };
+    if resuming {
+        config.max_epochs = a.epochs.max(config.max_epochs.min(a.epochs));
+        config.patience = a.patience;
+    }
+    std::fs::create_dir_all(&run_dir).with_context(|| format!("cannot create {}", run_dir.display()))?;
+    let btff = BtffConfig::default().with_sc_scale(a.sc_scale.into());
+
+    // Data: features (cached), standardization, sequences.
+    if let Ok(meta) = std::fs::read_to_string(a.data.join("meta.json")) {
+        eprintln!("data: {} (meta.json {} bytes)", a.data.display(), meta.len());
+    }
+    let train_items = list_split(&a.data, "train", a.max_files)?;
+    let valid_items = list_split(&a.data, "valid", a.max_files)?;
+    let (train_cache, valid_cache) = (cache_dir(&run_dir, "train", &btff)?, cache_dir(&run_dir, "valid", &btff)?);
+    let t0 = Instant::now();
+    let mut train_feats = Vec::new();
+    for (i, it) in train_items.iter().enumerate() {
+        train_feats.push(features_cached(it, &btff, Some(&train_cache))?);
+        if (i + 1) % 20 == 0 {
+            eprintln!("features: train {}/{}", i + 1, train_items.len());
+        }
+    }
+    let mut noisy = Vec::new();
+    if let Some(nd) = &a.noise_dir {
+        let snr = parse_range(&a.snr_range)?;
+        let mut noise: Vec<PathBuf> = std::fs::read_dir(nd)
+            .with_context(|| format!("cannot read the noise folder {}", nd.display()))?
+            .filter_map(|e| e.ok().map(|e| e.path()))
+            .filter(|p| p.extension().is_some_and(|e| e.eq_ignore_ascii_case("wav")))
+            .collect();
+        noise.sort();
+        if noise.is_empty() {
+            bail!("{} holds no WAV files to use as background noise", nd.display());
+        }
+        let mut rng = SplitMix(config.seed ^ 0x5EED);
+        let ncache = run_dir.join("cache").join("noisy");
+        std::fs::create_dir_all(&ncache)?;
+        for it in &train_items {
+            let p = ncache.join(format!("{}.npy", it.name));
+            let f = if let Some(f) = std::fs::read(&p).ok().and_then(|b| biseld::npy::read_f32(&b).ok()).and_then(|(_, d)| Features::from_raw(d)) {
+                let _ = rng.next();
+                let _ = rng.next();
+                let _ = rng.uniform();
+                f
+            } else {
+                let f = noisy_features(it, &btff, &noise, snr, &mut rng)?;
+                write_atomic(&p, &biseld::npy::write_f32(&f.shape(), f.as_slice()))?;
+                f
+            };
+            noisy.push((f, it.labels.clone()));
+        }
+        eprintln!("noise augmentation: {} noisy copies at {snr:?} dB SNR", noisy.len());
+    }
+    let mut valid_feats = Vec::new();
+    for it in &valid_items {
+        valid_feats.push(features_cached(it, &btff, Some(&valid_cache))?);
+    }
+    eprintln!(
+        "features: {} train + {} valid files ready in {:.1} s (cache {})",
+        train_feats.len(),
+        valid_feats.len(),
+        t0.elapsed().as_secs_f64(),
+        run_dir.join("cache").display()
+    );
+    let stats = Standardization::fit(train_feats.iter().map(|f| (f.as_slice(), f.frames())));
+    let mut data: Vec<Sequence> = Vec::new();
+    for (f, it) in train_feats.iter().zip(&train_items).map(|(f, it)| (f, &it.labels)).chain(noisy.iter().map(|(f, l)| (f, l))) {
+        let mut x = f.as_slice().to_vec();
+        stats.apply(&mut x);
+        data.extend(sequences(&x, f.frames(), it, config.window));
+    }
+    drop(train_feats);
+    let valid: Vec<EvalRecording> = valid_feats
+        .into_iter()
+        .zip(&valid_items)
+        .map(|(f, it)| {
+            let frames = f.frames();
+            let mut x = f.into_vec();
+            stats.apply(&mut x);
+            EvalRecording { features: x, frames, labels: it.labels.clone() }
+        })
+        .collect();
+
+    // The trainer.
+    write_atomic(&run_dir.join("config.json"), &serde_json::to_vec_pretty(&config)?)?;
+    let device = Device::flex();
+    let mut trainer = if resuming {
+        let ck = read_checkpoint(&run_dir)?;
+        eprintln!("resuming {} at epoch {} batch {}", run_dir.display(), ck.state.epoch + 1, ck.state.batch_in_epoch);
+        Trainer::resume(config.clone(), device, &ck)?
+    } else {
+        Trainer::new(config.clone(), device)?
+    };
+    let header = |tr: &Trainer| {
+        let mut h = ModelHeader::new(config.model.clone(), btff, stats.clone());
+        h.training = serde_json::json!({
+            "model": config.model.name(), "epochs": tr.state.epoch, "best_epoch": tr.state.best_epoch,
+            "best_val_seld_error": tr.state.best_seld, "train_sequences": data.len(),
+            "lr": config.lr, "batch": config.batch, "seed": config.seed, "training_s": tr.state.elapsed_s,
+        });
+        h
+    };
+    eprintln!(
+        "training {} ({} parameters) on {} sequences of 5 s, batch {}, lr {}, {} validation files",
+        config.model.name(),
+        burn::module::Module::num_params(&trainer.inference_model()),
+        data.len(),
+        config.batch,
+        config.lr,
+        valid.len()
+    );
+    let csv_path = run_dir.join("metrics.csv");
+    if !csv_path.exists() {
+        std::fs::write(&csv_path, "epoch,train_loss,ER20,F20,LE_CD,LR_CD,SED_error,DOA_error,SELD_error,epoch_s,total_s\n")?;
+    }
+    let ck_every = a.checkpoint_minutes.max(0.1) * 60.0;
+    let mut last_ck = Instant::now();
+    let mut session_start_elapsed = trainer.state.elapsed_s;
+    while !trainer.should_stop() {
+        let e0 = Instant::now();
+        let mut ck_err = None;
+        let base = session_start_elapsed;
+        let sess = Instant::now();
+        let loss = trainer.run_epoch(&data, |t, done, total| {
+            if last_ck.elapsed().as_secs_f64() >= ck_every && done < total {
+                let mut ck = match t.checkpoint() {
+                    Ok(c) => c,
+                    Err(e) => {
+                        ck_err = Some(e.to_string());
+                        return;
+                    }
+                };
+                ck.state.elapsed_s = base + sess.elapsed().as_secs_f64();
+                if let Err(e) = write_checkpoint(&run_dir, &ck) {
+                    ck_err = Some(e.to_string());
+                }
+                last_ck = Instant::now();
+                eprintln!("  checkpoint at batch {done}/{total}");
+            }
+        })?;
+        if let Some(e) = ck_err {
+            bail!("writing the checkpoint failed: {e}");
+        }
+        trainer.state.elapsed_s = base + sess.elapsed().as_secs_f64();
+        session_start_elapsed = trainer.state.elapsed_s;
+        let s = trainer.evaluate(&valid, MetricsConfig::default()).joint;
+        let best = trainer.record_validation(s.seld_error);
+        let epoch_s = e0.elapsed().as_secs_f64();
+        eprintln!(
+            "epoch {:>4}  loss {:.5}  val ER {:.3} F {:.1}% LE {:.1}° LR {:.1}% SELD {:.4}{}  ({:.0} s, {} batches)",
+            trainer.state.epoch,
+            loss,
+            s.er,
+            100.0 * s.f,
+            s.le,
+            100.0 * s.lr,
+            s.seld_error,
+            if best { " *best*" } else { "" },
+            epoch_s,
+            data.len().div_ceil(config.batch)
+        );
+        let line = format!(
+            "{},{loss:.6},{:.6},{:.6},{:.4},{:.6},{:.6},{:.6},{:.6},{epoch_s:.2},{:.1}\n",
+            trainer.state.epoch, s.er, s.f, s.le, s.lr, s.sed_error, s.doa_error, s.seld_error, trainer.state.elapsed_s
+        );
+        use std::io::Write as _;
+        std::fs::OpenOptions::new().append(true).open(&csv_path)?.write_all(line.as_bytes())?;
+        let file = ModelFile::from_model(header(&trainer), &trainer.inference_model())?;
+        if best {
+            write_atomic(&run_dir.join("best.biseld"), &file.to_bytes())?;
+        }
+        write_atomic(&run_dir.join("last.biseld"), &file.to_bytes())?;
+        write_checkpoint(&run_dir, &trainer.checkpoint()?)?;
+        last_ck = Instant::now();
+        let _ = plot_curve(&csv_path, &run_dir.join("curve.png"));
+        if a.max_minutes.is_some_and(|m| started.elapsed().as_secs_f64() >= m * 60.0) {
+            eprintln!("--max-minutes reached: stopping; continue with --resume {}", run_dir.display());
+            return Ok(());
+        }
+    }
+    eprintln!(
+        "done: best validation SELD error {:.4} at epoch {} ({} epochs, {:.1} min of training); model {}",
+        trainer.state.best_seld,
+        trainer.state.best_epoch,
+        trainer.state.epoch,
+        trainer.state.elapsed_s / 60.0,
+        run_dir.join("best.biseld").display()
+    );
+    Ok(())
+}
+
+/// Training curve: train loss and validation SELD error per epoch.
+fn plot_curve(csv: &Path, png: &Path) -> anyhow::Result<()> {
+    use plotters::prelude::*;
+    let text = std::fs::read_to_string(csv)?;
+    let rows: Vec<Vec<f64>> = text.lines().skip(1).map(|l| l.split(',').filter_map(|v| v.parse().ok()).collect()).filter(|r: &Vec<f64>| r.len() >= 9).collect();
+    if rows.is_empty() {
+        return Ok(());
+    }
+    let (w, h) = (900u32, 420u32);
+    let mut buf = vec![0u8; (w * h * 3) as usize];
+    // Text needs a registered font: the one bundled for the BTFF figures.
+    let _ = plotters::style::register_font("sans-serif", FontStyle::Normal, include_bytes!("../../assets/DejaVuSans.ttf"));
+    let draw = |buf: &mut [u8]| -> Result<(), String> {
+        let root = BitMapBackend::with_buffer(buf, (w, h)).into_drawing_area();
+        root.fill(&WHITE).map_err(|e| e.to_string())?;
+        let max_e = rows.last().map_or(1.0, |r| r[0]).max(1.0);
+        let max_y = rows.iter().flat_map(|r| [r[1], r[8]]).fold(0.0f64, f64::max).max(1e-3) * 1.05;
+        let mut chart = ChartBuilder::on(&root)
+            .caption("training: loss (blue) and validation SELD error (orange)", ("sans-serif", 18))
+            .margin(10)
+            .x_label_area_size(30)
+            .y_label_area_size(50)
+            .build_cartesian_2d(0.0..max_e, 0.0..max_y).map_err(|e| e.to_string())?;
+        chart.configure_mesh().x_desc("epoch").draw().map_err(|e| e.to_string())?;
+        chart.draw_series(LineSeries::new(rows.iter().map(|r| (r[0], r[1])), &BLUE)).map_err(|e| e.to_string())?;
+        chart.draw_series(LineSeries::new(rows.iter().map(|r| (r[0], r[8])), &RGBColor(230, 120, 0))).map_err(|e| e.to_string())?;
+        root.present().map_err(|e| e.to_string())?;
+        Ok(())
+    };
+    draw(&mut buf).map_err(|e| anyhow::anyhow!("plotting the training curve failed: {e}"))?;
+    write_atomic(png, &super::plot::encode_png(buf, w, h)?)
+}

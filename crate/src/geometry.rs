@@ -1,0 +1,94 @@
+//! Directions (SPEC §2): x → right ear, y → front, z → up. Azimuth θ in (−180°, 180°],
+//! 0° front, +90° right; elevation φ in [−90°, 90°]. Unit vector
+//! `(cos φ sin θ, cos φ cos θ, sin φ)`.
+
+use serde::{Deserialize, Serialize};
+
+/// A direction in degrees, SPEC §2 convention.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct Direction {
+    pub azimuth: f32,
+    pub elevation: f32,
+}
+
+impl Direction {
+    /// A direction with the azimuth wrapped into (−180, 180] and elevation clamped to ±90.
+    pub fn new(azimuth: f32, elevation: f32) -> Self {
+        Self { azimuth: wrap_azimuth(azimuth), elevation: elevation.clamp(-90.0, 90.0) }
+    }
+
+    /// The unit vector (x right, y front, z up).
+    pub fn to_vector(self) -> [f32; 3] {
+        let (t, p) = (self.azimuth.to_radians(), self.elevation.to_radians());
+        [p.cos() * t.sin(), p.cos() * t.cos(), p.sin()]
+    }
+
+    /// The direction of a (not necessarily unit) vector; `None` for the zero vector.
+    pub fn from_vector(v: [f32; 3]) -> Option<Self> {
+        let n = (v[0] * v[0] + v[1] * v[1] + v[2] * v[2]).sqrt();
+        if !(n > 1e-12) {
+            return None;
+        }
+        let el = (v[2] / n).clamp(-1.0, 1.0).asin().to_degrees();
+        let az = if v[0].abs() < 1e-12 * n && v[1].abs() < 1e-12 * n { 0.0 } else { v[0].atan2(v[1]).to_degrees() };
+        Some(Self::new(az, el))
+    }
+
+    /// Great-circle angle to another direction, degrees.
+    pub fn angle_to(self, other: Direction) -> f32 {
+        angle_between(self.to_vector(), other.to_vector())
+    }
+}
+
+/// Wraps an azimuth in degrees into (−180, 180].
+pub fn wrap_azimuth(az: f32) -> f32 {
+    let mut a = az % 360.0;
+    if a <= -180.0 {
+        a += 360.0;
+    } else if a > 180.0 {
+        a -= 360.0;
+    }
+    a
+}
+
+/// Angle between two vectors in degrees (0 when either is zero).
+pub fn angle_between(a: [f32; 3], b: [f32; 3]) -> f32 {
+    let dot = f64::from(a[0]) * f64::from(b[0]) + f64::from(a[1]) * f64::from(b[1]) + f64::from(a[2]) * f64::from(b[2]);
+    let na = (a.iter().map(|x| f64::from(*x).powi(2)).sum::<f64>()).sqrt();
+    let nb = (b.iter().map(|x| f64::from(*x).powi(2)).sum::<f64>()).sqrt();
+    if na < 1e-12 || nb < 1e-12 {
+        return 0.0;
+    }
+    (dot / (na * nb)).clamp(-1.0, 1.0).acos().to_degrees() as f32
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn axes_follow_spec() {
+        let v = Direction::new(90.0, 0.0).to_vector();
+        assert!((v[0] - 1.0).abs() < 1e-6 && v[1].abs() < 1e-6, "+90° is the right ear (x)");
+        let v = Direction::new(0.0, 0.0).to_vector();
+        assert!((v[1] - 1.0).abs() < 1e-6, "0° is the front (y)");
+        let v = Direction::new(0.0, 90.0).to_vector();
+        assert!((v[2] - 1.0).abs() < 1e-6, "+90° elevation is up (z)");
+    }
+
+    #[test]
+    fn round_trip_and_wrap() {
+        for az in (-179..=180).step_by(7) {
+            for el in (-80..=80).step_by(20) {
+                let d = Direction::new(az as f32, el as f32);
+                let back = Direction::from_vector(d.to_vector()).unwrap();
+                assert!(d.angle_to(back) < 1e-2, "{d:?} -> {back:?}");
+            }
+        }
+        assert_eq!(wrap_azimuth(-180.0), 180.0);
+        assert_eq!(wrap_azimuth(270.0), -90.0);
+        assert_eq!(wrap_azimuth(540.0), 180.0);
+        assert!(Direction::from_vector([0.0; 3]).is_none());
+        assert!((Direction::new(179.0, 0.0).angle_to(Direction::new(-179.0, 0.0)) - 2.0).abs() < 1e-3);
+    }
+}

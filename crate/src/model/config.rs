@@ -1,0 +1,140 @@
+//! Model configurations (serde, stored in the model file). Pure data: no burn types, so the
+//! model file's header can be read and checked before any tensor is built.
+
+use serde::{Deserialize, Serialize};
+
+use crate::accdoa::N_OUTPUTS;
+use crate::btff::{N_BANDS, N_CHANNELS};
+
+/// Frequency max-pool factor after each of the 10 Trinity modules (SPEC §4 table): after
+/// modules 2, 4, 6, 8 and 9. The time pool (5) follows module 2.
+pub const TRINITY_FREQ_POOL: [usize; 10] = [1, 2, 1, 2, 1, 2, 1, 2, 2, 1];
+/// Time max-pool factor after each Trinity module: 5 after module 2.
+pub const TRINITY_TIME_POOL: [usize; 10] = [1, 5, 1, 1, 1, 1, 1, 1, 1, 1];
+/// Feature frames per output frame (20 ms → 100 ms).
+pub const TIME_POOL: usize = 5;
+
+/// BiSELDnet-v4 (Trinity, thesis §5.3.4): input D-Conv, 10 Trinity modules with the pools
+/// of [`TRINITY_FREQ_POOL`] / [`TRINITY_TIME_POOL`], reshape to `[T/5, C₁₀·2]`, BiGRU
+/// layers (directions concatenated), FC layers with ReLU, FC 36 with tanh.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct TrinityNetConfig {
+    /// Output channels of the input D-Conv.
+    pub stem: usize,
+    /// Output channels of Trinity modules 1 … 10.
+    pub channels: [usize; 10],
+    /// Hidden size of each BiGRU layer (each outputs twice that).
+    pub gru: Vec<usize>,
+    /// Hidden FC layers before the 36-wide output layer.
+    pub fc: Vec<usize>,
+    /// Dropout after the GRU and hidden FC layers (training only).
+    pub dropout: f64,
+}
+
+impl TrinityNetConfig {
+    /// SPEC §4 `paper` table (≈ 6.4 M parameters; thesis Table 5.4: 6.14 M).
+    pub fn paper() -> Self {
+        Self { stem: 32, channels: [64, 64, 128, 128, 256, 256, 512, 512, 1024, 1024], gru: vec![256, 128], fc: vec![128, 128], dropout: 0.0 }
+    }
+
+    /// Narrower, same stages, for CPU training and live use in the browser (docs/MODEL.md).
+    pub fn lite() -> Self {
+        Self { stem: 16, channels: [24, 24, 32, 32, 48, 48, 64, 64, 96, 96], gru: vec![64, 64], fc: vec![64, 64], dropout: 0.0 }
+    }
+
+    /// Frequency bins left after all pools (64 / 32 = 2).
+    pub fn final_freq_bins(&self) -> usize {
+        N_BANDS / TRINITY_FREQ_POOL.iter().product::<usize>()
+    }
+
+    /// Frequency bins of the pivot (concatenation) of module `k` (1-based).
+    pub fn pivot_freq_bins(&self, k: usize) -> usize {
+        N_BANDS / TRINITY_FREQ_POOL[..k.saturating_sub(1).min(10)].iter().product::<usize>()
+    }
+}
+
+/// BiSELDnet-v1 (CRNN, thesis §5.3.1): 5 CNN modules of two 3×3 convolutions + BN + ReLU +
+/// max pool (time 5 after the first, frequency 2 after each: 64 → 2), BiGRU layers
+/// (directions **concatenated**, ≈ 0.89 M parameters instead of Keras's multiplied 0.76 M),
+/// FC layers, 36 tanh outputs.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct CrnnConfig {
+    pub filters: usize,
+    pub modules: usize,
+    pub gru: Vec<usize>,
+    pub fc: Vec<usize>,
+    pub dropout: f64,
+}
+
+impl CrnnConfig {
+    pub fn v1() -> Self {
+        Self { filters: 64, modules: 5, gru: vec![128, 128], fc: vec![128, 128], dropout: 0.0 }
+    }
+}
+
+/// Which network, with its configuration.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(tag = "arch", rename_all = "kebab-case")]
+pub enum ModelConfig {
+    Trinity(TrinityNetConfig),
+    Crnn(CrnnConfig),
+}
+
+/// The preset names `train --model` accepts.
+pub const PRESETS: [&str; 3] = ["trinity-lite", "trinity-paper", "crnn"];
+
+impl ModelConfig {
+    /// A named preset (`trinity-lite`, `trinity-paper`, `crnn`).
+    pub fn preset(name: &str) -> Option<Self> {
+        match name {
+            "trinity-paper" | "trinity" | "paper" => Some(Self::Trinity(TrinityNetConfig::paper())),
+            "trinity-lite" | "lite" => Some(Self::Trinity(TrinityNetConfig::lite())),
+            "crnn" => Some(Self::Crnn(CrnnConfig::v1())),
+            _ => None,
+        }
+    }
+
+    /// Checks the sizes: every width ≥ 3 for a Trinity module (its branches need n3/4 ≥ 0),
+    /// at least one GRU layer, and so on. Returns what is wrong.
+    pub fn validate(&self) -> Result<(), String> {
+        match self {
+            Self::Trinity(c) => {
+                if c.stem == 0 {
+                    return Err("the input D-Conv needs at least 1 channel".into());
+                }
+                if let Some(w) = c.channels.iter().find(|w| **w < 12) {
+                    return Err(format!("Trinity module width {w} is below 12 (each of its six D-Convs needs ≥ 1 channel)"));
+                }
+                if c.gru.is_empty() || c.gru.contains(&0) {
+                    return Err("the network needs at least one BiGRU layer of size ≥ 1".into());
+                }
+                if c.fc.contains(&0) || !(0.0..1.0).contains(&c.dropout) {
+                    return Err("FC widths must be ≥ 1 and dropout in [0, 1)".into());
+                }
+            }
+            Self::Crnn(c) => {
+                if c.filters == 0 || c.modules == 0 || c.modules > 6 {
+                    return Err("the CRNN needs ≥ 1 filter and 1–6 modules (each halves the 64 bands)".into());
+                }
+                if c.gru.is_empty() || c.gru.contains(&0) || c.fc.contains(&0) || !(0.0..1.0).contains(&c.dropout) {
+                    return Err("the CRNN needs ≥ 1 BiGRU layer, widths ≥ 1 and dropout in [0, 1)".into());
+                }
+            }
+        }
+        Ok(())
+    }
+
+    /// A short name for logs.
+    pub fn name(&self) -> String {
+        match self {
+            Self::Trinity(c) if *c == TrinityNetConfig::paper() => "trinity-paper".into(),
+            Self::Trinity(c) if *c == TrinityNetConfig::lite() => "trinity-lite".into(),
+            Self::Trinity(_) => "trinity-custom".into(),
+            Self::Crnn(_) => "crnn".into(),
+        }
+    }
+}
+
+/// Input channels (BTFF) and output width, for documentation and checks.
+pub const INPUT_CHANNELS: usize = N_CHANNELS;
+pub const OUTPUTS: usize = N_OUTPUTS;

@@ -1,0 +1,308 @@
+//! The model file (SPEC §4): everything the browser and the CLI need to run a trained
+//! network, in one byte buffer (the browser has no filesystem).
+//!
+//! Layout: the 8-byte magic `BISELDM\0`, the format version (u32 little-endian), the header
+//! length (u32 LE), the header as JSON ([`ModelHeader`]: model configuration, BTFF
+//! configuration, class names, standardization statistics, training notes), then the
+//! weights as a burn record (burnpack bytes, `Module::into_record().into_bytes()`).
+
+use burn::module::Module;
+use burn::store::ModuleRecord;
+use burn::tensor::{Bytes, Device};
+use serde::{Deserialize, Serialize};
+use thiserror::Error;
+
+use super::{BiseldNet, ModelConfig};
+use crate::btff::{BtffConfig, N_BANDS, N_CHANNELS};
+
+/// The first bytes of every model file.
+pub const MAGIC: &[u8; 8] = b"BISELDM\0";
+/// The format version this build reads and writes.
+pub const FORMAT_VERSION: u32 = 1;
+
+/// A model file that cannot be used.
+#[derive(Debug, Error, Clone, PartialEq)]
+pub enum ModelFileError {
+    #[error("not a BiSELD model file (it does not start with the BISELDM signature): give a file written by `biseld train` (e.g. RUN/best.biseld)")]
+    NotAModel,
+    #[error("the model file is truncated ({got} bytes, at least {need} needed): copy or download it again")]
+    Truncated { got: usize, need: usize },
+    #[error("model file format version {found}, but this build reads version {supported}: use a matching build of biseld, or re-export the model with it")]
+    Version { found: u32, supported: u32 },
+    #[error("the model file header is unreadable ({0}): the file is damaged, export it again")]
+    Header(String),
+    #[error("the model was trained on features made with another BTFF configuration ({detail}): extract features with the model's configuration (e.g. `--sc-scale` as at training) or use a model trained with this one")]
+    BtffMismatch { detail: String },
+    #[error("the model file is inconsistent: {0}")]
+    Invalid(String),
+    #[error("the weights in the model file do not fit its network ({0}): the file is damaged or was edited, export it again")]
+    Weights(String),
+}
+
+/// Per-channel standardization of the BTFF: `(x − mean[c]) / std[c]`, computed on the
+/// training set.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Standardization {
+    pub mean: Vec<f32>,
+    pub std: Vec<f32>,
+}
+
+impl Default for Standardization {
+    fn default() -> Self {
+        Self { mean: vec![0.0; N_CHANNELS], std: vec![1.0; N_CHANNELS] }
+    }
+}
+
+impl Standardization {
+    /// Statistics of `[8, T, 64]` buffers (each with its frame count), accumulated in f64.
+    /// A channel with (near) zero spread gets std 1.
+    pub fn fit<'a>(buffers: impl IntoIterator<Item = (&'a [f32], usize)>) -> Self {
+        let mut s = [0.0f64; N_CHANNELS];
+        let mut s2 = [0.0f64; N_CHANNELS];
+        let mut n = [0u64; N_CHANNELS];
+        for (buf, frames) in buffers {
+            if buf.len() != N_CHANNELS * frames * N_BANDS {
+                continue;
+            }
+            for c in 0..N_CHANNELS {
+                for &v in &buf[c * frames * N_BANDS..(c + 1) * frames * N_BANDS] {
+                    if v.is_finite() {
+                        s[c] += f64::from(v);
+                        s2[c] += f64::from(v) * f64::from(v);
+                        n[c] += 1;
+                    }
+                }
+            }
+        }
+        let mut out = Self::default();
+        for c in 0..N_CHANNELS {
+            if n[c] > 0 {
+                let m = s[c] / n[c] as f64;
+                let var = (s2[c] / n[c] as f64 - m * m).max(0.0);
+                out.mean[c] = m as f32;
+                out.std[c] = if var.sqrt() > 1e-6 { var.sqrt() as f32 } else { 1.0 };
+            }
+        }
+        out
+    }
+
+    /// Standardizes an `[8, T, 64]` buffer in place (a buffer of another length is left as is).
+    pub fn apply(&self, buf: &mut [f32]) {
+        if buf.len() % (N_CHANNELS * N_BANDS) != 0 || self.mean.len() != N_CHANNELS || self.std.len() != N_CHANNELS {
+            return;
+        }
+        let per = buf.len() / N_CHANNELS;
+        for (c, chunk) in buf.chunks_mut(per).enumerate() {
+            let (m, s) = (self.mean[c], self.std[c]);
+            for v in chunk {
+                *v = (*v - m) / s;
+            }
+        }
+    }
+
+    fn check(&self) -> Result<(), ModelFileError> {
+        if self.mean.len() != N_CHANNELS || self.std.len() != N_CHANNELS {
+            return Err(ModelFileError::Invalid(format!(
+                "standardization has {} means and {} deviations instead of 8 each",
+                self.mean.len(),
+                self.std.len()
+            )));
+        }
+        if self.mean.iter().chain(&self.std).any(|v| !v.is_finite()) || self.std.iter().any(|s| *s <= 0.0) {
+            return Err(ModelFileError::Invalid("standardization holds a non-finite mean or a non-positive deviation".into()));
+        }
+        Ok(())
+    }
+}
+
+/// Everything in the model file except the weights.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct ModelHeader {
+    pub format_version: u32,
+    pub model: ModelConfig,
+    pub btff: BtffConfig,
+    pub class_names: Vec<String>,
+    pub standardization: Standardization,
+    /// Free-form training notes (data, epochs, validation scores), shown in the About panel.
+    #[serde(default)]
+    pub training: serde_json::Value,
+}
+
+impl ModelHeader {
+    pub fn new(model: ModelConfig, btff: BtffConfig, standardization: Standardization) -> Self {
+        Self {
+            format_version: FORMAT_VERSION,
+            model,
+            btff,
+            class_names: crate::CLASS_NAMES.iter().map(|s| s.to_string()).collect(),
+            standardization,
+            training: serde_json::Value::Null,
+        }
+    }
+}
+
+/// A parsed model file: header plus the weight bytes (not yet a network).
+#[derive(Debug, Clone, PartialEq)]
+pub struct ModelFile {
+    pub header: ModelHeader,
+    pub weights: Vec<u8>,
+}
+
+impl ModelFile {
+    /// Takes the weights of `model` (its record: parameters and batch-norm statistics).
+    pub fn from_model(header: ModelHeader, model: &BiseldNet) -> Result<Self, ModelFileError> {
+        let bytes = model.clone().into_record().into_bytes().map_err(|e| ModelFileError::Weights(e.to_string()))?;
+        Ok(Self { header, weights: bytes.to_vec() })
+    }
+
+    /// The file's bytes.
+    pub fn to_bytes(&self) -> Vec<u8> {
+        let header = serde_json::to_vec(&self.header).unwrap_or_default();
+        let mut out = Vec::with_capacity(16 + header.len() + self.weights.len());
+        out.extend_from_slice(MAGIC);
+        out.extend_from_slice(&FORMAT_VERSION.to_le_bytes());
+        out.extend_from_slice(&(header.len() as u32).to_le_bytes());
+        out.extend_from_slice(&header);
+        out.extend_from_slice(&self.weights);
+        out
+    }
+
+    /// Parses and checks a model file (signature, version, header, class list,
+    /// statistics). The weights are checked by [`ModelFile::build`].
+    pub fn from_bytes(bytes: &[u8]) -> Result<Self, ModelFileError> {
+        if bytes.len() < MAGIC.len() || &bytes[..MAGIC.len()] != MAGIC {
+            return Err(ModelFileError::NotAModel);
+        }
+        if bytes.len() < 16 {
+            return Err(ModelFileError::Truncated { got: bytes.len(), need: 16 });
+        }
+        let word = |i: usize| u32::from_le_bytes([bytes[i], bytes[i + 1], bytes[i + 2], bytes[i + 3]]);
+        let version = word(8);
+        if version != FORMAT_VERSION {
+            return Err(ModelFileError::Version { found: version, supported: FORMAT_VERSION });
+        }
+        let len = word(12) as usize;
+        let need = 16usize.saturating_add(len);
+        if bytes.len() < need {
+            return Err(ModelFileError::Truncated { got: bytes.len(), need });
+        }
+        let header: ModelHeader = serde_json::from_slice(&bytes[16..need]).map_err(|e| ModelFileError::Header(e.to_string()))?;
+        if header.format_version != FORMAT_VERSION {
+            return Err(ModelFileError::Version { found: header.format_version, supported: FORMAT_VERSION });
+        }
+        let names: Vec<&str> = header.class_names.iter().map(String::as_str).collect();
+        if names != crate::CLASS_NAMES {
+            return Err(ModelFileError::Invalid(format!(
+                "its classes {names:?} are not the 12 classes of this build {:?}",
+                crate::CLASS_NAMES
+            )));
+        }
+        header.model.validate().map_err(ModelFileError::Invalid)?;
+        header.standardization.check()?;
+        Ok(Self { header, weights: bytes[need..].to_vec() })
+    }
+
+    /// Refuses features made with a BTFF configuration other than the model's.
+    pub fn check_btff(&self, btff: &BtffConfig) -> Result<(), ModelFileError> {
+        if self.header.btff == *btff {
+            return Ok(());
+        }
+        let (m, f) = (&self.header.btff, btff);
+        let detail = if m.sc_scale != f.sc_scale {
+            format!("SC-map scale: model {:?}, features {:?}", m.sc_scale, f.sc_scale)
+        } else {
+            format!("model {m:?}, features {f:?}")
+        };
+        Err(ModelFileError::BtffMismatch { detail })
+    }
+
+    /// Builds the network on `device` and loads the weights (strict: every tensor must be
+    /// present with its shape).
+    pub fn build(&self, device: &Device) -> Result<BiseldNet, ModelFileError> {
+        let record = ModuleRecord::from_bytes(Bytes::from_bytes_vec(self.weights.clone()))
+            .map_err(|e| ModelFileError::Weights(e.to_string()))?;
+        let net = self.header.model.init(device);
+        net.try_load_record(record).map_err(|e| ModelFileError::Weights(e.to_string()))
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::dsp::BandScale;
+    use burn::tensor::{Distribution, Tensor};
+
+    fn header() -> ModelHeader {
+        let st = Standardization { mean: (0..8).map(|i| i as f32).collect(), std: (1..9).map(|i| i as f32 * 0.5).collect() };
+        ModelHeader::new(ModelConfig::preset("trinity-lite").unwrap(), BtffConfig::default(), st)
+    }
+
+    #[test]
+    fn round_trip_is_exact() {
+        let dev = Device::flex();
+        // One training-mode forward on an autodiff device moves the batch-norm running
+        // statistics away from their initial values, so the test also covers them.
+        let ad = Device::flex().autodiff();
+        let net = header().model.init(&ad);
+        let _ = net.forward(Tensor::<4>::random([2, 8, 25, 64], Distribution::Normal(1.0, 3.0), &ad));
+        let net = net.valid();
+        let file = ModelFile::from_model(header(), &net).unwrap();
+        let bytes = file.to_bytes();
+        let back = ModelFile::from_bytes(&bytes).unwrap();
+        assert_eq!(back, file);
+        let net2 = back.build(&dev).unwrap();
+        let x = Tensor::<4>::random([1, 8, 25, 64], Distribution::Normal(0.0, 1.0), &dev);
+        let a: Vec<f32> = net.forward(x.clone()).into_data().try_into_vec().unwrap();
+        let b: Vec<f32> = net2.valid().forward(x).into_data().try_into_vec().unwrap();
+        assert_eq!(a, b, "outputs of the reloaded model differ");
+        // And the bytes are stable.
+        assert_eq!(ModelFile::from_model(back.header.clone(), &net2).unwrap().to_bytes(), bytes);
+    }
+
+    #[test]
+    fn mismatches_are_typed_errors() {
+        let dev = Device::flex();
+        let net = header().model.init(&dev);
+        let bytes = ModelFile::from_model(header(), &net).unwrap().to_bytes();
+        assert_eq!(ModelFile::from_bytes(b"RIFF....WAVE"), Err(ModelFileError::NotAModel));
+        assert!(matches!(ModelFile::from_bytes(&bytes[..20]), Err(ModelFileError::Truncated { .. })));
+        let mut v2 = bytes.clone();
+        v2[8] = 2;
+        assert_eq!(ModelFile::from_bytes(&v2), Err(ModelFileError::Version { found: 2, supported: 1 }));
+        let file = ModelFile::from_bytes(&bytes).unwrap();
+        assert!(file.check_btff(&BtffConfig::default()).is_ok());
+        let e = file.check_btff(&BtffConfig::default().with_sc_scale(BandScale::Linear)).unwrap_err();
+        assert!(matches!(e, ModelFileError::BtffMismatch { .. }), "{e}");
+        assert!(e.to_string().contains("SC-map"));
+        // Weights of another architecture.
+        let mut other = file.clone();
+        other.header.model = ModelConfig::preset("crnn").unwrap();
+        assert!(matches!(other.build(&dev), Err(ModelFileError::Weights(_))));
+        // Damaged weights.
+        let mut cut = file.clone();
+        cut.weights.truncate(100);
+        assert!(matches!(cut.build(&dev), Err(ModelFileError::Weights(_))));
+    }
+
+    #[test]
+    fn standardization_fit_and_apply() {
+        // Channel c holds values c and c + 2 alternately: mean c + 1, std 1.
+        let frames = 3;
+        let mut buf = vec![0.0f32; 8 * frames * 64];
+        for c in 0..8 {
+            for (i, v) in buf[c * frames * 64..(c + 1) * frames * 64].iter_mut().enumerate() {
+                *v = c as f32 + if i % 2 == 0 { 0.0 } else { 2.0 };
+            }
+        }
+        let st = Standardization::fit([(buf.as_slice(), frames)]);
+        for c in 0..8 {
+            assert!((st.mean[c] - (c as f32 + 1.0)).abs() < 1e-5);
+            assert!((st.std[c] - 1.0).abs() < 1e-5);
+        }
+        st.apply(&mut buf);
+        assert!(buf.iter().all(|v| (v.abs() - 1.0).abs() < 1e-5));
+        // A constant channel gets std 1 (no division by zero).
+        let flat = Standardization::fit([(vec![3.0f32; 8 * 64].as_slice(), 1)]);
+        assert_eq!(flat.std, vec![1.0; 8]);
+    }
+}

@@ -1,0 +1,167 @@
+//! BiSELDnet in burn (SPEC §4, thesis §5.3): the v4 Trinity network (`trinity-paper`,
+//! `trinity-lite`) and the v1 CRNN baseline, the model file, standardization, inference over
+//! long recordings and the training loop. Behind the `model` feature.
+//!
+//! The backend is a runtime [`Device`]: `Device::flex()` natively (and in wasm without
+//! WebGPU), `.autodiff()` of it for training. Batch norm and dropout train only on an
+//! autodiff device; [`burn::module::Module::valid`] gives the inference copy.
+
+pub mod config;
+pub mod crnn;
+pub mod dconv;
+pub mod file;
+pub mod predict;
+pub mod train;
+pub mod trinity;
+
+use burn::module::Module;
+use burn::tensor::{Device, Tensor};
+
+pub use config::{CrnnConfig, ModelConfig, TrinityNetConfig};
+pub use crnn::Crnn;
+pub use file::{ModelFile, ModelFileError, ModelHeader, Standardization};
+pub use predict::Predictor;
+pub use trinity::{Trinity, TrinityConfig, TrinityNet};
+
+/// Either network, behind one type (the model file says which).
+#[derive(Module, Debug)]
+pub enum BiseldNet {
+    Trinity(TrinityNet),
+    Crnn(Crnn),
+}
+
+impl ModelConfig {
+    /// Builds the network with freshly initialized weights on `device`.
+    pub fn init(&self, device: &Device) -> BiseldNet {
+        match self {
+            ModelConfig::Trinity(c) => BiseldNet::Trinity(c.init(device)),
+            ModelConfig::Crnn(c) => BiseldNet::Crnn(c.init(device)),
+        }
+    }
+}
+
+impl BiseldNet {
+    /// `[B, 8, T, 64]` standardized BTFF, T a multiple of 5 → `[B, T/5, 36]` ACCDOA in (−1, 1)
+    /// (class-major, see [`crate::accdoa`]).
+    pub fn forward(&self, x: Tensor<4>) -> Tensor<3> {
+        match self {
+            BiseldNet::Trinity(m) => m.forward(x),
+            BiseldNet::Crnn(m) => m.forward(x),
+        }
+    }
+
+    /// Like [`forward`](Self::forward), also returning the pivot feature maps of Trinity
+    /// module `pivot` (1-based; SPEC §7 default 8) as `[B, C, T', F']`. `None` for the CRNN
+    /// or an out-of-range module.
+    pub fn forward_pivot(&self, x: Tensor<4>, pivot: usize) -> (Tensor<3>, Option<Tensor<4>>) {
+        match self {
+            BiseldNet::Trinity(m) => m.forward_pivot(x, Some(pivot)),
+            BiseldNet::Crnn(m) => (m.forward(x), None),
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use burn::tensor::{Distribution, TensorData};
+
+    #[test]
+    fn trinity_split_uses_90_kernels_for_64() {
+        let t = TrinityConfig::new(32, 64);
+        assert_eq!(t.split(), (21, 21, 22));
+        assert_eq!(t.kernel_counts(), [21, 10, 21, 5, 11, 22]);
+        assert_eq!(t.kernel_counts().iter().sum::<usize>(), 90);
+        // The module's D-Convs really have those output widths, and the pivot is C wide.
+        let m = t.init(&Device::flex());
+        let widths: Vec<usize> = std::iter::once(&m.branch1)
+            .chain(&m.branch2)
+            .chain(&m.branch3)
+            .map(|d| d.pointwise.weight.dims()[0])
+            .collect();
+        assert_eq!(widths, vec![21, 10, 21, 5, 11, 22]);
+        // Depthwise convolutions: one 3×3 kernel per input channel.
+        assert_eq!(m.branch1.depthwise.weight.dims(), [32, 1, 3, 3]);
+        assert_eq!(m.branch2[1].depthwise.weight.dims(), [10, 1, 3, 3]);
+        assert!(m.skip.is_some());
+        assert!(TrinityConfig::new(64, 64).init(&Device::flex()).skip.is_none());
+    }
+
+    #[test]
+    fn trinity_module_shapes_and_pivot() {
+        let dev = Device::flex();
+        let m = TrinityConfig::new(16, 24).init(&dev);
+        let x = Tensor::<4>::random([2, 16, 10, 8], Distribution::Normal(0.0, 1.0), &dev);
+        let (y, pivot) = m.forward_pivot(x);
+        assert_eq!(y.dims(), [2, 24, 10, 8]);
+        assert_eq!(pivot.dims(), [2, 24, 10, 8]);
+        // Every branch ends in ReLU, so the pivot is non-negative.
+        let p: Vec<f32> = pivot.into_data().try_into_vec().unwrap();
+        assert!(p.iter().all(|v| *v >= 0.0));
+    }
+
+    /// Parameter counts: the formulas of docs/MODEL.md against burn's own count.
+    #[test]
+    fn parameter_counts() {
+        let dev = Device::flex();
+        let dconv = |i: usize, o: usize| i * 9 + i * o + 2 * o;
+        let trinity = |i: usize, c: usize| {
+            let t = TrinityConfig::new(i, c);
+            let [a, b1, b2, c1, c2, c3] = t.kernel_counts();
+            dconv(i, a) + dconv(i, b1) + dconv(b1, b2) + dconv(i, c1) + dconv(c1, c2) + dconv(c2, c3) + if i != c { i * c + 2 * c } else { 0 }
+        };
+        let gru = |i: usize, h: usize| 2 * 3 * (i * h + h * h + 2 * h);
+        let p = TrinityConfig::new(32, 64).init(&dev).num_params();
+        assert_eq!(p, trinity(32, 64));
+
+        let paper = ModelConfig::preset("trinity-paper").unwrap().init(&dev).num_params();
+        // SPEC §4: 6.14 M ± 10 %.
+        assert!((5_526_000..=6_754_000).contains(&paper), "trinity-paper has {paper} parameters");
+        let cfg = TrinityNetConfig::paper();
+        let mut want = dconv(8, cfg.stem);
+        let mut c = cfg.stem;
+        for w in cfg.channels {
+            want += trinity(c, w);
+            c = w;
+        }
+        want += gru(2048, 256) + gru(512, 128) + (256 * 128 + 128) + (128 * 128 + 128) + (128 * 36 + 36);
+        assert_eq!(paper, want);
+
+        let crnn = ModelConfig::preset("crnn").unwrap().init(&dev).num_params();
+        let conv = |i: usize| i * 64 * 9 + 64;
+        let want = conv(8) + conv(64) + 128 + 4 * (2 * conv(64) + 128) + gru(128, 128) + gru(256, 128) + 32896 + 16512 + 4644;
+        assert_eq!(crnn, want);
+        assert!((800_000..950_000).contains(&crnn), "crnn has {crnn}");
+
+        let lite = ModelConfig::preset("trinity-lite").unwrap().init(&dev).num_params();
+        assert!(lite < paper / 10, "lite {lite} vs paper {paper}");
+    }
+
+    #[test]
+    fn output_shapes_and_tanh_range() {
+        let dev = Device::flex();
+        for name in ["trinity-lite", "crnn"] {
+            let net = ModelConfig::preset(name).unwrap().init(&dev);
+            // Large inputs push the pre-activations far out: outputs must stay in [−1, 1].
+            let x = Tensor::<4>::random([2, 8, 50, 64], Distribution::Normal(0.0, 30.0), &dev);
+            let y = net.forward(x);
+            assert_eq!(y.dims(), [2, 10, 36], "{name}");
+            let v: Vec<f32> = y.into_data().try_into_vec().unwrap();
+            assert!(v.iter().all(|x| x.is_finite() && (-1.0..=1.0).contains(x)), "{name}");
+        }
+    }
+
+    #[test]
+    fn pivot_of_module_8() {
+        let dev = Device::flex();
+        let cfg = TrinityNetConfig::lite();
+        let net = ModelConfig::Trinity(cfg.clone()).init(&dev);
+        let x = Tensor::<4>::from_data(TensorData::new(vec![0.5f32; 8 * 25 * 64], [1, 8, 25, 64]), &dev);
+        let (y, pivot) = net.forward_pivot(x, 8);
+        assert_eq!(y.dims(), [1, 5, 36]);
+        let p = pivot.expect("trinity has pivots");
+        assert_eq!(p.dims(), [1, cfg.channels[7], 5, 8]);
+        assert_eq!(cfg.pivot_freq_bins(8), 8);
+        assert!(net.forward_pivot(Tensor::<4>::zeros([1, 8, 5, 64], &dev), 11).1.is_none());
+    }
+}

@@ -1,0 +1,405 @@
+//! The training loop (SPEC §4, thesis §5.3.1): 5-s sequences (250 feature frames → 50
+//! output frames), ACCDOA targets, MSE loss, Adam, validation SELD error. Pure: the CLI
+//! (`biseld train`) reads the data, writes checkpoints and decides when to stop.
+//!
+//! Determinism: the device is seeded before the network is initialized, and the batch order
+//! of epoch `e` is a permutation drawn from `seed` and `e` alone, so a run resumed from a
+//! checkpoint (model, optimizer state, [`TrainState`]) continues with the same order.
+
+use burn::module::Module;
+use burn::optim::{AdamConfig, GradientsParams, ModuleOptimizer};
+use burn::store::ModuleRecord;
+use burn::tensor::{Bytes, Device, Tensor, TensorData};
+use serde::{Deserialize, Serialize};
+use thiserror::Error;
+
+use super::predict::run_net;
+use super::{BiseldNet, ModelConfig};
+use crate::accdoa::{self, N_OUTPUTS};
+use crate::btff::{N_BANDS, N_CHANNELS};
+use crate::chunk::{run_chunked, ChunkConfig};
+use crate::labels::LabelRow;
+use crate::metrics::{MetricsConfig, Scores, SeldAccumulator};
+
+/// Everything that defines a training run (saved beside the checkpoints).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct TrainConfig {
+    pub model: ModelConfig,
+    /// Adam learning rate.
+    pub lr: f64,
+    /// Sequences per batch.
+    pub batch: usize,
+    pub max_epochs: usize,
+    /// Stop after this many epochs without a better validation SELD error.
+    pub patience: usize,
+    pub seed: u64,
+    /// Feature frames per training sequence (250 = 5 s).
+    pub window: usize,
+    /// Activity threshold used for validation decoding.
+    pub threshold: f32,
+}
+
+impl TrainConfig {
+    pub fn new(model: ModelConfig) -> Self {
+        Self { model, lr: 1e-3, batch: 16, max_epochs: 1000, patience: 50, seed: 1, window: 250, threshold: accdoa::DEFAULT_THRESHOLD }
+    }
+}
+
+/// Training failures (bad configuration, unusable checkpoint).
+#[derive(Debug, Error, Clone, PartialEq)]
+pub enum TrainError {
+    #[error("invalid training configuration: {0}")]
+    Config(String),
+    #[error("the checkpoint cannot be resumed ({0}): start a new run, or resume with the configuration it was written with")]
+    Checkpoint(String),
+    #[error("there is no training data: the train split holds no 5-s sequence")]
+    NoData,
+}
+
+/// One training example: standardized BTFF `[8, window, 64]` and ACCDOA targets
+/// `[window / 5, 36]`.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Sequence {
+    pub features: Vec<f32>,
+    pub targets: Vec<f32>,
+}
+
+/// Cuts a recording (standardized `[8, frames, 64]` and its label rows) into consecutive
+/// sequences of `window` frames; a shorter tail is zero-padded (its labels end with it).
+pub fn sequences(features: &[f32], frames: usize, labels: &[LabelRow], window: usize) -> Vec<Sequence> {
+    let per = window / 5;
+    let n_out = frames.div_ceil(5);
+    let targets = accdoa::encode(labels, n_out.div_ceil(per) * per);
+    let mut out = Vec::new();
+    let mut start = 0;
+    while start < frames {
+        let mut f = vec![0.0f32; N_CHANNELS * window * N_BANDS];
+        crate::chunk::window_into(features, frames, start, window, &mut f);
+        let o = start / 5;
+        out.push(Sequence { features: f, targets: targets[o * N_OUTPUTS..(o + per) * N_OUTPUTS].to_vec() });
+        start += window;
+    }
+    out
+}
+
+/// A validation (or test) recording: standardized features and the reference rows.
+#[derive(Debug, Clone, PartialEq)]
+pub struct EvalRecording {
+    pub features: Vec<f32>,
+    pub frames: usize,
+    pub labels: Vec<LabelRow>,
+}
+
+/// Progress that a resumed run continues from.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct TrainState {
+    /// Epochs completed.
+    pub epoch: usize,
+    /// Batches of the current epoch already done (mid-epoch checkpoint).
+    pub batch_in_epoch: usize,
+    /// Sum of the batch losses of the current epoch so far.
+    pub loss_sum: f64,
+    /// Best validation SELD error and its epoch (1-based; 0 = none yet).
+    pub best_seld: f64,
+    pub best_epoch: usize,
+    pub epochs_since_best: usize,
+    /// Wall-clock seconds spent training so far, over all sessions.
+    pub elapsed_s: f64,
+    /// Optimizer steps so far.
+    pub steps: u64,
+}
+
+impl Default for TrainState {
+    fn default() -> Self {
+        Self { epoch: 0, batch_in_epoch: 0, loss_sum: 0.0, best_seld: f64::INFINITY, best_epoch: 0, epochs_since_best: 0, elapsed_s: 0.0, steps: 0 }
+    }
+}
+
+/// A resumable snapshot: weights, optimizer state (burnpack bytes) and progress.
+#[derive(Debug, Clone)]
+pub struct Checkpoint {
+    pub model: Vec<u8>,
+    pub optimizer: Vec<u8>,
+    pub state: TrainState,
+}
+
+/// Owns the network on an autodiff device and the Adam state.
+pub struct Trainer {
+    pub config: TrainConfig,
+    model: Option<BiseldNet>,
+    optim: ModuleOptimizer,
+    device: Device,
+    pub state: TrainState,
+}
+
+impl std::fmt::Debug for Trainer {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("Trainer").field("config", &self.config).field("state", &self.state).finish_non_exhaustive()
+    }
+}
+
+impl Trainer {
+    /// A fresh run on `device` (made autodiff here), seeded.
+    pub fn new(config: TrainConfig, device: Device) -> Result<Self, TrainError> {
+        config.model.validate().map_err(TrainError::Config)?;
+        if config.batch == 0 || config.window == 0 || config.window % 5 != 0 || !(config.lr > 0.0 && config.lr.is_finite()) {
+            return Err(TrainError::Config(format!(
+                "batch {} must be ≥ 1, window {} a positive multiple of 5, learning rate {} positive",
+                config.batch, config.window, config.lr
+            )));
+        }
+        let device = device.autodiff();
+        device.seed(config.seed);
+        let model = config.model.init(&device);
+        Ok(Self { optim: AdamConfig::new().init(), model: Some(model), device, state: TrainState::default(), config })
+    }
+
+    /// Continues a run from a checkpoint written by [`Trainer::checkpoint`].
+    pub fn resume(config: TrainConfig, device: Device, ck: &Checkpoint) -> Result<Self, TrainError> {
+        let mut t = Self::new(config, device)?;
+        let bad = |e: burn::store::RecordError| TrainError::Checkpoint(e.to_string());
+        let record = ModuleRecord::from_bytes(Bytes::from_bytes_vec(ck.model.clone())).map_err(bad)?;
+        let model = t.model.take().ok_or_else(|| TrainError::Checkpoint("no model".into()))?;
+        t.model = Some(model.try_load_record(record).map_err(bad)?);
+        t.optim = AdamConfig::new().init().from_bytes(Bytes::from_bytes_vec(ck.optimizer.clone())).map_err(bad)?;
+        t.state = ck.state.clone();
+        Ok(t)
+    }
+
+    fn net(&self) -> &BiseldNet {
+        // Always Some outside `step` (taken and put back there).
+        self.model.as_ref().expect("model present")
+    }
+
+    /// The inference copy of the current weights (no autodiff, batch norm frozen).
+    pub fn inference_model(&self) -> BiseldNet {
+        self.net().valid()
+    }
+
+    /// The batch order of epoch `epoch` (0-based) over `n` sequences.
+    pub fn epoch_order(&self, epoch: usize, n: usize) -> Vec<usize> {
+        let mut rng = SplitMix(self.config.seed ^ (epoch as u64 + 1).wrapping_mul(0x9E37_79B9_7F4A_7C15));
+        let mut order: Vec<usize> = (0..n).collect();
+        for i in (1..n).rev() {
+            let j = (rng.next() % (i as u64 + 1)) as usize;
+            order.swap(i, j);
+        }
+        order
+    }
+
+    /// One optimizer step on `batch`; returns the batch's MSE.
+    pub fn step(&mut self, batch: &[&Sequence]) -> f32 {
+        let n = batch.len();
+        if n == 0 {
+            return 0.0;
+        }
+        let w = self.config.window;
+        let mut x = Vec::with_capacity(n * N_CHANNELS * w * N_BANDS);
+        let mut y = Vec::with_capacity(n * (w / 5) * N_OUTPUTS);
+        for s in batch {
+            x.extend_from_slice(&s.features);
+            y.extend_from_slice(&s.targets);
+        }
+        let x = Tensor::<4>::from_data(TensorData::new(x, [n, N_CHANNELS, w, N_BANDS]), &self.device);
+        let y = Tensor::<3>::from_data(TensorData::new(y, [n, w / 5, N_OUTPUTS]), &self.device);
+        let model = self.model.take().expect("model present");
+        let loss = (model.forward(x) - y).square().mean();
+        let value = loss.clone().into_scalar::<f32>();
+        let grads = GradientsParams::from_grads(loss.backward(), &model);
+        self.model = Some(self.optim.step(self.config.lr, model, grads));
+        self.state.steps += 1;
+        value
+    }
+
+    /// Runs the rest of the current epoch over `data` (from `state.batch_in_epoch` on),
+    /// calling `after_batch(self, done, total)` after each batch (the CLI checkpoints
+    /// there). Returns the epoch's mean batch loss and advances `state.epoch`.
+    pub fn run_epoch(&mut self, data: &[Sequence], mut after_batch: impl FnMut(&Trainer, usize, usize)) -> Result<f64, TrainError> {
+        if data.is_empty() {
+            return Err(TrainError::NoData);
+        }
+        let order = self.epoch_order(self.state.epoch, data.len());
+        let batches: Vec<&[usize]> = order.chunks(self.config.batch).collect();
+        let total = batches.len();
+        for b in self.state.batch_in_epoch..total {
+            let seqs: Vec<&Sequence> = batches[b].iter().map(|&i| &data[i]).collect();
+            let loss = self.step(&seqs);
+            self.state.loss_sum += f64::from(loss);
+            self.state.batch_in_epoch = b + 1;
+            after_batch(self, b + 1, total);
+        }
+        let mean = self.state.loss_sum / total as f64;
+        self.state.epoch += 1;
+        self.state.batch_in_epoch = 0;
+        self.state.loss_sum = 0.0;
+        Ok(mean)
+    }
+
+    /// Scores of the current weights on recordings (chunked as at inference).
+    pub fn evaluate(&self, recordings: &[EvalRecording], metrics: MetricsConfig) -> Scores {
+        evaluate_model(&self.inference_model(), &self.device.clone().inner(), recordings, self.config.threshold, metrics)
+    }
+
+    /// Records the epoch's validation SELD error; returns whether it is the best so far.
+    pub fn record_validation(&mut self, seld_error: f64) -> bool {
+        if seld_error < self.state.best_seld {
+            self.state.best_seld = seld_error;
+            self.state.best_epoch = self.state.epoch;
+            self.state.epochs_since_best = 0;
+            true
+        } else {
+            self.state.epochs_since_best += 1;
+            false
+        }
+    }
+
+    /// Whether early stopping or the epoch limit says to stop.
+    pub fn should_stop(&self) -> bool {
+        self.state.epoch >= self.config.max_epochs || self.state.epochs_since_best >= self.config.patience
+    }
+
+    /// A resumable snapshot.
+    pub fn checkpoint(&self) -> Result<Checkpoint, TrainError> {
+        let bad = |e: burn::store::RecordError| TrainError::Checkpoint(e.to_string());
+        let model = self.net().clone().into_record().into_bytes().map_err(bad)?.to_vec();
+        let optimizer = self.optim.into_bytes().map_err(bad)?.to_vec();
+        Ok(Checkpoint { model, optimizer, state: self.state.clone() })
+    }
+}
+
+/// Evaluates an inference model on recordings.
+pub fn evaluate_model(net: &BiseldNet, device: &Device, recordings: &[EvalRecording], threshold: f32, metrics: MetricsConfig) -> Scores {
+    let mut acc = SeldAccumulator::new(metrics);
+    let chunk = ChunkConfig::default();
+    for r in recordings {
+        let pred = match run_chunked(&r.features, r.frames, &chunk, |b, n| run_net(net, device, b, n)) {
+            Ok(out) => accdoa::decode(&out, 0, threshold),
+            Err(_) => Vec::new(),
+        };
+        acc.add(&r.labels, &pred, Some(r.frames.div_ceil(5) as u32));
+    }
+    acc.scores()
+}
+
+/// A small seeded generator (SplitMix64) for the batch order.
+#[derive(Debug, Clone)]
+pub struct SplitMix(pub u64);
+
+impl SplitMix {
+    pub fn next(&mut self) -> u64 {
+        self.0 = self.0.wrapping_add(0x9E37_79B9_7F4A_7C15);
+        let mut z = self.0;
+        z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
+        z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
+        z ^ (z >> 31)
+    }
+
+    /// Uniform in [0, 1).
+    pub fn uniform(&mut self) -> f64 {
+        (self.next() >> 11) as f64 / (1u64 << 53) as f64
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::model::TrinityNetConfig;
+
+    /// A toy task the network must learn: class 0 active pointing right when channel 4
+    /// (ITD) is positive, pointing left when negative; silent otherwise.
+    fn toy(n: usize, seed: u64) -> Vec<Sequence> {
+        let mut rng = SplitMix(seed);
+        let w = 25;
+        (0..n)
+            .map(|_| {
+                let kind = rng.next() % 3;
+                let sign = match kind {
+                    0 => 1.0,
+                    1 => -1.0,
+                    _ => 0.0,
+                };
+                let mut f = vec![0.0f32; 8 * w * 64];
+                for (i, v) in f.iter_mut().enumerate() {
+                    *v = (rng.uniform() as f32 - 0.5) * 0.2;
+                    if i / (w * 64) == 4 {
+                        *v += sign;
+                    }
+                }
+                let mut t = vec![0.0f32; (w / 5) * 36];
+                if kind < 2 {
+                    for o in 0..w / 5 {
+                        t[o * 36] = sign; // class 0, x = ±1
+                    }
+                }
+                Sequence { features: f, targets: t }
+            })
+            .collect()
+    }
+
+    fn tiny() -> TrainConfig {
+        let model = ModelConfig::Trinity(TrinityNetConfig {
+            stem: 8,
+            channels: [12, 12, 12, 12, 12, 12, 12, 12, 12, 12],
+            gru: vec![16],
+            fc: vec![16],
+            dropout: 0.0,
+        });
+        TrainConfig { lr: 3e-3, batch: 8, window: 25, seed: 7, ..TrainConfig::new(model) }
+    }
+
+    #[test]
+    fn loss_goes_down_on_a_toy_task() {
+        let data = toy(32, 1);
+        let mut t = Trainer::new(tiny(), Device::flex()).unwrap();
+        let first = t.run_epoch(&data, |_, _, _| {}).unwrap();
+        let mut last = first;
+        for _ in 0..14 {
+            last = t.run_epoch(&data, |_, _, _| {}).unwrap();
+        }
+        assert!(last < first * 0.5, "loss {first} → {last}");
+        assert_eq!(t.state.epoch, 15);
+    }
+
+    #[test]
+    fn resume_continues_identically() {
+        let data = toy(16, 2);
+        let mut a = Trainer::new(tiny(), Device::flex()).unwrap();
+        a.run_epoch(&data, |_, _, _| {}).unwrap();
+        let ck = a.checkpoint().unwrap();
+        let mut b = Trainer::resume(tiny(), Device::flex(), &ck).unwrap();
+        let la = a.run_epoch(&data, |_, _, _| {}).unwrap();
+        let lb = b.run_epoch(&data, |_, _, _| {}).unwrap();
+        assert!((la - lb).abs() < 1e-6 * la.abs().max(1.0), "{la} vs {lb}");
+        assert_eq!(a.state, b.state);
+        // Same seed → same batch order; another epoch → another order.
+        assert_eq!(a.epoch_order(3, 10), b.epoch_order(3, 10));
+        assert_ne!(a.epoch_order(3, 10), a.epoch_order(4, 10));
+    }
+
+    #[test]
+    fn sequences_cut_and_pad() {
+        let frames = 260;
+        let f = vec![1.0f32; 8 * frames * 64];
+        let labels = vec![LabelRow { frame: 51, class: 2, azimuth: 90, elevation: 0 }];
+        let s = sequences(&f, frames, &labels, 250);
+        assert_eq!(s.len(), 2);
+        assert_eq!(s[0].features.len(), 8 * 250 * 64);
+        assert_eq!(s[1].targets.len(), 50 * 36);
+        // Label frame 51 is output frame 1 of the second sequence; class 2 → x = 1.
+        assert!((s[1].targets[36 + 6] - 1.0).abs() < 1e-6);
+        // The second sequence holds 10 real frames then zeros.
+        assert_eq!(s[1].features[9 * 64], 1.0);
+        assert_eq!(s[1].features[10 * 64], 0.0);
+    }
+
+    #[test]
+    fn bad_config_is_an_error() {
+        let mut c = tiny();
+        c.batch = 0;
+        assert!(matches!(Trainer::new(c, Device::flex()), Err(TrainError::Config(_))));
+        let t = Trainer::new(tiny(), Device::flex()).unwrap();
+        let bad = Checkpoint { model: vec![1, 2, 3], optimizer: vec![], state: TrainState::default() };
+        assert!(matches!(Trainer::resume(tiny(), Device::flex(), &bad), Err(TrainError::Checkpoint(_))));
+        drop(t);
+    }
+}

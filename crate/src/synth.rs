@@ -1,0 +1,913 @@
+//! The Binaural Set synthesizer (thesis §4.3.2, SPEC §5): pure mixing logic. The CLI
+//! (`biseld synth`) reads the corpus and writes files; a trainer can call the same
+//! [`plan_file`] + [`render_file`] to synthesize mixtures on the fly from (corpus, seed).
+//!
+//! A data file is 60 s at 32 kHz, stereo: 12 slots of 5 s, one event clip per class in a
+//! random order, each scaled by a random gain (±10 dB by default) and convolved with the
+//! HRIR pair of one direction of the HRTF set. Label rows (SPEC §2) mark the 100-ms frames
+//! where the *dry* clip is active (the corpus index's `active`), with the direction of
+//! the HRIR pair actually used. Optionally a two-channel background is added at an SNR:
+//!
+//! **SNR definition.** Over the samples of all 100-ms frames in which at least one event is
+//! active, SNR = 10·log10(P_event / P_background), where P is the mean square over both
+//! channels (left and right samples pooled) of the binaural event mixture and of the scaled
+//! background. The background is scaled to meet the requested SNR exactly.
+//!
+//! **Which clip and direction.** For each (split, class) the synthesizer deals from a
+//! deck of every (clip, direction) pair of that split, shuffled by a keyed permutation; file
+//! i takes card i of the deck (the deck is reshuffled with a new key every time it runs
+//! out). So with the thesis's 14 clips × 48 directions and 672 training files, every
+//! binaural sample is used exactly once, as in the thesis; with more directions or files
+//! the pairs stay balanced. Any file can be planned on its own (random access).
+//!
+//! Randomness comes from SplitMix64 keyed by (seed, split, file, purpose): the same seed
+//! gives the same files on every build and machine, independent of crate versions.
+
+use serde::{Deserialize, Serialize};
+use thiserror::Error;
+
+use crate::audio::Stereo;
+use crate::corpus::{Background, CorpusIndex, EventClip, Split, EVENT_FRAMES, EVENT_SAMPLES};
+use crate::geometry::Direction;
+use crate::hrtf::HrirSet;
+use crate::labels::LabelRow;
+use crate::render::Convolver;
+
+/// Slots (and classes) per file.
+pub const SLOTS: usize = 12;
+/// Samples per file: 60 s at 32 kHz.
+pub const FILE_SAMPLES: usize = SLOTS * EVENT_SAMPLES;
+/// 100-ms label frames per file.
+pub const FILE_FRAMES: usize = SLOTS * EVENT_FRAMES;
+/// Samples per 100-ms label frame.
+pub const FRAME_SAMPLES: usize = EVENT_SAMPLES / EVENT_FRAMES;
+
+/// Errors of synthesis. Each says what is wrong and what to do.
+#[derive(Debug, Error, Clone, PartialEq)]
+pub enum SynthError {
+    #[error("the corpus has no {split} clips of class {class} ({name}): every class needs clips in every split; rebuild the corpus (`biseld corpus build`)")]
+    NoClips { split: &'static str, class: usize, name: &'static str },
+    #[error("the corpus has no {split} backgrounds, but an SNR was asked for: rebuild the corpus with backgrounds or use --snr clean")]
+    NoBackgrounds { split: &'static str },
+    #[error("no HRTF direction fits the {what} direction set: use an HRTF that covers it or another --directions")]
+    NoDirections { what: String },
+    #[error("corpus clip {id}: {detail}")]
+    BadClip { id: String, detail: String },
+    #[error("background {id}: {detail}")]
+    BadBackground { id: String, detail: String },
+    #[error("invalid synthesis setting: {detail}")]
+    Config { detail: String },
+}
+
+/// Direction sets (SPEC §5).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Hash)]
+#[serde(rename_all = "lowercase")]
+pub enum DirectionSet {
+    /// The thesis's 48: azimuth every 30° × elevation −30, 0, +30, +60 (nearest HRTF direction).
+    Grid48,
+    /// The horizontal plane: HRTF directions at elevation 0°.
+    Horizontal,
+    /// The median plane: HRTF directions at azimuth 0° or 180° (and the poles).
+    Median,
+    /// Every HRTF direction with elevation in the configured range (−40° … +90°).
+    All,
+    /// HRTF directions in the elevation range at least `offgrid_min_deg` from every grid48 point.
+    Offgrid,
+}
+
+impl DirectionSet {
+    pub fn name(self) -> &'static str {
+        match self {
+            DirectionSet::Grid48 => "grid48",
+            DirectionSet::Horizontal => "horizontal",
+            DirectionSet::Median => "median",
+            DirectionSet::All => "all",
+            DirectionSet::Offgrid => "offgrid",
+        }
+    }
+}
+
+/// The output splits of a Binaural Set.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Hash, PartialOrd, Ord)]
+#[serde(rename_all = "kebab-case")]
+pub enum SynthSplit {
+    Train,
+    Valid,
+    /// Thesis-comparable test: grid48 directions, test clips.
+    Test,
+    /// Horizontal plane, test clips.
+    TestH,
+    /// Median plane, test clips.
+    TestV,
+    /// Directions off the 48-point grid, test clips.
+    TestOffgrid,
+}
+
+impl SynthSplit {
+    pub const ALL: [SynthSplit; 6] =
+        [SynthSplit::Train, SynthSplit::Valid, SynthSplit::Test, SynthSplit::TestH, SynthSplit::TestV, SynthSplit::TestOffgrid];
+
+    /// Folder name.
+    pub fn name(self) -> &'static str {
+        match self {
+            SynthSplit::Train => "train",
+            SynthSplit::Valid => "valid",
+            SynthSplit::Test => "test",
+            SynthSplit::TestH => "test-h",
+            SynthSplit::TestV => "test-v",
+            SynthSplit::TestOffgrid => "test-offgrid",
+        }
+    }
+
+    /// Which corpus split its clips come from.
+    pub fn clip_split(self) -> Split {
+        match self {
+            SynthSplit::Train => Split::Train,
+            SynthSplit::Valid => Split::Valid,
+            _ => Split::Test,
+        }
+    }
+
+    fn key(self) -> u64 {
+        self as u64 + 1
+    }
+}
+
+/// Number of files per split.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+pub struct SplitCounts {
+    pub train: usize,
+    pub valid: usize,
+    pub test: usize,
+    pub test_h: usize,
+    pub test_v: usize,
+    pub test_offgrid: usize,
+}
+
+impl SplitCounts {
+    /// `train` training files and the others in the thesis's 14:3:3 ratio:
+    /// valid = test = test-offgrid = ⌈3·train/14⌉, test-h = test-v = ⌈3·train/28⌉.
+    pub fn from_train(train: usize) -> Self {
+        let t = (3 * train).div_ceil(14);
+        let h = (3 * train).div_ceil(28);
+        Self { train, valid: t, test: t, test_h: h, test_v: h, test_offgrid: t }
+    }
+
+    /// The thesis's counts (Table 4.2 clean; Tables 4.3–4.6, five backgrounds, with noise).
+    pub fn paper(noisy: bool) -> Self {
+        let k = if noisy { 5 } else { 1 };
+        Self { train: 672 * k, valid: 144 * k, test: 144 * k, test_h: 36 * k, test_v: 12 * k, test_offgrid: 144 * k }
+    }
+
+    pub fn get(&self, s: SynthSplit) -> usize {
+        match s {
+            SynthSplit::Train => self.train,
+            SynthSplit::Valid => self.valid,
+            SynthSplit::Test => self.test,
+            SynthSplit::TestH => self.test_h,
+            SynthSplit::TestV => self.test_v,
+            SynthSplit::TestOffgrid => self.test_offgrid,
+        }
+    }
+
+    pub fn total(&self) -> usize {
+        SynthSplit::ALL.iter().map(|s| self.get(*s)).sum()
+    }
+}
+
+/// Default number of training files: 224 (3.7 h of audio), so valid = test = 48 and
+/// test-h = test-v = 24; 416 files in all (≈ 6.4 GB of float32 WAV).
+pub const DEFAULT_TRAIN_FILES: usize = 224;
+
+/// The synthesis stage's configuration (stored in `meta.json`).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct SynthConfig {
+    pub seed: u64,
+    /// Background SNR in dB (see the module docs for the definition); `None`: clean.
+    pub snr_db: Option<f32>,
+    /// Directions of the train and valid splits (the test splits have fixed sets).
+    pub directions: DirectionSet,
+    /// Elevation range of `all` and `offgrid`, degrees (SPEC §5: −40 … +90).
+    pub elevation_range: (f32, f32),
+    /// Off-grid test: minimum great-circle distance from every grid48 point, degrees.
+    pub offgrid_min_deg: f32,
+    /// Per-event gain drawn uniformly from ±this, dB.
+    pub gain_db: f32,
+    pub counts: SplitCounts,
+}
+
+impl Default for SynthConfig {
+    fn default() -> Self {
+        Self {
+            seed: 1,
+            snr_db: None,
+            directions: DirectionSet::All,
+            elevation_range: (-40.0, 90.0),
+            offgrid_min_deg: 10.0,
+            gain_db: 10.0,
+            counts: SplitCounts::from_train(DEFAULT_TRAIN_FILES),
+        }
+    }
+}
+
+impl SynthConfig {
+    /// Checks values that would make synthesis meaningless.
+    pub fn validate(&self) -> Result<(), SynthError> {
+        let bad = |detail: String| Err(SynthError::Config { detail });
+        if let Some(s) = self.snr_db {
+            if !s.is_finite() || !(-40.0..=100.0).contains(&s) {
+                return bad(format!("SNR {s} dB: give a value between -40 and 100 dB, or `clean`"));
+            }
+        }
+        if !self.gain_db.is_finite() || !(0.0..=40.0).contains(&self.gain_db) {
+            return bad(format!("gain range ±{} dB: give 0 … 40 dB", self.gain_db));
+        }
+        let (lo, hi) = self.elevation_range;
+        if !(lo.is_finite() && hi.is_finite() && lo <= hi && lo >= -90.0 && hi <= 90.0) {
+            return bad(format!("elevation range {lo} … {hi}: give -90 ≤ low ≤ high ≤ 90"));
+        }
+        if !self.offgrid_min_deg.is_finite() || self.offgrid_min_deg < 0.0 {
+            return bad(format!("off-grid distance {}: give a non-negative angle", self.offgrid_min_deg));
+        }
+        Ok(())
+    }
+
+    /// The direction set of a split.
+    pub fn direction_set(&self, split: SynthSplit) -> DirectionSet {
+        match split {
+            SynthSplit::Train | SynthSplit::Valid => self.directions,
+            SynthSplit::Test => DirectionSet::Grid48,
+            SynthSplit::TestH => DirectionSet::Horizontal,
+            SynthSplit::TestV => DirectionSet::Median,
+            SynthSplit::TestOffgrid => DirectionSet::Offgrid,
+        }
+    }
+}
+
+/// The thesis's 48 nominal directions (azimuth every 30°, elevation −30, 0, 30, 60).
+pub fn grid48() -> Vec<Direction> {
+    let mut v = Vec::with_capacity(48);
+    for el in [-30.0, 0.0, 30.0, 60.0] {
+        for k in 0..12 {
+            v.push(Direction::new(-150.0 + 30.0 * k as f32, el));
+        }
+    }
+    v
+}
+
+/// Indices of the HRTF directions of a direction set (sorted, unique).
+pub fn directions_of(set: &HrirSet, which: DirectionSet, cfg: &SynthConfig) -> Result<Vec<usize>, SynthError> {
+    let (lo, hi) = cfg.elevation_range;
+    let near = |a: f32, b: f32| (a - b).abs() < 0.5;
+    let mut idx: Vec<usize> = match which {
+        DirectionSet::Grid48 => grid48().into_iter().map(|d| set.nearest(d)).collect(),
+        DirectionSet::Horizontal => set.select(|d| near(d.elevation, 0.0)),
+        DirectionSet::Median => set.select(|d| near(d.azimuth, 0.0) || near(d.azimuth, 180.0) || d.elevation.abs() > 89.5),
+        DirectionSet::All => set.select(|d| d.elevation >= lo - 1e-3 && d.elevation <= hi + 1e-3),
+        DirectionSet::Offgrid => {
+            let grid = grid48();
+            set.select(|d| {
+                d.elevation >= lo - 1e-3
+                    && d.elevation <= hi + 1e-3
+                    && grid.iter().all(|g| g.angle_to(d) >= cfg.offgrid_min_deg)
+            })
+        }
+    };
+    idx.sort_unstable();
+    idx.dedup();
+    if idx.is_empty() {
+        return Err(SynthError::NoDirections { what: which.name().to_string() });
+    }
+    Ok(idx)
+}
+
+// ---------------------------------------------------------------- randomness
+
+/// SplitMix64 step.
+fn splitmix(x: u64) -> u64 {
+    let mut z = x.wrapping_add(0x9e37_79b9_7f4a_7c15);
+    z = (z ^ (z >> 30)).wrapping_mul(0xbf58_476d_1ce4_e5b9);
+    z = (z ^ (z >> 27)).wrapping_mul(0x94d0_49bb_1331_11eb);
+    z ^ (z >> 31)
+}
+
+/// A key from several words.
+fn key(words: &[u64]) -> u64 {
+    words.iter().fold(0x5851_f42d_4c95_7f2d, |h, w| splitmix(h ^ splitmix(*w)))
+}
+
+/// A small deterministic generator (SplitMix64 sequence).
+#[derive(Debug, Clone)]
+struct Rng(u64);
+
+impl Rng {
+    fn new(k: u64) -> Self {
+        Self(k)
+    }
+    fn next_u64(&mut self) -> u64 {
+        self.0 = self.0.wrapping_add(0x9e37_79b9_7f4a_7c15);
+        splitmix(self.0)
+    }
+    /// Uniform in [0, 1).
+    fn unit(&mut self) -> f64 {
+        (self.next_u64() >> 11) as f64 / (1u64 << 53) as f64
+    }
+    /// Uniform integer in [0, n), n > 0 (Lemire's multiply, negligible bias for our n).
+    fn below(&mut self, n: u64) -> u64 {
+        ((u128::from(self.next_u64()) * u128::from(n)) >> 64) as u64
+    }
+}
+
+/// A keyed permutation of [0, n): position `i` → card. A 4-round Feistel network on the
+/// smallest even bit width ≥ n, with cycle walking (O(1) expected per card, no storage).
+pub fn permute(i: u64, n: u64, k: u64) -> u64 {
+    if n <= 1 {
+        return 0;
+    }
+    let bits = (64 - (n - 1).leading_zeros()).max(2);
+    let half = bits.div_ceil(2);
+    let mask = (1u64 << half) - 1;
+    let mut x = i;
+    loop {
+        let (mut l, mut r) = (x >> half, x & mask);
+        for round in 0..4u64 {
+            let f = splitmix(r ^ k ^ splitmix(round)) & mask;
+            let nl = r;
+            r = (l ^ f) & mask;
+            l = nl;
+        }
+        x = (l << half) | r;
+        if x < n {
+            return x;
+        }
+    }
+}
+
+// ---------------------------------------------------------------- planning
+
+/// One event of a file.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct EventPlan {
+    pub slot: usize,
+    pub class: usize,
+    /// Index into `CorpusIndex::clips`.
+    pub clip: usize,
+    /// Index into the HRTF set's directions.
+    pub direction: usize,
+    pub gain_db: f32,
+}
+
+/// Everything that defines one data file.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct FilePlan {
+    pub split: SynthSplit,
+    pub index: u64,
+    pub events: Vec<EventPlan>,
+    /// Index into `CorpusIndex::backgrounds` and start sample, when an SNR is set.
+    pub background: Option<(usize, usize)>,
+    pub snr_db: Option<f32>,
+}
+
+/// A planner holds the per-split candidate lists; planning a file is then O(12).
+#[derive(Debug, Clone)]
+pub struct Planner {
+    cfg: SynthConfig,
+    /// [split][class] → clip indices.
+    clips: Vec<Vec<Vec<usize>>>,
+    /// [split] → HRTF direction indices.
+    dirs: Vec<Vec<usize>>,
+    /// [split] → background indices.
+    backgrounds: Vec<Vec<usize>>,
+    background_len: Vec<usize>,
+}
+
+impl Planner {
+    /// Prepares planning for every split of `cfg`. `background_len[i]` is the length in
+    /// samples of `corpus.backgrounds[i]` (from the index's `seconds`).
+    pub fn new(corpus: &CorpusIndex, hrtf: &HrirSet, cfg: &SynthConfig) -> Result<Self, SynthError> {
+        cfg.validate()?;
+        let mut clips = Vec::new();
+        let mut dirs = Vec::new();
+        let mut backgrounds = Vec::new();
+        for s in SynthSplit::ALL {
+            let cs = s.clip_split();
+            let mut per_class = vec![Vec::new(); SLOTS];
+            for (i, c) in corpus.clips.iter().enumerate() {
+                if c.split == cs && c.class < SLOTS {
+                    per_class[c.class].push(i);
+                }
+            }
+            if cfg.counts.get(s) > 0 {
+                for (class, v) in per_class.iter().enumerate() {
+                    if v.is_empty() {
+                        return Err(SynthError::NoClips { split: cs.name(), class, name: crate::CLASS_NAMES[class] });
+                    }
+                }
+            }
+            clips.push(per_class);
+            dirs.push(if cfg.counts.get(s) > 0 { directions_of(hrtf, cfg.direction_set(s), cfg)? } else { Vec::new() });
+            let bgs: Vec<usize> =
+                corpus.backgrounds.iter().enumerate().filter(|(_, b)| b.split == cs).map(|(i, _)| i).collect();
+            if cfg.snr_db.is_some() && cfg.counts.get(s) > 0 && bgs.is_empty() {
+                return Err(SynthError::NoBackgrounds { split: cs.name() });
+            }
+            backgrounds.push(bgs);
+        }
+        let background_len =
+            corpus.backgrounds.iter().map(|b| (f64::from(b.seconds.max(0.0)) * f64::from(crate::SAMPLE_RATE)) as usize).collect();
+        Ok(Self { cfg: cfg.clone(), clips, dirs, backgrounds, background_len })
+    }
+
+    pub fn config(&self) -> &SynthConfig {
+        &self.cfg
+    }
+
+    /// HRTF direction indices used by a split.
+    pub fn directions(&self, split: SynthSplit) -> &[usize] {
+        &self.dirs[split as usize]
+    }
+
+    /// The plan of file `index` of `split` (any index; files beyond the configured count
+    /// continue the same decks, which is what on-the-fly training uses).
+    pub fn plan(&self, split: SynthSplit, index: u64) -> FilePlan {
+        let s = split as usize;
+        let seed = self.cfg.seed;
+        let mut rng = Rng::new(key(&[seed, split.key(), index, 1]));
+        // Class order: Fisher–Yates.
+        let mut order: Vec<usize> = (0..SLOTS).collect();
+        for i in (1..SLOTS).rev() {
+            let j = rng.below(i as u64 + 1) as usize;
+            order.swap(i, j);
+        }
+        let dirs = &self.dirs[s];
+        let mut events = Vec::with_capacity(SLOTS);
+        for (slot, &class) in order.iter().enumerate() {
+            let clips = &self.clips[s][class];
+            let deck = (clips.len() * dirs.len()) as u64;
+            let cycle = index / deck;
+            let card = permute(index % deck, deck, key(&[seed, split.key(), class as u64, cycle, 2]));
+            let (ci, di) = ((card / dirs.len() as u64) as usize, (card % dirs.len() as u64) as usize);
+            let gain_db = ((rng.unit() * 2.0 - 1.0) * f64::from(self.cfg.gain_db)) as f32;
+            events.push(EventPlan { slot, class, clip: clips[ci], direction: dirs[di], gain_db });
+        }
+        let background = match self.cfg.snr_db {
+            Some(_) => {
+                let bgs = &self.backgrounds[s];
+                let b = bgs[rng.below(bgs.len() as u64) as usize];
+                let len = self.background_len[b];
+                let start = if len > FILE_SAMPLES { rng.below((len - FILE_SAMPLES) as u64 + 1) as usize } else { 0 };
+                Some((b, start))
+            }
+            None => None,
+        };
+        FilePlan { split, index, events, background, snr_db: self.cfg.snr_db }
+    }
+}
+
+/// Plans one file without keeping a [`Planner`] (builds one: O(corpus + HRTF)).
+pub fn plan_file(
+    corpus: &CorpusIndex,
+    hrtf: &HrirSet,
+    cfg: &SynthConfig,
+    split: SynthSplit,
+    index: u64,
+) -> Result<FilePlan, SynthError> {
+    Ok(Planner::new(corpus, hrtf, cfg)?.plan(split, index))
+}
+
+// ---------------------------------------------------------------- rendering
+
+/// Where the audio of corpus clips comes from (the CLI reads WAV files; a trainer may cache).
+pub trait ClipSource {
+    /// The mono 32-kHz samples of an event clip ([`EVENT_SAMPLES`] long).
+    fn event(&self, clip: &EventClip) -> Result<Vec<f32>, SynthError>;
+    /// The stereo 32-kHz samples of a background.
+    fn background(&self, bg: &Background) -> Result<Stereo, SynthError>;
+}
+
+/// Measured facts of one rendered file.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct FileStats {
+    /// Label frames with at least one active event.
+    pub active_frames: usize,
+    /// SNR measured on the output's components (events vs background) over the active frames.
+    pub snr_db: Option<f64>,
+    /// Scale applied to the whole file so its peak stays ≤ 0.99 (1 when not needed).
+    pub peak_scale: f32,
+}
+
+/// Mean square over both channels of the samples in the active frames.
+fn active_power(l: &[f32], r: &[f32], active: &[bool]) -> (f64, usize) {
+    let mut sum = 0.0f64;
+    let mut n = 0usize;
+    for (f, &on) in active.iter().enumerate() {
+        if !on {
+            continue;
+        }
+        let a = f * FRAME_SAMPLES;
+        let b = ((f + 1) * FRAME_SAMPLES).min(l.len());
+        for i in a..b {
+            sum += f64::from(l[i]).powi(2) + f64::from(r[i]).powi(2);
+        }
+        n += 2 * (b.saturating_sub(a));
+    }
+    (if n > 0 { sum / n as f64 } else { 0.0 }, n)
+}
+
+/// SNR (dB) of an event mixture and a background over the active frames (module docs).
+pub fn measure_snr(events: &Stereo, background: &Stereo, active: &[bool]) -> Option<f64> {
+    let (pe, n) = active_power(&events.left, &events.right, active);
+    let (pn, _) = active_power(&background.left, &background.right, active);
+    (n > 0 && pe > 0.0 && pn > 0.0).then(|| 10.0 * (pe / pn).log10())
+}
+
+/// The rendered parts of a file, before they are summed.
+#[derive(Debug, Clone, PartialEq)]
+pub struct RenderedParts {
+    pub events: Stereo,
+    /// The scaled background (zeros when clean).
+    pub background: Stereo,
+    /// Per label frame: at least one event active.
+    pub active: Vec<bool>,
+    pub labels: Vec<LabelRow>,
+}
+
+/// Renders the components of a file (events and scaled background kept apart).
+pub fn render_parts(
+    corpus: &CorpusIndex,
+    hrtf: &HrirSet,
+    plan: &FilePlan,
+    source: &dyn ClipSource,
+    conv: &mut Convolver,
+) -> Result<RenderedParts, SynthError> {
+    let mut left = vec![0.0f32; FILE_SAMPLES];
+    let mut right = vec![0.0f32; FILE_SAMPLES];
+    let mut active = vec![false; FILE_FRAMES];
+    let mut labels = Vec::new();
+    if conv.filter_len() < hrtf.filter_len() {
+        *conv = Convolver::new(hrtf.filter_len());
+    }
+    for ev in &plan.events {
+        let clip = corpus.clips.get(ev.clip).ok_or_else(|| SynthError::Config {
+            detail: format!("plan names clip {} but the corpus has {}: plan with this corpus", ev.clip, corpus.clips.len()),
+        })?;
+        if clip.active.len() != EVENT_FRAMES {
+            return Err(SynthError::BadClip {
+                id: clip.id.clone(),
+                detail: format!("`active` has {} frames instead of {EVENT_FRAMES}: rebuild the corpus", clip.active.len()),
+            });
+        }
+        let x = source.event(clip)?;
+        if x.len() != EVENT_SAMPLES {
+            return Err(SynthError::BadClip {
+                id: clip.id.clone(),
+                detail: format!("{} samples instead of {EVENT_SAMPLES} (5 s at 32 kHz): rebuild the corpus", x.len()),
+            });
+        }
+        if let Some(i) = x.iter().position(|v| !v.is_finite()) {
+            return Err(SynthError::BadClip { id: clip.id.clone(), detail: format!("non-finite sample at {i}: rebuild the corpus") });
+        }
+        let g = 10f32.powf(ev.gain_db / 20.0);
+        let x: Vec<f32> = x.iter().map(|v| v * g).collect();
+        let (hl, hr) = hrtf.pair(ev.direction).map_err(|e| SynthError::Config { detail: e.to_string() })?;
+        let offset = ev.slot * EVENT_SAMPLES;
+        let sl = conv.spectrum(hl);
+        conv.convolve_add(&x, &sl, &mut left, offset);
+        let sr = conv.spectrum(hr);
+        conv.convolve_add(&x, &sr, &mut right, offset);
+        let d = hrtf.directions()[ev.direction];
+        for (j, &on) in clip.active.iter().enumerate() {
+            if on {
+                let frame = ev.slot * EVENT_FRAMES + j;
+                active[frame] = true;
+                labels.push(LabelRow::new(frame as u32, ev.class as u8, d.azimuth, d.elevation));
+            }
+        }
+    }
+    labels.sort();
+    let events = Stereo { left, right, sample_rate: crate::SAMPLE_RATE };
+    let mut background =
+        Stereo { left: vec![0.0; FILE_SAMPLES], right: vec![0.0; FILE_SAMPLES], sample_rate: crate::SAMPLE_RATE };
+    if let (Some((bi, start)), Some(snr)) = (plan.background, plan.snr_db) {
+        let bg = corpus.backgrounds.get(bi).ok_or_else(|| SynthError::Config {
+            detail: format!("plan names background {bi} but the corpus has {}", corpus.backgrounds.len()),
+        })?;
+        let audio = source.background(bg)?;
+        if audio.is_empty() || audio.left.len() != audio.right.len() {
+            return Err(SynthError::BadBackground { id: bg.id.clone(), detail: "no samples (or unequal channels): rebuild the corpus".into() });
+        }
+        let n = audio.len();
+        // Loop a background shorter than 60 s; start inside it.
+        for i in 0..FILE_SAMPLES {
+            let k = (start + i) % n;
+            background.left[i] = audio.left[k];
+            background.right[i] = audio.right[k];
+        }
+        let mut on = active.clone();
+        if !on.iter().any(|&a| a) {
+            on.iter_mut().for_each(|a| *a = true);
+        }
+        let (pe, _) = active_power(&events.left, &events.right, &on);
+        let (pn, _) = active_power(&background.left, &background.right, &on);
+        if !(pn > 0.0) || !pn.is_finite() {
+            return Err(SynthError::BadBackground { id: bg.id.clone(), detail: "it is silent (or non-finite) where the events are: rebuild the corpus".into() });
+        }
+        let scale = (pe / (pn * 10f64.powf(f64::from(snr) / 10.0))).sqrt() as f32;
+        background.left.iter_mut().for_each(|v| *v *= scale);
+        background.right.iter_mut().for_each(|v| *v *= scale);
+    }
+    Ok(RenderedParts { events, background, active, labels })
+}
+
+/// Renders one file: the 60-s binaural mixture and its label rows.
+pub fn render_file(
+    corpus: &CorpusIndex,
+    hrtf: &HrirSet,
+    plan: &FilePlan,
+    source: &dyn ClipSource,
+    conv: &mut Convolver,
+) -> Result<(Stereo, Vec<LabelRow>, FileStats), SynthError> {
+    let parts = render_parts(corpus, hrtf, plan, source, conv)?;
+    let snr = plan.snr_db.and_then(|_| measure_snr(&parts.events, &parts.background, &parts.active));
+    let RenderedParts { events, background, active, labels } = parts;
+    let mut left = events.left;
+    let mut right = events.right;
+    if plan.snr_db.is_some() {
+        for (o, b) in left.iter_mut().zip(&background.left) {
+            *o += b;
+        }
+        for (o, b) in right.iter_mut().zip(&background.right) {
+            *o += b;
+        }
+    }
+    let peak = left.iter().chain(&right).fold(0f32, |m, v| m.max(v.abs()));
+    let peak_scale = if peak > 0.99 { 0.99 / peak } else { 1.0 };
+    if peak_scale != 1.0 {
+        left.iter_mut().chain(right.iter_mut()).for_each(|v| *v *= peak_scale);
+    }
+    let stats = FileStats { active_frames: active.iter().filter(|&&a| a).count(), snr_db: snr, peak_scale };
+    Ok((Stereo { left, right, sample_rate: crate::SAMPLE_RATE }, labels, stats))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn permute_is_a_permutation() {
+        for n in [1u64, 2, 3, 7, 48, 100, 672, 9940] {
+            let mut seen = vec![false; n as usize];
+            for i in 0..n {
+                let p = permute(i, n, 12345 + n);
+                assert!(p < n);
+                assert!(!seen[p as usize], "n {n}: {p} twice");
+                seen[p as usize] = true;
+            }
+        }
+        // Different keys give different orders.
+        let a: Vec<u64> = (0..48).map(|i| permute(i, 48, 1)).collect();
+        let b: Vec<u64> = (0..48).map(|i| permute(i, 48, 2)).collect();
+        assert_ne!(a, b);
+    }
+
+    #[test]
+    fn counts() {
+        let c = SplitCounts::from_train(224);
+        assert_eq!((c.valid, c.test, c.test_h, c.test_v, c.test_offgrid), (48, 48, 24, 24, 48));
+        let p = SplitCounts::paper(false);
+        assert_eq!((p.train, p.valid, p.test, p.test_h, p.test_v), (672, 144, 144, 36, 12));
+        assert_eq!(SplitCounts::paper(true).train, 3360);
+    }
+
+    #[test]
+    fn rng_is_uniform_enough() {
+        let mut r = Rng::new(7);
+        let n = 100_000;
+        let mean: f64 = (0..n).map(|_| r.unit()).sum::<f64>() / n as f64;
+        assert!((mean - 0.5).abs() < 0.01);
+        let mut hist = [0usize; 12];
+        for _ in 0..120_000 {
+            hist[r.below(12) as usize] += 1;
+        }
+        assert!(hist.iter().all(|&h| (9_500..10_500).contains(&h)), "{hist:?}");
+    }
+
+    // ------------------------------------------------ a tiny synthetic corpus in memory
+
+    use crate::corpus::{Background, CorpusIndex, EventClip};
+    use std::collections::HashMap;
+
+    pub(crate) struct MemoryClips {
+        pub events: HashMap<String, Vec<f32>>,
+        pub backgrounds: HashMap<String, Stereo>,
+    }
+
+    impl ClipSource for MemoryClips {
+        fn event(&self, clip: &EventClip) -> Result<Vec<f32>, SynthError> {
+            self.events.get(&clip.id).cloned().ok_or(SynthError::BadClip { id: clip.id.clone(), detail: "missing".into() })
+        }
+        fn background(&self, bg: &Background) -> Result<Stereo, SynthError> {
+            self.backgrounds.get(&bg.id).cloned().ok_or(SynthError::BadBackground { id: bg.id.clone(), detail: "missing".into() })
+        }
+    }
+
+    /// 2 clips per class and split: a tone burst active in frames 10..30 (silent elsewhere).
+    pub(crate) fn tiny_corpus() -> (CorpusIndex, MemoryClips) {
+        let mut clips = Vec::new();
+        let mut events = HashMap::new();
+        for split in Split::ALL {
+            for class in 0..SLOTS {
+                for k in 0..2 {
+                    let id = format!("{}_{class}_{k}", split.name());
+                    let f = 300.0 * (class + 1) as f32 + 50.0 * k as f32;
+                    let x: Vec<f32> = (0..EVENT_SAMPLES)
+                        .map(|n| {
+                            let frame = n / FRAME_SAMPLES;
+                            if (10..30).contains(&frame) { 0.3 * (std::f32::consts::TAU * f * n as f32 / 32000.0).sin() } else { 0.0 }
+                        })
+                        .collect();
+                    let active = (0..EVENT_FRAMES).map(|j| (10..30).contains(&j)).collect();
+                    clips.push(EventClip {
+                        id: id.clone(),
+                        class,
+                        split,
+                        path: format!("events/{}/{}/{id}.wav", split.name(), crate::CLASS_NAMES[class]),
+                        source: "test tone".into(),
+                        family: id.clone(),
+                        synthetic: true,
+                        sample_rate_orig: 32000,
+                        bandwidth_hz: f,
+                        licence: "CC0-1.0".into(),
+                        active,
+                    });
+                    events.insert(id, x);
+                }
+            }
+        }
+        let mut backgrounds = HashMap::new();
+        let mut bgs = Vec::new();
+        for split in Split::ALL {
+            let id = format!("bg_{}", split.name());
+            let mut s = 99u64 + split as u64;
+            let mut noise = || {
+                s = s.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
+                ((s >> 40) as f32 / (1u64 << 24) as f32) - 0.5
+            };
+            let n = 20 * 32000; // 20 s: shorter than a file, so it loops
+            let left: Vec<f32> = (0..n).map(|_| noise()).collect();
+            let right: Vec<f32> = (0..n).map(|_| noise()).collect();
+            backgrounds.insert(id.clone(), Stereo { left, right, sample_rate: 32000 });
+            bgs.push(Background {
+                id: id.clone(),
+                split,
+                path: format!("background/{}/{id}.wav", split.name()),
+                source: "test noise".into(),
+                synthetic: true,
+                licence: "CC0-1.0".into(),
+                seconds: 20.0,
+            });
+        }
+        let index = CorpusIndex { version: CorpusIndex::VERSION, manifest_sha256: "0".repeat(64), clips, backgrounds: bgs };
+        (index, MemoryClips { events, backgrounds })
+    }
+
+    fn toy_hrtf() -> HrirSet {
+        let mut dirs = Vec::new();
+        for el in [-40.0, -30.0, 0.0, 30.0, 60.0, 90.0] {
+            for k in 0..24 {
+                dirs.push((-165.0 + 15.0 * k as f32, el));
+            }
+        }
+        crate::hrtf::tests::toy_set(&dirs, 16)
+    }
+
+    fn small_cfg(snr: Option<f32>) -> SynthConfig {
+        SynthConfig { seed: 42, snr_db: snr, counts: SplitCounts::from_train(4), ..SynthConfig::default() }
+    }
+
+    #[test]
+    fn a_file_has_one_event_per_class_and_true_labels() {
+        let (corpus, src) = tiny_corpus();
+        let hrtf = toy_hrtf();
+        let cfg = small_cfg(None);
+        let planner = Planner::new(&corpus, &hrtf, &cfg).unwrap();
+        let mut conv = Convolver::new(hrtf.filter_len());
+        for split in SynthSplit::ALL {
+            let plan = planner.plan(split, 0);
+            let mut classes: Vec<usize> = plan.events.iter().map(|e| e.class).collect();
+            classes.sort_unstable();
+            assert_eq!(classes, (0..12).collect::<Vec<_>>(), "one event per class");
+            for e in &plan.events {
+                assert_eq!(corpus.clips[e.clip].split, split.clip_split(), "clips come from the split's own clips");
+                assert_eq!(corpus.clips[e.clip].class, e.class);
+                assert!(e.gain_db.abs() <= 10.0);
+                let d = hrtf.directions()[e.direction];
+                match split {
+                    SynthSplit::TestH => assert_eq!(d.elevation, 0.0),
+                    SynthSplit::TestV => assert!(d.azimuth == 0.0 || d.azimuth == 180.0 || d.elevation == 90.0, "{d:?}"),
+                    SynthSplit::Test => assert!(grid48().iter().any(|g| g.angle_to(d) < 8.0), "{d:?}"),
+                    SynthSplit::TestOffgrid => assert!(grid48().iter().all(|g| g.angle_to(d) >= 10.0), "{d:?}"),
+                    _ => assert!(d.elevation >= -40.0),
+                }
+            }
+            let (audio, labels, stats) = render_file(&corpus, &hrtf, &plan, &src, &mut conv).unwrap();
+            assert_eq!(audio.len(), FILE_SAMPLES);
+            assert_eq!(labels.len(), 12 * 20, "20 active frames per event");
+            assert_eq!(stats.active_frames, 12 * 20);
+            for r in &labels {
+                let slot = r.frame as usize / EVENT_FRAMES;
+                let ev = &plan.events[slot];
+                assert_eq!(usize::from(r.class), ev.class);
+                assert!((10..30).contains(&(r.frame as usize % EVENT_FRAMES)));
+                let d = hrtf.directions()[ev.direction];
+                assert_eq!((r.azimuth, r.elevation), (d.azimuth.round() as i32, d.elevation.round() as i32));
+                // The toy HRTF: right ear louder for sources on the right.
+                let a = r.frame as usize * FRAME_SAMPLES;
+                let e = |x: &[f32]| x[a..a + FRAME_SAMPLES].iter().map(|v| v * v).sum::<f32>();
+                let s = d.azimuth.to_radians().sin();
+                if s > 0.3 {
+                    assert!(e(&audio.right) > e(&audio.left));
+                } else if s < -0.3 {
+                    assert!(e(&audio.left) > e(&audio.right));
+                }
+            }
+            // Silent outside the active frames (the toy HRIR is 16 taps: no spill).
+            let quiet = 40 * FRAME_SAMPLES..EVENT_SAMPLES;
+            assert!(audio.left[quiet.clone()].iter().all(|v| *v == 0.0));
+        }
+    }
+
+    #[test]
+    fn same_seed_same_file_other_seed_other_file() {
+        let (corpus, src) = tiny_corpus();
+        let hrtf = toy_hrtf();
+        let mut conv = Convolver::new(hrtf.filter_len());
+        let cfg = small_cfg(Some(10.0));
+        let a = render_file(&corpus, &hrtf, &plan_file(&corpus, &hrtf, &cfg, SynthSplit::Train, 3).unwrap(), &src, &mut conv).unwrap();
+        let b = render_file(&corpus, &hrtf, &plan_file(&corpus, &hrtf, &cfg, SynthSplit::Train, 3).unwrap(), &src, &mut conv).unwrap();
+        assert_eq!(crate::audio::encode_wav_f32(&a.0), crate::audio::encode_wav_f32(&b.0), "byte-identical");
+        assert_eq!(a.1, b.1);
+        let other = SynthConfig { seed: 43, ..cfg };
+        let c = render_file(&corpus, &hrtf, &plan_file(&corpus, &hrtf, &other, SynthSplit::Train, 3).unwrap(), &src, &mut conv).unwrap();
+        assert_ne!(a.0, c.0);
+    }
+
+    #[test]
+    fn snr_is_met_within_a_tenth_of_a_db() {
+        let (corpus, src) = tiny_corpus();
+        let hrtf = toy_hrtf();
+        let mut conv = Convolver::new(hrtf.filter_len());
+        for snr in [30.0f32, 20.0, 10.0, 0.0, -5.0] {
+            let cfg = small_cfg(Some(snr));
+            let planner = Planner::new(&corpus, &hrtf, &cfg).unwrap();
+            for i in 0..3 {
+                let plan = planner.plan(SynthSplit::Valid, i);
+                // Measure on the output: mixture minus the clean events is the background.
+                let (mix, _, stats) = render_file(&corpus, &hrtf, &plan, &src, &mut conv).unwrap();
+                let clean_plan = FilePlan { snr_db: None, background: None, ..plan.clone() };
+                let (clean, _, _) = render_file(&corpus, &hrtf, &clean_plan, &src, &mut conv).unwrap();
+                assert_eq!(stats.peak_scale, 1.0, "no peak scaling at these levels");
+                let noise = Stereo {
+                    left: mix.left.iter().zip(&clean.left).map(|(a, b)| a - b).collect(),
+                    right: mix.right.iter().zip(&clean.right).map(|(a, b)| a - b).collect(),
+                    sample_rate: 32000,
+                };
+                let parts = render_parts(&corpus, &hrtf, &plan, &src, &mut conv).unwrap();
+                let got = measure_snr(&clean, &noise, &parts.active).unwrap();
+                assert!((got - f64::from(snr)).abs() < 0.1, "asked {snr} dB, got {got:.3} dB");
+                assert!((stats.snr_db.unwrap() - f64::from(snr)).abs() < 1e-3);
+            }
+        }
+    }
+
+    #[test]
+    fn decks_use_every_pair_once_per_cycle() {
+        // 2 clips × 48 grid directions per class for `test`: 96 files use 96 distinct pairs.
+        let (corpus, _) = tiny_corpus();
+        let hrtf = toy_hrtf();
+        let cfg = SynthConfig { counts: SplitCounts { test: 96, ..SplitCounts::from_train(1) }, ..small_cfg(None) };
+        let planner = Planner::new(&corpus, &hrtf, &cfg).unwrap();
+        let n_dirs = planner.directions(SynthSplit::Test).len();
+        assert_eq!(n_dirs, 48);
+        let mut pairs = std::collections::HashSet::new();
+        for i in 0..(2 * n_dirs) as u64 {
+            let p = planner.plan(SynthSplit::Test, i);
+            let e = p.events.iter().find(|e| e.class == 5).unwrap();
+            assert!(pairs.insert((e.clip, e.direction)), "pair repeated within a cycle");
+        }
+    }
+
+    #[test]
+    fn missing_material_is_a_clear_error() {
+        let (mut corpus, _) = tiny_corpus();
+        let hrtf = toy_hrtf();
+        corpus.backgrounds.retain(|b| b.split != Split::Test);
+        let e = Planner::new(&corpus, &hrtf, &small_cfg(Some(10.0))).unwrap_err();
+        assert_eq!(e, SynthError::NoBackgrounds { split: "test" });
+        corpus.clips.retain(|c| !(c.class == 4 && c.split == Split::Valid));
+        let e = Planner::new(&corpus, &hrtf, &small_cfg(None)).unwrap_err();
+        assert!(e.to_string().contains("dog") && e.to_string().contains("valid"), "{e}");
+        let e = Planner::new(&corpus, &hrtf, &SynthConfig { snr_db: Some(f32::NAN), ..small_cfg(None) }).unwrap_err();
+        assert!(matches!(e, SynthError::Config { .. }));
+    }
+}

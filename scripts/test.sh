@@ -1,0 +1,32 @@
+#!/usr/bin/env bash
+# Runs every test of BiSELD web: Rust unit + integration tests, the wasm build checks, the
+# wasm tests (Node.js), and the browser end-to-end tests in headless Chromium.
+# Installs what is missing first (scripts/install-tools.sh). Prints the time of each phase.
+set -euo pipefail
+cd "$(dirname "$0")/.."
+T0=$(date +%s)
+phase() { printf '\n=== [%s, +%ss] %s\n' "$(date +%T)" "$(( $(date +%s) - T0 ))" "$*"; }
+
+phase "install missing tools"
+bash scripts/install-tools.sh all
+
+phase "rustfmt"
+cargo fmt --all --check
+
+phase "native tests (cargo test --workspace)"
+cargo test --workspace --all-features --no-fail-fast 2>&1 | tee /tmp/biseld-native-tests.log
+grep -q "test result:" /tmp/biseld-native-tests.log
+
+phase "core library builds for wasm32 (no I/O, no CLI)"
+cargo check -p biseld --no-default-features --target wasm32-unknown-unknown
+
+phase "wasm tests under Node.js (native equals wasm)"
+cargo test -p biseld-web --target wasm32-unknown-unknown
+
+phase "browser app build (trunk)"
+trunk build --release
+
+phase "browser end-to-end tests (headless Chromium)"
+(cd tests/browser && node --test --test-reporter=spec)
+
+phase "all tests passed"

@@ -1,0 +1,55 @@
+// Shared harness for the browser tests: a static file server on 127.0.0.1 (loopback only)
+// for the trunk build in dist/, and Debian's Chromium with the flags of shared/TOOLCHAIN.md.
+import { createServer } from "node:http";
+import { readFile, stat, mkdtemp, mkdir } from "node:fs/promises";
+import { extname, join, normalize, resolve } from "node:path";
+import { tmpdir } from "node:os";
+import { chromium } from "playwright-core";
+
+export const ROOT = resolve(import.meta.dirname, "../..");
+export const DIST = process.env.BISELD_DIST ?? join(ROOT, "dist");
+export const ARTIFACTS = join(ROOT, "tests/artifacts");
+
+const TYPES = {
+  ".html": "text/html; charset=utf-8", ".js": "text/javascript", ".wasm": "application/wasm",
+  ".css": "text/css", ".json": "application/json", ".wav": "audio/wav", ".csv": "text/csv",
+  ".png": "image/png", ".bin": "application/octet-stream", ".md": "text/markdown",
+};
+
+/** Serves DIST on an ephemeral loopback port; resolves to { url, close, requests }. */
+export async function serve() {
+  const requests = [];
+  const server = createServer(async (req, res) => {
+    requests.push(req.url);
+    const path = normalize(decodeURIComponent(new URL(req.url, "http://x").pathname));
+    let file = join(DIST, path);
+    if (!file.startsWith(DIST)) { res.writeHead(403).end(); return; }
+    try {
+      if ((await stat(file)).isDirectory()) file = join(file, "index.html");
+      const body = await readFile(file);
+      res.writeHead(200, { "content-type": TYPES[extname(file)] ?? "application/octet-stream" });
+      res.end(body);
+    } catch {
+      res.writeHead(404).end("not found");
+    }
+  });
+  await new Promise((ok) => server.listen(0, "127.0.0.1", ok));
+  const { port } = server.address();
+  return { url: `http://127.0.0.1:${port}/`, requests, close: () => new Promise((ok) => server.close(ok)) };
+}
+
+/** Launches headless Chromium (software WebGPU via SwiftShader). */
+export async function launch(extraArgs = []) {
+  const userDataDir = await mkdtemp(join(tmpdir(), "biseld-chromium-"));
+  const args = [
+    "--no-sandbox", "--enable-unsafe-webgpu", "--enable-features=Vulkan", "--use-vulkan=swiftshader",
+    "--use-angle=swiftshader", "--enable-unsafe-swiftshader", "--disable-background-networking",
+    "--disable-component-update", "--disable-sync", "--no-first-run", "--disable-quic", ...extraArgs,
+  ];
+  const context = await chromium.launchPersistentContext(userDataDir, {
+    executablePath: process.env.CHROMIUM ?? "/usr/bin/chromium", headless: true, args,
+    viewport: { width: 1300, height: 1000 },
+  });
+  await mkdir(ARTIFACTS, { recursive: true });
+  return context;
+}

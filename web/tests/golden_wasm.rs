@@ -1,0 +1,20 @@
+//! Native equals wasm: the BTFF of the committed golden clip, computed in wasm (Node.js via
+//! wasm-bindgen-test-runner), matches the golden values the native build produced.
+//! Run: `cargo test -p biseld-web --target wasm32-unknown-unknown --test golden_wasm`.
+#![cfg(target_arch = "wasm32")]
+
+use wasm_bindgen_test::wasm_bindgen_test;
+
+const WAV: &[u8] = include_bytes!("../../tests/data/golden.wav");
+const NPY: &[u8] = include_bytes!("../../tests/data/golden_btff.npy");
+/// Same tolerance as the native golden test (tests/tests/golden.rs).
+const TOL: f32 = 1e-3;
+
+#[wasm_bindgen_test]
+fn wasm_btff_equals_the_native_golden_values() {
+    let (feats, _) = biseld_web::analysis::btff_of_file(WAV).expect("golden clip decodes");
+    let (shape, want) = biseld::npy::read_f32(NPY).expect("golden NPY");
+    assert_eq!(shape, feats.shape().to_vec());
+    let worst = feats.as_slice().iter().zip(&want).map(|(a, b)| (a - b).abs()).fold(0.0f32, f32::max);
+    assert!(worst < TOL, "max |wasm - native| = {worst}");
+}
