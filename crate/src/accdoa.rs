@@ -223,10 +223,19 @@ mod tests {
 
     #[test]
     fn events_bridge_single_gaps() {
-        let d = |frame: u32, class: u8, az: f32| Detection { frame, class, direction: Direction::new(az, 0.0), norm: 0.8 };
+        let d =
+            |frame: u32, class: u8, az: f32| Detection { frame, class, direction: Direction::new(az, 0.0), norm: 0.8 };
         // Class 2: frames 0,1,3 (gap of one bridged) then 6,7 (gap of two: new event).
         // Class 5: frame 1, azimuths averaged by unit vector across the ±180° seam.
-        let ds = vec![d(0, 2, 10.0), d(1, 2, 20.0), d(3, 2, 30.0), d(6, 2, 0.0), d(7, 2, 0.0), d(1, 5, 170.0), d(2, 5, -170.0)];
+        let ds = vec![
+            d(0, 2, 10.0),
+            d(1, 2, 20.0),
+            d(3, 2, 30.0),
+            d(6, 2, 0.0),
+            d(7, 2, 0.0),
+            d(1, 5, 170.0),
+            d(2, 5, -170.0),
+        ];
         let ev = events(&ds, 1);
         assert_eq!(ev.len(), 3);
         assert_eq!((ev[0].class, ev[0].start, ev[0].end), (2, 0, 4));

@@ -389,7 +389,8 @@ impl Resampler {
         while self.pending[0].len() - start >= inner.input_frames_next() {
             let n = inner.input_frames_next();
             let chunk = [&self.pending[0][start..start + n], &self.pending[1][start..start + n]];
-            let out = inner.process(&chunk, None).map_err(|e| AudioError::Resample { from, to, detail: e.to_string() })?;
+            let out =
+                inner.process(&chunk, None).map_err(|e| AudioError::Resample { from, to, detail: e.to_string() })?;
             chunks.push(out);
             start += n;
         }
@@ -411,7 +412,9 @@ impl Resampler {
         let mut out_l = Vec::new();
         let mut out_r = Vec::new();
         if self.inner.is_some() {
-            let mut first = true;
+            // An empty partial chunk is refused by rubato ("insufficient buffer size 0"):
+            // with nothing pending, flush with `None` from the start.
+            let mut first = !self.pending[0].is_empty();
             while self.produced < owed {
                 let inner = self.inner.as_mut().expect("checked above");
                 let out = if first {
@@ -470,7 +473,9 @@ mod tests {
     #[test]
     fn every_pcm_depth_and_float_decodes_to_the_same_signal() {
         let sig = |i: usize, ch: usize| 0.5 * ((i as f64) * 0.01 + ch as f64).sin();
-        for (bits, float, tol) in [(8, false, 1.0 / 100.0), (16, false, 1e-4), (24, false, 1e-6), (32, false, 1e-7), (32, true, 1e-7)] {
+        for (bits, float, tol) in
+            [(8, false, 1.0 / 100.0), (16, false, 1e-4), (24, false, 1e-6), (32, false, 1e-7), (32, true, 1e-7)]
+        {
             let bytes = wav_bytes(spec(2, bits, float), 500, sig);
             let st = decode(&bytes, ChannelPick::Stereo).unwrap();
             assert_eq!(st.len(), 500);
@@ -509,7 +514,15 @@ mod tests {
 
     #[test]
     fn resampled_length_is_ceil_of_ratio_and_a_tone_survives() {
-        for (from, n) in [(8_000u32, 1usize), (8_000, 4_000), (44_100, 44_100), (48_000, 12_345), (96_000, 9_600)] {
+        for (from, n) in [
+            (8_000u32, 1usize),
+            (8_000, 4_000),
+            (44_100, 44_100),
+            (48_000, 12_345),
+            (48_000, 2_048),
+            (96_000, 9_600),
+            (96_000, 3 * 1024),
+        ] {
             let f0 = 1000.0;
             let x: Vec<f32> =
                 (0..n).map(|i| (2.0 * std::f64::consts::PI * f0 * i as f64 / f64::from(from)).sin() as f32).collect();

@@ -218,8 +218,7 @@ impl Btff {
         let high = FilterBank::new(BandScale::Mel, n, h0 as f64 * hz, h1 as f64 * hz, hz, h0, h1);
         let sc = FilterBank::new(config.sc_scale, n, h0 as f64 * hz, h1 as f64 * hz, hz, h0, h1);
         let stft = Stft::new(config.stft);
-        let inv_omega_ms =
-            (i0..=i1).map(|k| (1000.0 / (2.0 * std::f64::consts::PI * k as f64 * hz)) as f32).collect();
+        let inv_omega_ms = (i0..=i1).map(|k| (1000.0 / (2.0 * std::f64::consts::PI * k as f64 * hz)) as f32).collect();
         Self {
             pl: stft.make_output(),
             pr: stft.make_output(),
@@ -269,10 +268,10 @@ impl Btff {
         self.stft.transform(right, &mut self.pr);
         let floor2 = self.config.floor * self.config.floor;
         for (s, p) in self.sl.iter_mut().zip(&self.pl) {
-            *s = 10.0 * p.norm_sqr().max(floor2).log10();
+            *s = power_db(p.norm_sqr().max(floor2));
         }
         for (s, p) in self.sr.iter_mut().zip(&self.pr) {
-            *s = 10.0 * p.norm_sqr().max(floor2).log10();
+            *s = power_db(p.norm_sqr().max(floor2));
         }
         let o = &mut out.0;
         self.full.apply(&self.sl, &mut o[ch::MS_L]);
@@ -310,6 +309,9 @@ pub struct BtffStream {
     pending: VecDeque<BtffFrame>,
     previous: Option<BtffFrame>,
     finished: bool,
+    /// The current frame's windowed samples (scratch).
+    win_l: Vec<f32>,
+    win_r: Vec<f32>,
 }
 
 impl BtffStream {
@@ -326,6 +328,8 @@ impl BtffStream {
             pending: VecDeque::new(),
             previous: None,
             finished: false,
+            win_l: vec![0.0; cfg.win_len],
+            win_r: vec![0.0; cfg.win_len],
         }
     }
 
@@ -359,7 +363,7 @@ impl BtffStream {
         }
         self.framer_l.push(left);
         self.framer_r.push(right);
-        let mut out = Vec::new();
+        let mut out = Vec::with_capacity(left.len() / self.btff.config.stft.hop + 1);
         self.drain(false, &mut out);
         Ok(out)
     }
@@ -383,21 +387,24 @@ impl BtffStream {
 
     fn drain(&mut self, flush: bool, out: &mut Vec<BtffFrame>) {
         loop {
-            let (fl, fr) = if flush {
-                match (self.framer_l.next_final_frame(), self.framer_r.next_final_frame()) {
-                    (Some(l), Some(r)) => (l.to_vec(), r.to_vec()),
-                    _ => break,
+            fn next(f: &mut Framer, flush: bool) -> Option<&[f32]> {
+                if flush {
+                    f.next_final_frame()
+                } else {
+                    f.next_frame()
                 }
-            } else {
-                match (self.framer_l.next_frame(), self.framer_r.next_frame()) {
-                    (Some(l), Some(r)) => (l.to_vec(), r.to_vec()),
-                    _ => break,
+            }
+            match (next(&mut self.framer_l, flush), next(&mut self.framer_r, flush)) {
+                (Some(l), Some(r)) => {
+                    self.win_l.copy_from_slice(l);
+                    self.win_r.copy_from_slice(r);
                 }
-            };
+                _ => break,
+            }
             self.framer_l.advance();
             self.framer_r.advance();
             let mut frame = BtffFrame([[0.0; N_BANDS]; N_CHANNELS]);
-            self.btff.frame(&fl, &fr, &mut frame);
+            self.btff.frame(&self.win_l, &self.win_r, &mut frame);
             self.pending.push_back(frame);
             if self.pending.len() == 2 {
                 let next = self.pending[1];
@@ -409,6 +416,28 @@ impl BtffStream {
             }
         }
     }
+}
+
+/// `10·log10(p)` for a positive, normal `p` (the caller floors it at 1e-12), accurate to
+/// about 1e-5 dB (tested against f64 over the whole range).
+///
+/// The logarithm was a quarter of the BTFF's time with libm's `log10f`; this form — exponent
+/// from the bits, then `ln m = 2·atanh((m−1)/(m+1))` on the mantissa folded into
+/// [√½, √2), five odd terms — has no calls or table look-ups, so the loop vectorizes.
+#[inline]
+fn power_db(p: f32) -> f32 {
+    const DB_PER_LN: f32 = 10.0 / std::f32::consts::LN_10;
+    let bits = p.to_bits();
+    let mut e = ((bits >> 23) & 0xff) as i32 - 127;
+    let mut m = f32::from_bits((bits & 0x007f_ffff) | 0x3f80_0000);
+    if m > std::f32::consts::SQRT_2 {
+        m *= 0.5;
+        e += 1;
+    }
+    let s = (m - 1.0) / (m + 1.0);
+    let s2 = s * s;
+    let ln_m = 2.0 * s * (1.0 + s2 * (1.0 / 3.0 + s2 * (1.0 / 5.0 + s2 * (1.0 / 7.0 + s2 * (1.0 / 9.0)))));
+    (ln_m + e as f32 * std::f32::consts::LN_2) * DB_PER_LN
 }
 
 /// Fills the V channels of `cur` from the MS channels of its neighbours (Eq. 4.10–4.11).
@@ -533,6 +562,21 @@ mod tests {
                 }
             }
         }
+    }
+
+    #[test]
+    fn power_db_matches_f64_log10() {
+        let mut worst = 0.0f64;
+        let mut p = 1e-12f32;
+        while p < 1e6 {
+            for q in [p, p * 1.0001, f32::from_bits(p.to_bits() + 1)] {
+                let exact = 10.0 * f64::from(q).log10();
+                worst = worst.max((f64::from(power_db(q)) - exact).abs());
+            }
+            p *= 1.0137;
+        }
+        assert!(worst < 2e-5, "max error {worst} dB");
+        assert_eq!(power_db(1.0), 0.0);
     }
 
     #[test]

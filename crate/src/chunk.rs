@@ -58,7 +58,10 @@ impl ChunkConfig {
     pub fn validate(&self) -> Result<(), ChunkError> {
         let bad = |m: String| Err(ChunkError::Config(m));
         if self.ratio == 0 || self.window == 0 || self.window % self.ratio != 0 {
-            return bad(format!("window {} must be a positive multiple of the pooling ratio {}", self.window, self.ratio));
+            return bad(format!(
+                "window {} must be a positive multiple of the pooling ratio {}",
+                self.window, self.ratio
+            ));
         }
         if self.hop == 0 || self.hop > self.window || self.hop % self.ratio != 0 {
             return bad(format!(
@@ -103,7 +106,12 @@ pub fn window_into(features: &[f32], frames: usize, start: usize, window: usize,
 /// Runs `model` over a whole `[8, frames, 64]` feature buffer (already standardized) and
 /// returns `ceil(frames / ratio) × 36` outputs, row-major. `model(batch, n)` gets `n`
 /// windows as `[n, 8, window, 64]` and must return `[n, window / ratio, 36]`.
-pub fn run_chunked<F>(features: &[f32], frames: usize, config: &ChunkConfig, mut model: F) -> Result<Vec<f32>, ChunkError>
+pub fn run_chunked<F>(
+    features: &[f32],
+    frames: usize,
+    config: &ChunkConfig,
+    mut model: F,
+) -> Result<Vec<f32>, ChunkError>
 where
     F: FnMut(&[f32], usize) -> Result<Vec<f32>, String>,
 {
@@ -168,7 +176,8 @@ mod tests {
             for i in 0..n {
                 let win = &batch[i * 8 * w * 64..(i + 1) * 8 * w * 64];
                 for t in 0..per {
-                    let m: f32 = (0..cfg.ratio).map(|k| win[(4 * w + t * cfg.ratio + k) * 64]).sum::<f32>() / cfg.ratio as f32;
+                    let m: f32 =
+                        (0..cfg.ratio).map(|k| win[(4 * w + t * cfg.ratio + k) * 64]).sum::<f32>() / cfg.ratio as f32;
                     out.extend(std::iter::repeat(m).take(36));
                 }
             }
@@ -251,7 +260,12 @@ mod tests {
     fn bad_inputs_are_errors() {
         let cfg = ChunkConfig::default();
         assert!(matches!(run_chunked(&[0.0; 10], 3, &cfg, fake_model(cfg)), Err(ChunkError::FeatureShape { .. })));
-        for bad in [ChunkConfig { hop: 0, ..cfg }, ChunkConfig { hop: 7, ..cfg }, ChunkConfig { hop: 255, ..cfg }, ChunkConfig { window: 252, ..cfg }] {
+        for bad in [
+            ChunkConfig { hop: 0, ..cfg },
+            ChunkConfig { hop: 7, ..cfg },
+            ChunkConfig { hop: 255, ..cfg },
+            ChunkConfig { window: 252, ..cfg },
+        ] {
             assert!(matches!(bad.validate(), Err(ChunkError::Config(_))), "{bad:?}");
         }
         let short = |_: &[f32], _: usize| Ok(vec![0.0; 3]);

@@ -5,13 +5,17 @@ use thiserror::Error;
 /// Errors while decoding or resampling audio.
 #[derive(Debug, Error, Clone, PartialEq)]
 pub enum AudioError {
-    #[error("the input is empty (0 bytes): give a WAV, FLAC or OGG Vorbis file with two channels (left ear, right ear)")]
+    #[error(
+        "the input is empty (0 bytes): give a WAV, FLAC or OGG Vorbis file with two channels (left ear, right ear)"
+    )]
     Empty,
     #[error("the input is not a readable audio file ({detail}): give a WAV (PCM 8/16/24/32-bit or 32-bit float), FLAC or OGG Vorbis file")]
     NotAudio { detail: String },
     #[error("the WAV file is truncated: its header announces {expected} sample frames but only {got} are present; re-export or copy the file again")]
     Truncated { expected: u64, got: u64 },
-    #[error("the audio is mono (1 channel); BiSELD needs two ear signals (left, right): give a binaural stereo recording")]
+    #[error(
+        "the audio is mono (1 channel); BiSELD needs two ear signals (left, right): give a binaural stereo recording"
+    )]
     Mono,
     #[error("the audio has {channels} channels; BiSELD needs exactly two (left ear, right ear): pick two of them explicitly (CLI: --channels L,R, 0-based)")]
     TooManyChannels { channels: usize },
@@ -27,14 +31,18 @@ pub enum AudioError {
     BadSampleRate { rate: u32 },
     #[error("resampling from {from} Hz to {to} Hz failed: {detail}")]
     Resample { from: u32, to: u32, detail: String },
-    #[error("the left and right channels differ in length ({left} vs {right} samples): give both ears' samples together")]
+    #[error(
+        "the left and right channels differ in length ({left} vs {right} samples): give both ears' samples together"
+    )]
     LengthMismatch { left: usize, right: usize },
 }
 
 /// Errors of the BTFF extractor.
 #[derive(Debug, Error, Clone, PartialEq)]
 pub enum BtffError {
-    #[error("the left and right blocks differ in length ({left} vs {right} samples): push both ears' samples together")]
+    #[error(
+        "the left and right blocks differ in length ({left} vs {right} samples): push both ears' samples together"
+    )]
     LengthMismatch { left: usize, right: usize },
     #[error("a non-finite sample ({value}) in the {ear} channel at sample {index}: NaN or infinite samples cannot be analysed")]
     NonFinite { ear: &'static str, index: u64, value: f32 },

@@ -97,7 +97,11 @@ mod tests {
 
     #[test]
     fn round_trip() {
-        let rows = vec![LabelRow::new(3, 11, -179.6, 12.4), LabelRow::new(0, 0, 180.0, -40.0), LabelRow::new(0, 4, -180.0, 90.0)];
+        let rows = vec![
+            LabelRow::new(3, 11, -179.6, 12.4),
+            LabelRow::new(0, 0, 180.0, -40.0),
+            LabelRow::new(0, 4, -180.0, 90.0),
+        ];
         let text = write(&rows);
         assert_eq!(text, "0,0,180,-40\n0,4,180,90\n3,11,180,12\n");
         let mut sorted = rows.clone();

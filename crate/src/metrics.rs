@@ -74,7 +74,12 @@ pub struct MetricsConfig {
 
 impl Default for MetricsConfig {
     fn default() -> Self {
-        Self { doa_threshold: 20.0, frames_per_segment: FRAMES_PER_SEGMENT, averaging: Averaging::Micro, lateral_exclusion: 10.0 }
+        Self {
+            doa_threshold: 20.0,
+            frames_per_segment: FRAMES_PER_SEGMENT,
+            averaging: Averaging::Micro,
+            lateral_exclusion: 10.0,
+        }
     }
 }
 
@@ -195,7 +200,17 @@ impl SeldAccumulator {
             config,
             per_class: [JointCounts::default(); N_CLASSES],
             pooled: JointCounts::default(),
-            sed: SedScores { er: 0.0, f: 0.0, tp: 0, fp: 0, fn_: 0, substitutions: 0, deletions: 0, insertions: 0, n_ref: 0 },
+            sed: SedScores {
+                er: 0.0,
+                f: 0.0,
+                tp: 0,
+                fp: 0,
+                fn_: 0,
+                substitutions: 0,
+                deletions: 0,
+                insertions: 0,
+                n_ref: 0,
+            },
             doa_sum: 0.0,
             doa_pairs: 0,
             doa_good_frames: 0,
@@ -288,8 +303,12 @@ impl SeldAccumulator {
                                 track_cnt[i] += 1;
                             }
                         }
-                        let matched: Vec<f64> =
-                            track_sum.iter().zip(&track_cnt).filter(|(_, n)| **n > 0).map(|(s, n)| s / *n as f64).collect();
+                        let matched: Vec<f64> = track_sum
+                            .iter()
+                            .zip(&track_cnt)
+                            .filter(|(_, n)| **n > 0)
+                            .map(|(s, n)| s / *n as f64)
+                            .collect();
                         if matched.is_empty() {
                             // No common frame: the reference code counts the predicted tracks as misses.
                             loc_fn += nb_pred;
@@ -463,12 +482,18 @@ fn class_frames(frames: &[FrameRows], class: u8, offset: usize) -> Vec<(usize, &
         .collect()
 }
 
-/// Great-circle angle between two (azimuth, elevation) directions in degrees.
+/// Great-circle angle between two (azimuth, elevation) directions in degrees, as
+/// `2·atan2(|u − v|, |u + v|)` of the unit vectors: exactly 0 for equal directions and
+/// accurate near 0° and 180° (where `acos` of the dot product loses digits).
 pub fn angular_distance(a: (f64, f64), b: (f64, f64)) -> f64 {
-    let (az1, el1) = (a.0.to_radians(), a.1.to_radians());
-    let (az2, el2) = (b.0.to_radians(), b.1.to_radians());
-    let c = el1.sin() * el2.sin() + el1.cos() * el2.cos() * (az1 - az2).cos();
-    c.clamp(-1.0, 1.0).acos().to_degrees()
+    let unit = |(az, el): (f64, f64)| {
+        let (t, p) = (az.to_radians(), el.to_radians());
+        [p.cos() * t.sin(), p.cos() * t.cos(), p.sin()]
+    };
+    let (u, v) = (unit(a), unit(b));
+    let d = ((u[0] - v[0]).powi(2) + (u[1] - v[1]).powi(2) + (u[2] - v[2]).powi(2)).sqrt();
+    let s = ((u[0] + v[0]).powi(2) + (u[1] + v[1]).powi(2) + (u[2] + v[2]).powi(2)).sqrt();
+    (2.0 * d.atan2(s)).to_degrees()
 }
 
 /// Absolute azimuth difference in degrees, wrapped into [0, 180].
@@ -799,7 +824,15 @@ mod tests {
         let k = n.min(m);
         let mut best = f64::INFINITY;
         // Choose an injective map from the smaller side into the larger.
-        fn rec(depth: usize, k: usize, big: usize, used: &mut Vec<bool>, acc: f64, f: &dyn Fn(usize, usize) -> f64, best: &mut f64) {
+        fn rec(
+            depth: usize,
+            k: usize,
+            big: usize,
+            used: &mut Vec<bool>,
+            acc: f64,
+            f: &dyn Fn(usize, usize) -> f64,
+            best: &mut f64,
+        ) {
             if depth == k {
                 *best = best.min(acc);
                 return;

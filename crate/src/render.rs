@@ -143,6 +143,7 @@ pub fn render_mono(set: &HrirSet, dir: Direction, x: &[f32]) -> Result<(Stereo, 
 }
 
 #[cfg(test)]
+#[allow(clippy::unwrap_used)]
 mod tests {
     use super::*;
 
@@ -177,7 +178,10 @@ mod tests {
             assert_eq!(y.len(), z.len());
             let peak = z.iter().fold(0f32, |m, v| m.max(v.abs())).max(1e-6);
             let err = y.iter().zip(&z).fold(0f32, |m, (a, b)| m.max((a - b).abs()));
-            assert!(err < 1e-5 * peak.max(1.0) * (taps as f32).sqrt(), "n {n} taps {taps}: max error {err}, peak {peak}");
+            assert!(
+                err < 1e-5 * peak.max(1.0) * (taps as f32).sqrt(),
+                "n {n} taps {taps}: max error {err}, peak {peak}"
+            );
         }
     }
 

@@ -104,8 +104,14 @@ pub enum SynthSplit {
 }
 
 impl SynthSplit {
-    pub const ALL: [SynthSplit; 6] =
-        [SynthSplit::Train, SynthSplit::Valid, SynthSplit::Test, SynthSplit::TestH, SynthSplit::TestV, SynthSplit::TestOffgrid];
+    pub const ALL: [SynthSplit; 6] = [
+        SynthSplit::Train,
+        SynthSplit::Valid,
+        SynthSplit::Test,
+        SynthSplit::TestH,
+        SynthSplit::TestV,
+        SynthSplit::TestOffgrid,
+    ];
 
     /// Folder name.
     pub fn name(self) -> &'static str {
@@ -262,7 +268,9 @@ pub fn directions_of(set: &HrirSet, which: DirectionSet, cfg: &SynthConfig) -> R
     let mut idx: Vec<usize> = match which {
         DirectionSet::Grid48 => grid48().into_iter().map(|d| set.nearest(d)).collect(),
         DirectionSet::Horizontal => set.select(|d| near(d.elevation, 0.0)),
-        DirectionSet::Median => set.select(|d| near(d.azimuth, 0.0) || near(d.azimuth, 180.0) || d.elevation.abs() > 89.5),
+        DirectionSet::Median => {
+            set.select(|d| near(d.azimuth, 0.0) || near(d.azimuth, 180.0) || d.elevation.abs() > 89.5)
+        }
         DirectionSet::All => set.select(|d| d.elevation >= lo - 1e-3 && d.elevation <= hi + 1e-3),
         DirectionSet::Offgrid => {
             let grid = grid48();
@@ -413,8 +421,11 @@ impl Planner {
             }
             backgrounds.push(bgs);
         }
-        let background_len =
-            corpus.backgrounds.iter().map(|b| (f64::from(b.seconds.max(0.0)) * f64::from(crate::SAMPLE_RATE)) as usize).collect();
+        let background_len = corpus
+            .backgrounds
+            .iter()
+            .map(|b| (f64::from(b.seconds.max(0.0)) * f64::from(crate::SAMPLE_RATE)) as usize)
+            .collect();
         Ok(Self { cfg: cfg.clone(), clips, dirs, backgrounds, background_len })
     }
 
@@ -549,12 +560,19 @@ pub fn render_parts(
     }
     for ev in &plan.events {
         let clip = corpus.clips.get(ev.clip).ok_or_else(|| SynthError::Config {
-            detail: format!("plan names clip {} but the corpus has {}: plan with this corpus", ev.clip, corpus.clips.len()),
+            detail: format!(
+                "plan names clip {} but the corpus has {}: plan with this corpus",
+                ev.clip,
+                corpus.clips.len()
+            ),
         })?;
         if clip.active.len() != EVENT_FRAMES {
             return Err(SynthError::BadClip {
                 id: clip.id.clone(),
-                detail: format!("`active` has {} frames instead of {EVENT_FRAMES}: rebuild the corpus", clip.active.len()),
+                detail: format!(
+                    "`active` has {} frames instead of {EVENT_FRAMES}: rebuild the corpus",
+                    clip.active.len()
+                ),
             });
         }
         let x = source.event(clip)?;
@@ -565,7 +583,10 @@ pub fn render_parts(
             });
         }
         if let Some(i) = x.iter().position(|v| !v.is_finite()) {
-            return Err(SynthError::BadClip { id: clip.id.clone(), detail: format!("non-finite sample at {i}: rebuild the corpus") });
+            return Err(SynthError::BadClip {
+                id: clip.id.clone(),
+                detail: format!("non-finite sample at {i}: rebuild the corpus"),
+            });
         }
         let g = 10f32.powf(ev.gain_db / 20.0);
         let x: Vec<f32> = x.iter().map(|v| v * g).collect();
@@ -594,7 +615,10 @@ pub fn render_parts(
         })?;
         let audio = source.background(bg)?;
         if audio.is_empty() || audio.left.len() != audio.right.len() {
-            return Err(SynthError::BadBackground { id: bg.id.clone(), detail: "no samples (or unequal channels): rebuild the corpus".into() });
+            return Err(SynthError::BadBackground {
+                id: bg.id.clone(),
+                detail: "no samples (or unequal channels): rebuild the corpus".into(),
+            });
         }
         let n = audio.len();
         // Loop a background shorter than 60 s; start inside it.
@@ -610,7 +634,10 @@ pub fn render_parts(
         let (pe, _) = active_power(&events.left, &events.right, &on);
         let (pn, _) = active_power(&background.left, &background.right, &on);
         if !(pn > 0.0) || !pn.is_finite() {
-            return Err(SynthError::BadBackground { id: bg.id.clone(), detail: "it is silent (or non-finite) where the events are: rebuild the corpus".into() });
+            return Err(SynthError::BadBackground {
+                id: bg.id.clone(),
+                detail: "it is silent (or non-finite) where the events are: rebuild the corpus".into(),
+            });
         }
         let scale = (pe / (pn * 10f64.powf(f64::from(snr) / 10.0))).sqrt() as f32;
         background.left.iter_mut().for_each(|v| *v *= scale);
@@ -650,6 +677,7 @@ pub fn render_file(
 }
 
 #[cfg(test)]
+#[allow(clippy::unwrap_used)]
 mod tests {
     use super::*;
 
@@ -704,10 +732,16 @@ mod tests {
 
     impl ClipSource for MemoryClips {
         fn event(&self, clip: &EventClip) -> Result<Vec<f32>, SynthError> {
-            self.events.get(&clip.id).cloned().ok_or(SynthError::BadClip { id: clip.id.clone(), detail: "missing".into() })
+            self.events
+                .get(&clip.id)
+                .cloned()
+                .ok_or(SynthError::BadClip { id: clip.id.clone(), detail: "missing".into() })
         }
         fn background(&self, bg: &Background) -> Result<Stereo, SynthError> {
-            self.backgrounds.get(&bg.id).cloned().ok_or(SynthError::BadBackground { id: bg.id.clone(), detail: "missing".into() })
+            self.backgrounds
+                .get(&bg.id)
+                .cloned()
+                .ok_or(SynthError::BadBackground { id: bg.id.clone(), detail: "missing".into() })
         }
     }
 
@@ -723,7 +757,11 @@ mod tests {
                     let x: Vec<f32> = (0..EVENT_SAMPLES)
                         .map(|n| {
                             let frame = n / FRAME_SAMPLES;
-                            if (10..30).contains(&frame) { 0.3 * (std::f32::consts::TAU * f * n as f32 / 32000.0).sin() } else { 0.0 }
+                            if (10..30).contains(&frame) {
+                                0.3 * (std::f32::consts::TAU * f * n as f32 / 32000.0).sin()
+                            } else {
+                                0.0
+                            }
                         })
                         .collect();
                     let active = (0..EVENT_FRAMES).map(|j| (10..30).contains(&j)).collect();
@@ -767,7 +805,8 @@ mod tests {
                 seconds: 20.0,
             });
         }
-        let index = CorpusIndex { version: CorpusIndex::VERSION, manifest_sha256: "0".repeat(64), clips, backgrounds: bgs };
+        let index =
+            CorpusIndex { version: CorpusIndex::VERSION, manifest_sha256: "0".repeat(64), clips, backgrounds: bgs };
         (index, MemoryClips { events, backgrounds })
     }
 
@@ -804,7 +843,9 @@ mod tests {
                 let d = hrtf.directions()[e.direction];
                 match split {
                     SynthSplit::TestH => assert_eq!(d.elevation, 0.0),
-                    SynthSplit::TestV => assert!(d.azimuth == 0.0 || d.azimuth == 180.0 || d.elevation == 90.0, "{d:?}"),
+                    SynthSplit::TestV => {
+                        assert!(d.azimuth == 0.0 || d.azimuth == 180.0 || d.elevation == 90.0, "{d:?}")
+                    }
                     SynthSplit::Test => assert!(grid48().iter().any(|g| g.angle_to(d) < 8.0), "{d:?}"),
                     SynthSplit::TestOffgrid => assert!(grid48().iter().all(|g| g.angle_to(d) >= 10.0), "{d:?}"),
                     _ => assert!(d.elevation >= -40.0),
@@ -843,12 +884,33 @@ mod tests {
         let hrtf = toy_hrtf();
         let mut conv = Convolver::new(hrtf.filter_len());
         let cfg = small_cfg(Some(10.0));
-        let a = render_file(&corpus, &hrtf, &plan_file(&corpus, &hrtf, &cfg, SynthSplit::Train, 3).unwrap(), &src, &mut conv).unwrap();
-        let b = render_file(&corpus, &hrtf, &plan_file(&corpus, &hrtf, &cfg, SynthSplit::Train, 3).unwrap(), &src, &mut conv).unwrap();
+        let a = render_file(
+            &corpus,
+            &hrtf,
+            &plan_file(&corpus, &hrtf, &cfg, SynthSplit::Train, 3).unwrap(),
+            &src,
+            &mut conv,
+        )
+        .unwrap();
+        let b = render_file(
+            &corpus,
+            &hrtf,
+            &plan_file(&corpus, &hrtf, &cfg, SynthSplit::Train, 3).unwrap(),
+            &src,
+            &mut conv,
+        )
+        .unwrap();
         assert_eq!(crate::audio::encode_wav_f32(&a.0), crate::audio::encode_wav_f32(&b.0), "byte-identical");
         assert_eq!(a.1, b.1);
         let other = SynthConfig { seed: 43, ..cfg };
-        let c = render_file(&corpus, &hrtf, &plan_file(&corpus, &hrtf, &other, SynthSplit::Train, 3).unwrap(), &src, &mut conv).unwrap();
+        let c = render_file(
+            &corpus,
+            &hrtf,
+            &plan_file(&corpus, &hrtf, &other, SynthSplit::Train, 3).unwrap(),
+            &src,
+            &mut conv,
+        )
+        .unwrap();
         assert_ne!(a.0, c.0);
     }
 
@@ -862,19 +924,38 @@ mod tests {
             let planner = Planner::new(&corpus, &hrtf, &cfg).unwrap();
             for i in 0..3 {
                 let plan = planner.plan(SynthSplit::Valid, i);
-                // Measure on the output: mixture minus the clean events is the background.
+                // The output is exactly (events + scaled background) × peak scale, and the
+                // two components meet the SNR (the peak scale does not change a ratio).
                 let (mix, _, stats) = render_file(&corpus, &hrtf, &plan, &src, &mut conv).unwrap();
-                let clean_plan = FilePlan { snr_db: None, background: None, ..plan.clone() };
-                let (clean, _, _) = render_file(&corpus, &hrtf, &clean_plan, &src, &mut conv).unwrap();
-                assert_eq!(stats.peak_scale, 1.0, "no peak scaling at these levels");
-                let noise = Stereo {
-                    left: mix.left.iter().zip(&clean.left).map(|(a, b)| a - b).collect(),
-                    right: mix.right.iter().zip(&clean.right).map(|(a, b)| a - b).collect(),
-                    sample_rate: 32000,
-                };
                 let parts = render_parts(&corpus, &hrtf, &plan, &src, &mut conv).unwrap();
-                let got = measure_snr(&clean, &noise, &parts.active).unwrap();
+                for i in (0..FILE_SAMPLES).step_by(97) {
+                    let want = (parts.events.left[i] + parts.background.left[i]) * stats.peak_scale;
+                    assert!((mix.left[i] - want).abs() <= 1e-6 * want.abs().max(1.0), "sample {i}");
+                    let want = (parts.events.right[i] + parts.background.right[i]) * stats.peak_scale;
+                    assert!((mix.right[i] - want).abs() <= 1e-6 * want.abs().max(1.0), "sample {i}");
+                }
+                let got = measure_snr(&parts.events, &parts.background, &parts.active).unwrap();
                 assert!((got - f64::from(snr)).abs() < 0.1, "asked {snr} dB, got {got:.3} dB");
+                // Independently: the mixture minus the clean render (same scale) is the background.
+                let clean: Vec<f32> = parts.events.left.iter().map(|v| v * stats.peak_scale).collect();
+                let noise: Vec<f32> = mix.left.iter().zip(&clean).map(|(a, b)| a - b).collect();
+                let cl = Stereo { left: clean.clone(), right: clean, sample_rate: 32000 };
+                let nl = Stereo { left: noise.clone(), right: noise, sample_rate: 32000 };
+                let left_only = measure_snr(&cl, &nl, &parts.active).unwrap();
+                let want_left = measure_snr(
+                    &Stereo { left: parts.events.left.clone(), right: parts.events.left.clone(), sample_rate: 32000 },
+                    &Stereo {
+                        left: parts.background.left.clone(),
+                        right: parts.background.left.clone(),
+                        sample_rate: 32000,
+                    },
+                    &parts.active,
+                )
+                .unwrap();
+                assert!(
+                    (left_only - want_left).abs() < 0.01,
+                    "left-ear SNR from the output {left_only} vs parts {want_left}"
+                );
                 assert!((stats.snr_db.unwrap() - f64::from(snr)).abs() < 1e-3);
             }
         }

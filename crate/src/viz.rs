@@ -57,7 +57,14 @@ pub fn color_range(values: &[f32], symmetric: bool) -> (f32, f32) {
 /// Rasterizes a `[frames, bands]` map (row-major) into `width × height` RGBA pixels:
 /// time runs left to right, the lowest band is at the bottom. Each pixel takes the nearest
 /// frame and band (frames are subsampled when there are more than pixels).
-pub fn heatmap_rgba(values: &[f32], frames: usize, bands: usize, width: usize, height: usize, range: (f32, f32)) -> Vec<u8> {
+pub fn heatmap_rgba(
+    values: &[f32],
+    frames: usize,
+    bands: usize,
+    width: usize,
+    height: usize,
+    range: (f32, f32),
+) -> Vec<u8> {
     let mut out = vec![0u8; width * height * 4];
     if frames == 0 || bands == 0 || width == 0 || height == 0 {
         return out;

@@ -7,7 +7,9 @@ use biseld_tests::{gaussian_noise, wav_bytes};
 #[test]
 fn wav_depths_and_rates_end_at_32k_stereo() {
     let x = gaussian_noise(4_800, 0.1, 1);
-    for (fs, bits, float) in [(8_000, 16, false), (44_100, 24, false), (48_000, 32, true), (96_000, 8, false), (32_000, 32, false)] {
+    for (fs, bits, float) in
+        [(8_000, 16, false), (44_100, 24, false), (48_000, 32, true), (96_000, 8, false), (32_000, 32, false)]
+    {
         let bytes = wav_bytes(&x, &x, fs, bits, float);
         let st = decode_32k(&bytes, ChannelPick::Stereo).unwrap_or_else(|e| panic!("{fs} Hz {bits}-bit: {e}"));
         assert_eq!(st.sample_rate, 32_000);
@@ -19,7 +21,12 @@ fn wav_depths_and_rates_end_at_32k_stereo() {
 #[test]
 fn error_messages_name_the_problem_and_the_fix() {
     let mono = {
-        let spec = hound::WavSpec { channels: 1, sample_rate: 32_000, bits_per_sample: 16, sample_format: hound::SampleFormat::Int };
+        let spec = hound::WavSpec {
+            channels: 1,
+            sample_rate: 32_000,
+            bits_per_sample: 16,
+            sample_format: hound::SampleFormat::Int,
+        };
         let mut c = std::io::Cursor::new(Vec::new());
         let mut w = hound::WavWriter::new(&mut c, spec).unwrap();
         for _ in 0..100 {

@@ -15,7 +15,8 @@ fn itd_map_recovers_a_known_interaural_delay_with_the_spec_sign() {
     for d_ms in [0.1, -0.1, 0.3, -0.3, 0.6, -0.6] {
         let d = d_ms / 1000.0;
         // d > 0: the LEFT ear is delayed, i.e. the source is on the right → ITD positive.
-        let (l, r) = if d >= 0.0 { (fractional_delay(&x, d, FS), x.clone()) } else { (x.clone(), fractional_delay(&x, -d, FS)) };
+        let (l, r) =
+            if d >= 0.0 { (fractional_delay(&x, d, FS), x.clone()) } else { (x.clone(), fractional_delay(&x, -d, FS)) };
         let f = btff(&l, &r);
         let itd = median(f.channel(ch::ITD));
         assert!((f64::from(itd) - d_ms).abs() < 0.020, "delay {d_ms} ms: ITD-map median {itd} ms");
@@ -51,7 +52,8 @@ fn stationary_tone_has_zero_v_inside_and_its_ms_peak_in_the_right_band() {
     let ex = cfg.init();
     for f0 in [250.0, 1000.0, 4000.0, 9000.0] {
         // f0 · hop / fs is an integer: every frame sees the same waveform.
-        let x: Vec<f32> = (0..32_000).map(|n| (0.5 * (2.0 * std::f64::consts::PI * f0 * n as f64 / FS).sin()) as f32).collect();
+        let x: Vec<f32> =
+            (0..32_000).map(|n| (0.5 * (2.0 * std::f64::consts::PI * f0 * n as f64 / FS).sin()) as f32).collect();
         let f = btff(&x, &x);
         let t = f.frames();
         for m in 2..t - 2 {
@@ -89,7 +91,10 @@ fn v_map_uses_forward_central_and_backward_differences() {
             assert!(close(f.get(v, 0, b), m(1) - m(0)), "forward difference at frame 0, band {b}");
             assert!(close(f.get(v, t - 1, b), m(t - 1) - m(t - 2)), "backward difference at the last frame, band {b}");
             for i in 1..t - 1 {
-                assert!(close(f.get(v, i, b), 0.5 * (m(i + 1) - m(i - 1))), "central difference at frame {i}, band {b}");
+                assert!(
+                    close(f.get(v, i, b), 0.5 * (m(i + 1) - m(i - 1))),
+                    "central difference at frame {i}, band {b}"
+                );
             }
         }
     }

@@ -29,7 +29,11 @@ fn every_entry_is_complete_and_in_range() {
     for f in &m.files {
         assert!(is_sha256_hex(&f.sha256), "{}: sha256 {}", f.path, f.sha256);
         assert!(KNOWN_LICENCES.contains(&f.licence.as_str()), "{}: licence {}", f.path, f.licence);
-        assert!(!f.package.is_empty() && !f.version.is_empty() && !f.copyright.is_empty() && !f.attribution.is_empty(), "{}", f.path);
+        assert!(
+            !f.package.is_empty() && !f.version.is_empty() && !f.copyright.is_empty() && !f.attribution.is_empty(),
+            "{}",
+            f.path
+        );
         match f.role {
             Role::Event => assert!(f.class.is_some_and(|c| c < 12), "{}: class {:?}", f.path, f.class),
             _ => assert!(f.class.is_none(), "{}", f.path),
@@ -123,9 +127,13 @@ fn attribution_names_every_package_and_file() {
         assert!(text.contains(&format!("`{}`", f.path)), "file {} missing", f.path);
     }
     // The repository's attribution file carries the generated corpus section.
-    let repo = std::fs::read_to_string(root().join("ATTRIBUTION.md")).expect("ATTRIBUTION.md exists at the repository root");
+    let repo =
+        std::fs::read_to_string(root().join("ATTRIBUTION.md")).expect("ATTRIBUTION.md exists at the repository root");
     for (p, _) in m.packages() {
-        assert!(repo.contains(&format!("`{p}`")), "ATTRIBUTION.md does not name {p}: regenerate it with `biseld corpus attribution --out ATTRIBUTION.md`");
+        assert!(
+            repo.contains(&format!("`{p}`")),
+            "ATTRIBUTION.md does not name {p}: regenerate it with `biseld corpus attribution --out ATTRIBUTION.md`"
+        );
     }
 }
 
@@ -140,7 +148,11 @@ fn a_built_corpus_matches_the_layout_contract() {
     let index: CorpusIndex = biseld::corpus::parse_index(&text).unwrap_or_else(|e| panic!("{e}"));
     assert_eq!(index.version, CorpusIndex::VERSION);
     let m_text = std::fs::read_to_string(root().join("data-manifest/corpus.json")).expect("manifest");
-    assert_eq!(index.manifest_sha256, biseld::corpus::manifest::sha256_hex(m_text.as_bytes()), "corpus built from another manifest: rebuild it");
+    assert_eq!(
+        index.manifest_sha256,
+        biseld::corpus::manifest::sha256_hex(m_text.as_bytes()),
+        "corpus built from another manifest: rebuild it"
+    );
     let mut fam_split: BTreeMap<&str, Split> = BTreeMap::new();
     for c in &index.clips {
         assert!(c.class < 12 && c.active.len() == EVENT_FRAMES && c.active.iter().any(|&a| a), "{}", c.id);
@@ -151,7 +163,12 @@ fn a_built_corpus_matches_the_layout_contract() {
     }
     for s in Split::ALL {
         for class in 0..12 {
-            assert!(index.clips_in(s).any(|c| c.class == class), "no {} clip in {}", biseld::CLASS_NAMES[class], s.name());
+            assert!(
+                index.clips_in(s).any(|c| c.class == class),
+                "no {} clip in {}",
+                biseld::CLASS_NAMES[class],
+                s.name()
+            );
         }
         assert!(index.backgrounds_in(s).count() > 0, "no background in {}", s.name());
     }

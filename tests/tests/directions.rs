@@ -5,6 +5,8 @@
 //! not wrap) and a positive ILD-map; the median plane gives ITD ≈ ILD ≈ 0; and the N1
 //! notch of the SC-map rises with elevation (thesis §4.1.3, Fig. 4.15–4.16).
 
+#![allow(clippy::unwrap_used)]
+
 use biseld::btff::{ch, BtffConfig, Features, N_BANDS};
 use biseld::geometry::Direction;
 use biseld::hrtf::{format, HrirSet, HrtfError};
@@ -93,7 +95,9 @@ fn btff_itd_and_ild_signs_follow_spec() {
     let below_700 = |f: f64| f < 700.0;
     let all = |_: f64| true;
     let mut report = String::new();
-    for (az, el) in [(90.0, 0.0), (-90.0, 0.0), (0.0, 0.0), (180.0, 0.0), (48.0, 30.0), (-48.0, -30.0), (0.0, 40.0), (0.0, -40.0)] {
+    for (az, el) in
+        [(90.0, 0.0), (-90.0, 0.0), (0.0, 0.0), (180.0, 0.0), (48.0, 30.0), (-48.0, -30.0), (0.0, 40.0), (0.0, -40.0)]
+    {
         let (f, btff) = btff_from(&set, Direction::new(az, el));
         let itd = median_map(&f, &btff, ch::ITD, below_700);
         let ild = median_map(&f, &btff, ch::ILD, all);
@@ -135,15 +139,18 @@ fn sc_map_n1_notch_rises_with_elevation_in_the_median_plane() {
     for &el in &els {
         let (f, btff) = btff_from(&set, Direction::new(0.0, el));
         centres = btff.bank(ch::SC_L).centres_hz().to_vec();
-        let sc: Vec<f32> = mean_sc(&f, ch::SC_L).iter().zip(mean_sc(&f, ch::SC_R)).map(|(a, b)| 0.5 * (a + b)).collect();
+        let sc: Vec<f32> =
+            mean_sc(&f, ch::SC_L).iter().zip(mean_sc(&f, ch::SC_R)).map(|(a, b)| 0.5 * (a + b)).collect();
         spectra.push(sc);
     }
     if std::env::var("DUMP_SC").is_ok() {
         for (e, sc) in els.iter().zip(&spectra) {
-            let row: Vec<String> = (0..N_BANDS).filter(|&b| centres[b] < 13000.0).map(|b| format!("{:.0}", sc[b])).collect();
+            let row: Vec<String> =
+                (0..N_BANDS).filter(|&b| centres[b] < 13000.0).map(|b| format!("{:.0}", sc[b])).collect();
             eprintln!("{e}: {}", row.join(" "));
         }
-        let row: Vec<String> = (0..N_BANDS).filter(|&b| centres[b] < 13000.0).map(|b| format!("{:.0}", centres[b])).collect();
+        let row: Vec<String> =
+            (0..N_BANDS).filter(|&b| centres[b] < 13000.0).map(|b| format!("{:.0}", centres[b])).collect();
         eprintln!("hz: {}", row.join(" "));
     }
     let zero = els.iter().position(|&e| e == 0.0).unwrap();
@@ -155,7 +162,10 @@ fn sc_map_n1_notch_rises_with_elevation_in_the_median_plane() {
     track[zero] = start;
     let follow = |from: usize, sc: &[f32]| -> usize {
         let f0 = centres[from].ln();
-        *notches(sc).iter().min_by(|&&a, &&b| (centres[a].ln() - f0).abs().total_cmp(&(centres[b].ln() - f0).abs())).unwrap()
+        *notches(sc)
+            .iter()
+            .min_by(|&&a, &&b| (centres[a].ln() - f0).abs().total_cmp(&(centres[b].ln() - f0).abs()))
+            .unwrap()
     };
     for i in zero + 1..els.len() {
         track[i] = follow(track[i - 1], &spectra[i]);

@@ -29,7 +29,8 @@ impl Status {
 }
 
 async fn read_file(file: web_sys::File) -> Result<Vec<u8>, String> {
-    let buf = JsFuture::from(file.array_buffer()).await.map_err(|e| format!("the browser could not read the file: {e:?}"))?;
+    let buf =
+        JsFuture::from(file.array_buffer()).await.map_err(|e| format!("the browser could not read the file: {e:?}"))?;
     Ok(js_sys::Uint8Array::new(&buf).to_vec())
 }
 

@@ -80,17 +80,23 @@ pub fn run(a: Args) -> anyhow::Result<()> {
 /// Reads the manifest (file or compiled-in) and returns it with its raw text.
 fn load_manifest(path: Option<&PathBuf>) -> anyhow::Result<(Manifest, String)> {
     let text = match path {
-        Some(p) => std::fs::read_to_string(p).with_context(|| format!("cannot read the corpus manifest {}", p.display()))?,
+        Some(p) => {
+            std::fs::read_to_string(p).with_context(|| format!("cannot read the corpus manifest {}", p.display()))?
+        }
         None => MANIFEST_JSON.to_string(),
     };
     let m = Manifest::parse(&text).context("the corpus manifest is not usable")?;
     Ok((m, text))
 }
 
+/// Where the generated part of an attribution file starts; `attribution --out FILE` keeps
+/// everything above it (hand-written sections such as the HRTF's) and regenerates the rest.
+const GENERATED_MARKER: &str = "## Sound corpus sources";
+
 /// The header of the repository's ATTRIBUTION.md: the committed and served material.
 pub const REPO_PREAMBLE: &str = "# Attribution\n\n\
 This file lists the sources and licences of third-party material that BiSELD web ships, \
-serves or builds. The project's own code is MIT OR Apache-2.0. The sections after the HRTF \
+serves or builds. The project's own code is MIT OR Apache-2.0. The sections from \"Sound corpus sources\" on \
 are generated from `data-manifest/corpus.json` by `biseld corpus attribution --out ATTRIBUTION.md`; \
 do not edit them by hand.\n\n\
 ## HRTF\n\n\
@@ -129,7 +135,13 @@ fn write_attribution(a: AttributionArgs) -> anyhow::Result<()> {
     let (m, _) = load_manifest(a.manifest.as_ref())?;
     let espeak = debs::package_version("espeak-ng").unwrap_or_else(|| "(version recorded at build time)".into());
     let flite = debs::package_version("flite").unwrap_or_else(|| "(version recorded at build time)".into());
-    let text = attribution::render(&m, &generated_sources(&espeak, &flite), REPO_PREAMBLE);
+    // Keep what others wrote above the generated section of an existing file.
+    let existing = a.out.as_ref().and_then(|p| std::fs::read_to_string(p).ok());
+    let preamble = match existing.as_deref().and_then(|t| t.find(GENERATED_MARKER).map(|i| t[..i].to_string())) {
+        Some(kept) => kept,
+        None => REPO_PREAMBLE.to_string(),
+    };
+    let text = attribution::render(&m, &generated_sources(&espeak, &flite), &preamble);
     match a.out {
         Some(p) => {
             super::io::write_atomic(&p, text.as_bytes())?;

@@ -43,7 +43,8 @@ pub struct Args {
 
 pub fn run(a: Args) -> anyhow::Result<()> {
     let bytes = std::fs::read(&a.model).with_context(|| format!("cannot read the model file {}", a.model.display()))?;
-    let pred = Predictor::from_bytes(&bytes, Device::flex()).with_context(|| format!("cannot use {}", a.model.display()))?;
+    let pred =
+        Predictor::from_bytes(&bytes, Device::flex()).with_context(|| format!("cannot use {}", a.model.display()))?;
     let items = list_split(&a.data, &a.split, a.max_files)?;
     let chunk = ChunkConfig::default().with_hop(a.hop);
     chunk.validate()?;
@@ -53,12 +54,21 @@ pub fn run(a: Args) -> anyhow::Result<()> {
     let t0 = Instant::now();
     for it in &items {
         let f = features_cached(it, &btff, None)?;
-        let rows = pred.predict(&f, &chunk, a.threshold).with_context(|| format!("inference on {} failed", it.wav.display()))?;
+        let rows = pred
+            .predict(&f, &chunk, a.threshold)
+            .with_context(|| format!("inference on {} failed", it.wav.display()))?;
         acc.add(&it.labels, &rows, Some(f.frames().div_ceil(5) as u32));
     }
     let s = acc.scores();
     let j = s.joint;
-    println!("{} on {}/{} ({} files, {:.1} s)", a.model.display(), a.data.display(), a.split, items.len(), t0.elapsed().as_secs_f64());
+    println!(
+        "{} on {}/{} ({} files, {:.1} s)",
+        a.model.display(),
+        a.data.display(),
+        a.split,
+        items.len(),
+        t0.elapsed().as_secs_f64()
+    );
     println!("| ER20 | F20 (%) | SED err | LE_CD (°) | LR_CD (%) | DOA err | SELD err |");
     println!("|---|---|---|---|---|---|---|");
     println!(
@@ -79,7 +89,11 @@ pub fn run(a: Args) -> anyhow::Result<()> {
         100.0 * s.doa.lr
     );
     match s.front_back_confusion {
-        Some(r) => println!("front/back confusion: {:.1} % of {} frame pairs (references > 10° from ±90°)", 100.0 * r, s.front_back_pairs),
+        Some(r) => println!(
+            "front/back confusion: {:.1} % of {} frame pairs (references > 10° from ±90°)",
+            100.0 * r,
+            s.front_back_pairs
+        ),
         None => println!("front/back confusion: no qualifying frame pairs"),
     }
     if let Some(path) = a.json {

@@ -59,7 +59,8 @@ pub fn run(a: Args) -> anyhow::Result<()> {
         feats.frames()
     );
     if let Some(png) = a.png {
-        let title = format!("BTFF of {}", a.input.file_name().map_or_else(String::new, |n| n.to_string_lossy().into_owned()));
+        let title =
+            format!("BTFF of {}", a.input.file_name().map_or_else(String::new, |n| n.to_string_lossy().into_owned()));
         let bytes = super::plot::btff_png(&feats, &btff, &title)?;
         write_atomic(&png, &bytes)?;
         eprintln!("wrote {}", png.display());

@@ -79,7 +79,9 @@ pub fn load_set(path: &Path) -> anyhow::Result<HrirSet> {
 fn import(a: ImportArgs) -> anyhow::Result<()> {
     let t0 = std::time::Instant::now();
     let licence = match &a.licence_file {
-        Some(p) => std::fs::read_to_string(p).with_context(|| format!("cannot read the licence file {}", p.display()))?,
+        Some(p) => {
+            std::fs::read_to_string(p).with_context(|| format!("cannot read the licence file {}", p.display()))?
+        }
         None => a.licence.clone(),
     };
     let cfg = ImportConfig {
@@ -165,7 +167,8 @@ fn info(a: InfoArgs) -> anyhow::Result<()> {
     outln!(o, "source:          {}", i.source);
     outln!(o, "licence:         {}", i.licence);
     outln!(o, "sample rate:     {} Hz (original {} Hz)", set.sample_rate(), i.original_sample_rate);
-    outln!(o, 
+    outln!(
+        o,
         "filter length:   {} taps ({:.2} ms; original {} taps)",
         set.filter_len(),
         set.filter_len() as f64 * 1000.0 / f64::from(set.sample_rate()),
@@ -185,8 +188,12 @@ fn info(a: InfoArgs) -> anyhow::Result<()> {
         els.dedup();
         outln!(o, "per elevation (use --all for every direction):");
         for e in els {
-            let az: Vec<f32> =
-                set.directions().iter().filter(|d| (d.elevation * 100.0).round() as i64 == e).map(|d| d.azimuth).collect();
+            let az: Vec<f32> = set
+                .directions()
+                .iter()
+                .filter(|d| (d.elevation * 100.0).round() as i64 == e)
+                .map(|d| d.azimuth)
+                .collect();
             let lo = az.iter().copied().fold(f32::INFINITY, f32::min);
             let hi = az.iter().copied().fold(f32::NEG_INFINITY, f32::max);
             outln!(o, "  elevation {:>6.1}°: {:>3} azimuths, {lo:.1}° … {hi:.1}°", e as f64 / 100.0, az.len());
@@ -198,6 +205,7 @@ fn info(a: InfoArgs) -> anyhow::Result<()> {
 }
 
 #[cfg(test)]
+#[allow(clippy::unwrap_used)]
 mod tests {
     use super::*;
     use biseld::geometry::Direction;
@@ -247,7 +255,8 @@ mod tests {
         assert_eq!(set.len(), 5);
         assert_eq!(set.filter_len(), (512usize * 2).div_ceil(3));
         assert_eq!(set.info().licence, "CC0-1.0");
-        let mut dirs: Vec<(i32, i32)> = set.directions().iter().map(|d| (d.azimuth as i32, d.elevation as i32)).collect();
+        let mut dirs: Vec<(i32, i32)> =
+            set.directions().iter().map(|d| (d.azimuth as i32, d.elevation as i32)).collect();
         dirs.sort_unstable();
         assert_eq!(dirs, vec![(-90, 0), (0, -30), (0, 0), (90, 0), (90, 30)]);
         let e = |x: &[f32]| x.iter().map(|v| f64::from(*v).powi(2)).sum::<f64>();

@@ -33,7 +33,8 @@ pub struct Args {
 
 pub fn run(a: Args) -> anyhow::Result<()> {
     let bytes = std::fs::read(&a.model).with_context(|| format!("cannot read the model file {}", a.model.display()))?;
-    let pred = Predictor::from_bytes(&bytes, Device::flex()).with_context(|| format!("cannot use {}", a.model.display()))?;
+    let pred =
+        Predictor::from_bytes(&bytes, Device::flex()).with_context(|| format!("cannot use {}", a.model.display()))?;
     let audio = read_audio_32k(&a.input, a.channels)?;
     let chunk = ChunkConfig::default().with_hop(a.hop);
     let t0 = Instant::now();

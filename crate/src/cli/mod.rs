@@ -9,11 +9,11 @@ mod hrtf;
 #[cfg(feature = "model")]
 mod infer;
 mod io;
+pub mod plot;
 mod render;
 mod synth;
 #[cfg(feature = "model")]
 mod train;
-pub mod plot;
 
 use clap::{Parser, Subcommand};
 

@@ -16,8 +16,12 @@ static FONT: Once = Once::new();
 fn fonts() {
     FONT.call_once(|| {
         // The font is compiled in and known to be valid; a failure here is a build defect.
-        if plotters::style::register_font("sans-serif", FontStyle::Normal, include_bytes!("../../assets/DejaVuSans.ttf"))
-            .is_err()
+        if plotters::style::register_font(
+            "sans-serif",
+            FontStyle::Normal,
+            include_bytes!("../../assets/DejaVuSans.ttf"),
+        )
+        .is_err()
         {
             eprintln!("warning: the bundled font did not load; figure text will be missing");
         }
@@ -59,7 +63,11 @@ pub fn draw_panel(area: &DrawingArea<BitMapBackend<'_>, Shift>, p: &Panel<'_>) -
     let fmt_y = move |b: &f64| {
         let i = (b.floor().max(0.0) as usize).min(hz.len().saturating_sub(1));
         let f = hz.get(i).copied().unwrap_or(0.0);
-        if f >= 1000.0 { format!("{:.1}k", f / 1000.0) } else { format!("{f:.0}") }
+        if f >= 1000.0 {
+            format!("{:.1}k", f / 1000.0)
+        } else {
+            format!("{f:.0}")
+        }
     };
     chart
         .configure_mesh()

@@ -118,7 +118,10 @@ struct FileClips {
 impl ClipSource for FileClips {
     fn event(&self, clip: &EventClip) -> Result<Vec<f32>, SynthError> {
         let path = self.dir.join(&clip.path);
-        let bad = |detail: String| SynthError::BadClip { id: clip.id.clone(), detail: format!("{}: {detail}", path.display()) };
+        let bad = |detail: String| SynthError::BadClip {
+            id: clip.id.clone(),
+            detail: format!("{}: {detail}", path.display()),
+        };
         let bytes = std::fs::read(&path).map_err(|e| bad(format!("cannot read it ({e}); rebuild the corpus")))?;
         let d = audio::decode_all(&bytes).map_err(|e| bad(e.to_string()))?;
         if d.channels.len() != 1 || d.sample_rate != biseld::SAMPLE_RATE {
@@ -133,7 +136,10 @@ impl ClipSource for FileClips {
 
     fn background(&self, bg: &Background) -> Result<Stereo, SynthError> {
         let path = self.dir.join(&bg.path);
-        let bad = |detail: String| SynthError::BadBackground { id: bg.id.clone(), detail: format!("{}: {detail}", path.display()) };
+        let bad = |detail: String| SynthError::BadBackground {
+            id: bg.id.clone(),
+            detail: format!("{}: {detail}", path.display()),
+        };
         let bytes = std::fs::read(&path).map_err(|e| bad(format!("cannot read it ({e}); rebuild the corpus")))?;
         let st = audio::decode(&bytes, audio::ChannelPick::Stereo).map_err(|e| bad(e.to_string()))?;
         if st.sample_rate != biseld::SAMPLE_RATE {
@@ -147,18 +153,32 @@ fn parse_snr(s: &str) -> anyhow::Result<Option<f32>> {
     if s.eq_ignore_ascii_case("clean") || s.eq_ignore_ascii_case("none") {
         return Ok(None);
     }
-    let v: f32 = s.trim_end_matches("dB").trim().parse().with_context(|| format!("--snr {s}: give a number of dB (e.g. 20) or `clean`"))?;
+    let v: f32 = s
+        .trim_end_matches("dB")
+        .trim()
+        .parse()
+        .with_context(|| format!("--snr {s}: give a number of dB (e.g. 20) or `clean`"))?;
     Ok(Some(v))
 }
 
 pub fn load_corpus(dir: &Path) -> anyhow::Result<(CorpusIndex, Vec<u8>)> {
     let path = dir.join("corpus.json");
-    let bytes = std::fs::read(&path)
-        .with_context(|| format!("cannot read {} (build the corpus first: `biseld corpus build --out {}`)", path.display(), dir.display()))?;
+    let bytes = std::fs::read(&path).with_context(|| {
+        format!(
+            "cannot read {} (build the corpus first: `biseld corpus build --out {}`)",
+            path.display(),
+            dir.display()
+        )
+    })?;
     let index: CorpusIndex = serde_json::from_slice(&bytes)
         .with_context(|| format!("{} is not a valid corpus index: rebuild the corpus", path.display()))?;
     if index.version != CorpusIndex::VERSION {
-        bail!("{} has index version {}, this build reads {}: rebuild the corpus", path.display(), index.version, CorpusIndex::VERSION);
+        bail!(
+            "{} has index version {}, this build reads {}: rebuild the corpus",
+            path.display(),
+            index.version,
+            CorpusIndex::VERSION
+        );
     }
     Ok((index, bytes))
 }
@@ -169,11 +189,19 @@ pub fn run(a: Args) -> anyhow::Result<()> {
     let hrtf_bytes = std::fs::read(&a.hrtf).with_context(|| {
         format!("cannot read the HRTF file {} (the default set is public/hrtf/mit_kemar.hrir)", a.hrtf.display())
     })?;
-    let hrtf = biseld::hrtf::format::from_bytes(&hrtf_bytes).with_context(|| format!("cannot use {} as an HRIR set", a.hrtf.display()))?;
+    let hrtf = biseld::hrtf::format::from_bytes(&hrtf_bytes)
+        .with_context(|| format!("cannot use {} as an HRIR set", a.hrtf.display()))?;
     let snr_db = parse_snr(&a.snr)?;
     let paper = matches!(a.preset, Some(PresetArg::Paper));
     let counts = if paper { SplitCounts::paper(snr_db.is_some()) } else { SplitCounts::from_train(a.files) };
-    let cfg = SynthConfig { seed: a.seed, snr_db, directions: a.directions.into(), gain_db: a.gain_db, counts, ..SynthConfig::default() };
+    let cfg = SynthConfig {
+        seed: a.seed,
+        snr_db,
+        directions: a.directions.into(),
+        gain_db: a.gain_db,
+        counts,
+        ..SynthConfig::default()
+    };
     let planner = synth::Planner::new(&corpus, &hrtf, &cfg).context("cannot plan the Binaural Set")?;
     let settings = Settings {
         config: cfg.clone(),
@@ -259,8 +287,8 @@ pub fn run(a: Args) -> anyhow::Result<()> {
                 continue;
             }
             let plan = planner.plan(s, i as u64);
-            let (audio, labels, stats) =
-                synth::render_file(&corpus, &hrtf, &plan, &source, &mut conv).with_context(|| format!("cannot synthesize {stem}"))?;
+            let (audio, labels, stats) = synth::render_file(&corpus, &hrtf, &plan, &source, &mut conv)
+                .with_context(|| format!("cannot synthesize {stem}"))?;
             if let Some(v) = stats.snr_db {
                 snrs.push(v);
             }
@@ -301,4 +329,165 @@ fn pretty(m: &Meta) -> anyhow::Result<Vec<u8>> {
     let mut v = serde_json::to_vec_pretty(m)?;
     v.push(b'\n');
     Ok(v)
+}
+
+#[cfg(test)]
+#[allow(clippy::unwrap_used)]
+mod tests {
+    use super::*;
+    use biseld::corpus::{Split, EVENT_FRAMES, EVENT_SAMPLES};
+
+    fn mono_wav(x: &[f32]) -> Vec<u8> {
+        let spec = hound::WavSpec {
+            channels: 1,
+            sample_rate: 32000,
+            bits_per_sample: 32,
+            sample_format: hound::SampleFormat::Float,
+        };
+        let mut c = std::io::Cursor::new(Vec::new());
+        let mut w = hound::WavWriter::new(&mut c, spec).unwrap();
+        for v in x {
+            w.write_sample(*v).unwrap();
+        }
+        w.finalize().unwrap();
+        c.into_inner()
+    }
+
+    /// A corpus folder: one noise-burst clip per class and split, one background per split.
+    fn write_corpus(dir: &Path) {
+        let mut clips = Vec::new();
+        let mut backgrounds = Vec::new();
+        let mut s = 7u64;
+        let mut noise = move || {
+            s = s.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
+            ((s >> 40) as f32 / (1u64 << 24) as f32) - 0.5
+        };
+        for split in Split::ALL {
+            for class in 0..12 {
+                let id = format!("{}_{class}", split.name());
+                let path = format!("events/{}/{}/{id}.wav", split.name(), biseld::CLASS_NAMES[class]);
+                let x: Vec<f32> = (0..EVENT_SAMPLES)
+                    .map(|n| if (5..25 + class).contains(&(n / 3200)) { 0.2 * noise() } else { 0.0 })
+                    .collect();
+                std::fs::create_dir_all(dir.join(&path).parent().unwrap()).unwrap();
+                std::fs::write(dir.join(&path), mono_wav(&x)).unwrap();
+                clips.push(EventClip {
+                    id: id.clone(),
+                    class,
+                    split,
+                    path,
+                    source: "test noise burst".into(),
+                    family: id,
+                    synthetic: true,
+                    sample_rate_orig: 32000,
+                    bandwidth_hz: 16000.0,
+                    licence: "CC0-1.0".into(),
+                    active: (0..EVENT_FRAMES).map(|j| (5..25 + class).contains(&j)).collect(),
+                });
+            }
+            let id = format!("bg_{}", split.name());
+            let path = format!("background/{}/{id}.wav", split.name());
+            let n = 10 * 32000;
+            let st = Stereo {
+                left: (0..n).map(|_| noise()).collect(),
+                right: (0..n).map(|_| noise()).collect(),
+                sample_rate: 32000,
+            };
+            std::fs::create_dir_all(dir.join(&path).parent().unwrap()).unwrap();
+            std::fs::write(dir.join(&path), audio::encode_wav_f32(&st)).unwrap();
+            backgrounds.push(Background {
+                id,
+                split,
+                path,
+                source: "test noise".into(),
+                synthetic: true,
+                licence: "CC0-1.0".into(),
+                seconds: 10.0,
+            });
+        }
+        let index = CorpusIndex { version: CorpusIndex::VERSION, manifest_sha256: "ab".repeat(32), clips, backgrounds };
+        std::fs::write(dir.join("corpus.json"), serde_json::to_vec(&index).unwrap()).unwrap();
+    }
+
+    fn args(corpus: &Path, out: &Path, seed: u64) -> Args {
+        Args {
+            corpus: corpus.to_path_buf(),
+            hrtf: Path::new(env!("CARGO_MANIFEST_DIR")).join("../public/hrtf/mit_kemar.hrir"),
+            out: out.to_path_buf(),
+            files: 1,
+            snr: "20".into(),
+            directions: DirArg::All,
+            seed,
+            preset: None,
+            materialize: false,
+            gain_db: 10.0,
+            restart: false,
+        }
+    }
+
+    fn listing(dir: &Path) -> Vec<(String, Vec<u8>)> {
+        let mut v = Vec::new();
+        for s in SynthSplit::ALL {
+            let mut names: Vec<PathBuf> =
+                std::fs::read_dir(dir.join(s.name())).unwrap().flatten().map(|e| e.path()).collect();
+            names.sort();
+            for p in names {
+                v.push((
+                    format!("{}/{}", s.name(), p.file_name().unwrap().to_string_lossy()),
+                    std::fs::read(&p).unwrap(),
+                ));
+            }
+        }
+        v.push(("meta.json".into(), std::fs::read(dir.join("meta.json")).unwrap()));
+        v
+    }
+
+    #[test]
+    fn synth_is_deterministic_resumes_and_refuses_other_settings() {
+        let root = std::env::temp_dir().join(format!("biseld-synth-{}", std::process::id()));
+        let _ = std::fs::remove_dir_all(&root);
+        let corpus = root.join("corpus");
+        write_corpus(&corpus);
+        let (a, b) = (root.join("a"), root.join("b"));
+        run(args(&corpus, &a, 5)).unwrap();
+        run(args(&corpus, &b, 5)).unwrap();
+        let la = listing(&a);
+        // 1 train + 1 valid + 1 test + 1 test-h + 1 test-v + 1 off-grid, WAV + CSV each.
+        assert_eq!(la.len(), 6 * 2 + 1);
+        assert_eq!(la, listing(&b), "same seed → byte-identical files");
+        let meta: Meta = serde_json::from_slice(&std::fs::read(a.join("meta.json")).unwrap()).unwrap();
+        assert!(meta.complete);
+        let (lo, _, hi) = meta.snr_achieved_db.unwrap();
+        assert!((lo - 20.0).abs() < 0.1 && (hi - 20.0).abs() < 0.1, "{lo} … {hi}");
+        let labels =
+            biseld::labels::parse(&String::from_utf8(std::fs::read(a.join("train/train_00000.csv")).unwrap()).unwrap())
+                .unwrap();
+        assert_eq!(labels.len(), (0..12).map(|c| 20 + c).sum::<usize>(), "active frames of the 12 clips");
+        // Interrupted run: a file missing, a stale partial, meta marked incomplete → resume.
+        std::fs::remove_file(a.join("test/test_00000.wav")).unwrap();
+        std::fs::write(a.join("valid/valid_00000.wav.partial"), b"half").unwrap();
+        let mut m = meta.clone();
+        m.complete = false;
+        std::fs::write(a.join("meta.json"), pretty(&m).unwrap()).unwrap();
+        run(args(&corpus, &a, 5)).unwrap();
+        assert!(!a.join("valid/valid_00000.wav.partial").exists());
+        let resumed = listing(&a);
+        for ((na, xa), (nb, xb)) in resumed.iter().zip(&listing(&b)) {
+            assert_eq!(na, nb);
+            if na != "meta.json" {
+                assert!(xa == xb, "{na} differs after resuming");
+            }
+        }
+        // Other settings into the same folder: refused unless --restart.
+        let e = run(args(&corpus, &a, 6)).unwrap_err();
+        assert!(format!("{e:#}").contains("--restart"), "{e:#}");
+        let mut r = args(&corpus, &a, 6);
+        r.restart = true;
+        run(r).unwrap();
+        assert_ne!(listing(&a)[0].1, listing(&b)[0].1, "another seed, other audio");
+        // A missing corpus is a clear error.
+        let e = run(args(&root.join("nope"), &root.join("c"), 5)).unwrap_err();
+        assert!(format!("{e:#}").contains("biseld corpus build"), "{e:#}");
+        let _ = std::fs::remove_dir_all(&root);
+    }
 }

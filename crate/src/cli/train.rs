@@ -16,7 +16,9 @@ use biseld::btff::{BtffConfig, Features};
 use biseld::labels::{self, LabelRow};
 use biseld::metrics::MetricsConfig;
 use biseld::model::config::{ModelConfig, PRESETS};
-use biseld::model::train::{sequences, Checkpoint, EvalRecording, Sequence, SplitMix, TrainConfig, TrainState, Trainer};
+use biseld::model::train::{
+    sequences, Checkpoint, EvalRecording, Sequence, SplitMix, TrainConfig, TrainState, Trainer,
+};
 use biseld::model::{ModelFile, ModelHeader, Standardization};
 use burn::tensor::Device;
 
@@ -85,8 +87,12 @@ pub struct Item {
 /// The WAV + CSV pairs of `DIR/split`, sorted by name.
 pub fn list_split(data: &Path, split: &str, max: Option<usize>) -> anyhow::Result<Vec<Item>> {
     let dir = data.join(split);
-    let rd = std::fs::read_dir(&dir)
-        .with_context(|| format!("cannot read the split folder {} (expected DIR/{split}/*.wav with .csv labels, as `biseld synth` writes)", dir.display()))?;
+    let rd = std::fs::read_dir(&dir).with_context(|| {
+        format!(
+            "cannot read the split folder {} (expected DIR/{split}/*.wav with .csv labels, as `biseld synth` writes)",
+            dir.display()
+        )
+    })?;
     let mut wavs: Vec<PathBuf> = rd
         .filter_map(|e| e.ok().map(|e| e.path()))
         .filter(|p| p.extension().is_some_and(|e| e.eq_ignore_ascii_case("wav")))
@@ -98,8 +104,9 @@ pub fn list_split(data: &Path, split: &str, max: Option<usize>) -> anyhow::Resul
     let mut items = Vec::new();
     for wav in wavs {
         let csv = wav.with_extension("csv");
-        let text = std::fs::read_to_string(&csv)
-            .with_context(|| format!("{} has no label file {} (every WAV needs its same-name CSV)", wav.display(), csv.display()))?;
+        let text = std::fs::read_to_string(&csv).with_context(|| {
+            format!("{} has no label file {} (every WAV needs its same-name CSV)", wav.display(), csv.display())
+        })?;
         let rows = labels::parse(&text).with_context(|| format!("bad labels in {}", csv.display()))?;
         let name = wav.file_stem().map(|s| s.to_string_lossy().into_owned()).unwrap_or_default();
         items.push(Item { name, wav, labels: rows });
@@ -116,7 +123,8 @@ pub fn features_cached(item: &Item, btff: &BtffConfig, cache: Option<&Path>) -> 
     let path = cache.map(|c| c.join(format!("{}.npy", item.name)));
     if let Some(p) = path.as_ref().filter(|p| p.exists()) {
         let bytes = std::fs::read(p).with_context(|| format!("cannot read {}", p.display()))?;
-        let (shape, data) = biseld::npy::read_f32(&bytes).with_context(|| format!("bad cache file {} (delete it)", p.display()))?;
+        let (shape, data) =
+            biseld::npy::read_f32(&bytes).with_context(|| format!("bad cache file {} (delete it)", p.display()))?;
         if shape.len() == 3 && shape[0] == 8 && shape[2] == 64 {
             if let Some(f) = Features::from_raw(data) {
                 return Ok(f);
@@ -124,7 +132,10 @@ pub fn features_cached(item: &Item, btff: &BtffConfig, cache: Option<&Path>) -> 
         }
     }
     let audio = read_audio_32k(&item.wav, None)?;
-    let f = btff.init().compute(&audio.left, &audio.right).with_context(|| format!("BTFF of {} failed", item.wav.display()))?;
+    let f = btff
+        .init()
+        .compute(&audio.left, &audio.right)
+        .with_context(|| format!("BTFF of {} failed", item.wav.display()))?;
     if let Some(p) = path {
         write_atomic(&p, &biseld::npy::write_f32(&f.shape(), f.as_slice()))?;
     }
@@ -146,14 +157,22 @@ fn cache_dir(run: &Path, split: &str, btff: &BtffConfig) -> anyhow::Result<PathB
 
 /// Mixes a random segment of a random noise file into `item`'s audio at a random SNR and
 /// returns its BTFF.
-fn noisy_features(item: &Item, btff: &BtffConfig, noise: &[PathBuf], snr: (f64, f64), rng: &mut SplitMix) -> anyhow::Result<Features> {
+fn noisy_features(
+    item: &Item,
+    btff: &BtffConfig,
+    noise: &[PathBuf],
+    snr: (f64, f64),
+    rng: &mut SplitMix,
+) -> anyhow::Result<Features> {
     let audio = read_audio_32k(&item.wav, None)?;
     let npath = &noise[(rng.next() % noise.len() as u64) as usize];
     let n = read_audio_32k(npath, None)?;
     let len = audio.left.len();
     let off = if n.left.len() > len { (rng.next() % (n.left.len() - len) as u64) as usize } else { 0 };
     let pick = |v: &[f32], i: usize| v[(off + i) % v.len().max(1)];
-    let rms = |a: &[f32], b: &[f32]| ((a.iter().chain(b).map(|x| f64::from(*x).powi(2)).sum::<f64>()) / (2 * a.len().max(1)) as f64).sqrt();
+    let rms = |a: &[f32], b: &[f32]| {
+        ((a.iter().chain(b).map(|x| f64::from(*x).powi(2)).sum::<f64>()) / (2 * a.len().max(1)) as f64).sqrt()
+    };
     let s_rms = rms(&audio.left, &audio.right);
     let nl: Vec<f32> = (0..len).map(|i| pick(&n.left, i)).collect();
     let nr: Vec<f32> = (0..len).map(|i| pick(&n.right, i)).collect();
@@ -188,7 +207,11 @@ fn read_checkpoint(run: &Path) -> anyhow::Result<Checkpoint> {
         if dir.join("state.json").exists() {
             let state: TrainState = serde_json::from_slice(&std::fs::read(dir.join("state.json"))?)
                 .with_context(|| format!("bad {}", dir.join("state.json").display()))?;
-            return Ok(Checkpoint { model: std::fs::read(dir.join("model.bpk"))?, optimizer: std::fs::read(dir.join("optim.bpk"))?, state });
+            return Ok(Checkpoint {
+                model: std::fs::read(dir.join("model.bpk"))?,
+                optimizer: std::fs::read(dir.join("optim.bpk"))?,
+                state,
+            });
         }
     }
     bail!("{} holds no checkpoint (ckpt/state.json): start a new run with --out", run.display())
@@ -208,14 +231,22 @@ pub fn run(a: Args) -> anyhow::Result<()> {
     let (run_dir, mut config, resuming) = match (&a.resume, &a.out) {
         (Some(r), _) => {
             let cfg: TrainConfig = serde_json::from_slice(
-                &std::fs::read(r.join("config.json")).with_context(|| format!("{} is not a run folder (no config.json)", r.display()))?,
+                &std::fs::read(r.join("config.json"))
+                    .with_context(|| format!("{} is not a run folder (no config.json)", r.display()))?,
             )?;
             (r.clone(), cfg, true)
         }
         (None, Some(o)) => {
             let model = ModelConfig::preset(&a.model)
                 .with_context(|| format!("unknown model '{}': choose one of {}", a.model, PRESETS.join(", ")))?;
-            let cfg = TrainConfig { lr: a.lr, batch: a.batch, max_epochs: a.epochs, patience: a.patience, seed: a.seed, ..TrainConfig::new(model) };
+            let cfg = TrainConfig {
+                lr: a.lr,
+                batch: a.batch,
+                max_epochs: a.epochs,
+                patience: a.patience,
+                seed: a.seed,
+                ..TrainConfig::new(model)
+            };
             (o.clone(), cfg, false)
         }
         (None, None) => bail!("give --out RUN for a new run or --resume RUN to continue one"),
@@ -259,7 +290,11 @@ pub fn run(a: Args) -> anyhow::Result<()> {
         std::fs::create_dir_all(&ncache)?;
         for it in &train_items {
             let p = ncache.join(format!("{}.npy", it.name));
-            let f = if let Some(f) = std::fs::read(&p).ok().and_then(|b| biseld::npy::read_f32(&b).ok()).and_then(|(_, d)| Features::from_raw(d)) {
+            let f = if let Some(f) = std::fs::read(&p)
+                .ok()
+                .and_then(|b| biseld::npy::read_f32(&b).ok())
+                .and_then(|(_, d)| Features::from_raw(d))
+            {
                 let _ = rng.next();
                 let _ = rng.next();
                 let _ = rng.uniform();
@@ -286,7 +321,9 @@ pub fn run(a: Args) -> anyhow::Result<()> {
     );
     let stats = Standardization::fit(train_feats.iter().map(|f| (f.as_slice(), f.frames())));
     let mut data: Vec<Sequence> = Vec::new();
-    for (f, it) in train_feats.iter().zip(&train_items).map(|(f, it)| (f, &it.labels)).chain(noisy.iter().map(|(f, l)| (f, l))) {
+    for (f, it) in
+        train_feats.iter().zip(&train_items).map(|(f, it)| (f, &it.labels)).chain(noisy.iter().map(|(f, l)| (f, l)))
+    {
         let mut x = f.as_slice().to_vec();
         stats.apply(&mut x);
         data.extend(sequences(&x, f.frames(), it, config.window));
@@ -333,7 +370,10 @@ pub fn run(a: Args) -> anyhow::Result<()> {
     );
     let csv_path = run_dir.join("metrics.csv");
     if !csv_path.exists() {
-        std::fs::write(&csv_path, "epoch,train_loss,ER20,F20,LE_CD,LR_CD,SED_error,DOA_error,SELD_error,epoch_s,total_s\n")?;
+        std::fs::write(
+            &csv_path,
+            "epoch,train_loss,ER20,F20,LE_CD,LR_CD,SED_error,DOA_error,SELD_error,epoch_s,total_s\n",
+        )?;
     }
     let ck_every = a.checkpoint_minutes.max(0.1) * 60.0;
     let mut last_ck = Instant::now();
@@ -415,28 +455,38 @@ pub fn run(a: Args) -> anyhow::Result<()> {
 fn plot_curve(csv: &Path, png: &Path) -> anyhow::Result<()> {
     use plotters::prelude::*;
     let text = std::fs::read_to_string(csv)?;
-    let rows: Vec<Vec<f64>> = text.lines().skip(1).map(|l| l.split(',').filter_map(|v| v.parse().ok()).collect()).filter(|r: &Vec<f64>| r.len() >= 9).collect();
+    let rows: Vec<Vec<f64>> = text
+        .lines()
+        .skip(1)
+        .map(|l| l.split(',').filter_map(|v| v.parse().ok()).collect())
+        .filter(|r: &Vec<f64>| r.len() >= 9)
+        .collect();
     if rows.is_empty() {
         return Ok(());
     }
     let (w, h) = (900u32, 420u32);
     let mut buf = vec![0u8; (w * h * 3) as usize];
     // Text needs a registered font: the one bundled for the BTFF figures.
-    let _ = plotters::style::register_font("sans-serif", FontStyle::Normal, include_bytes!("../../assets/DejaVuSans.ttf"));
+    let _ =
+        plotters::style::register_font("sans-serif", FontStyle::Normal, include_bytes!("../../assets/DejaVuSans.ttf"));
     let draw = |buf: &mut [u8]| -> Result<(), String> {
         let root = BitMapBackend::with_buffer(buf, (w, h)).into_drawing_area();
         root.fill(&WHITE).map_err(|e| e.to_string())?;
         let max_e = rows.last().map_or(1.0, |r| r[0]).max(1.0);
-        let max_y = rows.iter().flat_map(|r| [r[1], r[8]]).fold(0.0f64, f64::max).max(1e-3) * 1.05;
+        let l0 = rows[0][1].max(1e-12);
+        let max_y = rows.iter().flat_map(|r| [r[1] / l0, r[8]]).fold(0.0f64, f64::max).max(1e-3) * 1.05;
         let mut chart = ChartBuilder::on(&root)
-            .caption("training: loss (blue) and validation SELD error (orange)", ("sans-serif", 18))
+            .caption("training: loss relative to epoch 1 (blue), validation SELD error (orange)", ("sans-serif", 18))
             .margin(10)
             .x_label_area_size(30)
             .y_label_area_size(50)
-            .build_cartesian_2d(0.0..max_e, 0.0..max_y).map_err(|e| e.to_string())?;
+            .build_cartesian_2d(0.0..max_e, 0.0..max_y)
+            .map_err(|e| e.to_string())?;
         chart.configure_mesh().x_desc("epoch").draw().map_err(|e| e.to_string())?;
-        chart.draw_series(LineSeries::new(rows.iter().map(|r| (r[0], r[1])), &BLUE)).map_err(|e| e.to_string())?;
-        chart.draw_series(LineSeries::new(rows.iter().map(|r| (r[0], r[8])), &RGBColor(230, 120, 0))).map_err(|e| e.to_string())?;
+        chart.draw_series(LineSeries::new(rows.iter().map(|r| (r[0], r[1] / l0)), &BLUE)).map_err(|e| e.to_string())?;
+        chart
+            .draw_series(LineSeries::new(rows.iter().map(|r| (r[0], r[8])), &RGBColor(230, 120, 0)))
+            .map_err(|e| e.to_string())?;
         root.present().map_err(|e| e.to_string())?;
         Ok(())
     };

@@ -114,10 +114,25 @@ mod tests {
                 f("theme", "usr/share/y/ring.oga", "CC0-1.0", Some(11), Role::Event),
             ],
         };
-        let g = [GeneratedSource { name: "espeak-ng".into(), version: "1.51".into(), licence: "GPL-3.0-or-later".into(), note: "speech".into() }];
+        let g = [GeneratedSource {
+            name: "espeak-ng".into(),
+            version: "1.51".into(),
+            licence: "GPL-3.0-or-later".into(),
+            note: "speech".into(),
+        }];
         let text = render(&m, &g, "# Attribution");
         assert!(text.starts_with("# Attribution\n"));
-        for needle in ["`game-data`", "`theme`", "`usr/share/x/dog.wav` (dog)", "usr/share/x/rain.ogg` (background)", "CC-BY-SA-3.0, GPL-2.0-or-later", "CC0-1.0", "espeak-ng", "Jane Doe", "2.0-3"] {
+        for needle in [
+            "`game-data`",
+            "`theme`",
+            "`usr/share/x/dog.wav` (dog)",
+            "usr/share/x/rain.ogg` (background)",
+            "CC-BY-SA-3.0, GPL-2.0-or-later",
+            "CC0-1.0",
+            "espeak-ng",
+            "Jane Doe",
+            "2.0-3",
+        ] {
             assert!(text.contains(needle), "missing {needle:?} in\n{text}");
         }
     }

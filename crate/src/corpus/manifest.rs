@@ -16,7 +16,9 @@ pub enum ManifestError {
     Parse { detail: String },
     #[error("corpus manifest version {found} is not supported (this build reads version {expected}): use the manifest that came with this build")]
     Version { found: u32, expected: u32 },
-    #[error("corpus manifest entry {index} ({package}:{path}): {problem}; fix that entry in data-manifest/corpus.json")]
+    #[error(
+        "corpus manifest entry {index} ({package}:{path}): {problem}; fix that entry in data-manifest/corpus.json"
+    )]
     Entry { index: usize, package: String, path: String, problem: String },
     #[error("the corpus manifest lists no files: restore data-manifest/corpus.json from the repository")]
     Empty,
@@ -119,23 +121,38 @@ impl Manifest {
         let mut versions: HashMap<&str, &str> = HashMap::new();
         let mut groups: HashMap<&str, (&str, Option<usize>)> = HashMap::new();
         for (index, f) in self.files.iter().enumerate() {
-            let bad = |problem: String| ManifestError::Entry { index, package: f.package.clone(), path: f.path.clone(), problem };
+            let bad = |problem: String| ManifestError::Entry {
+                index,
+                package: f.package.clone(),
+                path: f.path.clone(),
+                problem,
+            };
             if f.package.trim().is_empty() || f.version.trim().is_empty() {
                 return Err(bad("the package name or version is empty".into()));
             }
             if let Some(v) = versions.insert(&f.package, &f.version) {
                 if v != f.version {
-                    return Err(bad(format!("package version {} differs from {} given in an earlier entry", f.version, v)));
+                    return Err(bad(format!(
+                        "package version {} differs from {} given in an earlier entry",
+                        f.version, v
+                    )));
                 }
             }
-            if f.path.is_empty() || f.path.starts_with('/') || f.path.starts_with("./") || f.path.split('/').any(|c| c == ".." || c.is_empty()) {
+            if f.path.is_empty()
+                || f.path.starts_with('/')
+                || f.path.starts_with("./")
+                || f.path.split('/').any(|c| c == ".." || c.is_empty())
+            {
                 return Err(bad("the path must be relative to the package root, without '/', './' or '..'".into()));
             }
             if !is_sha256_hex(&f.sha256) {
                 return Err(bad(format!("sha256 '{}' is not 64 lowercase hexadecimal digits", f.sha256)));
             }
             if !KNOWN_LICENCES.contains(&f.licence.as_str()) {
-                return Err(bad(format!("licence '{}' is not one of the accepted SPDX identifiers {:?}", f.licence, KNOWN_LICENCES)));
+                return Err(bad(format!(
+                    "licence '{}' is not one of the accepted SPDX identifiers {:?}",
+                    f.licence, KNOWN_LICENCES
+                )));
             }
             if f.copyright.trim().is_empty() || f.attribution.trim().is_empty() {
                 return Err(bad("copyright and attribution must both be given".into()));
@@ -254,7 +271,10 @@ mod tests {
 
     #[test]
     fn a_good_manifest_round_trips() {
-        let m = manifest(vec![entry("usr/share/a.wav", Some(2), Role::Event), entry("usr/share/b.ogg", None, Role::Background)]);
+        let m = manifest(vec![
+            entry("usr/share/a.wav", Some(2), Role::Event),
+            entry("usr/share/b.ogg", None, Role::Background),
+        ]);
         let text = serde_json::to_string(&m).expect("serialize");
         assert_eq!(Manifest::parse(&text).expect("parse"), m);
         assert_eq!(m.packages().get("pkg"), Some(&"1.0-1"));

@@ -122,7 +122,9 @@ pub struct IndexError {
 pub fn parse_index(text: &str) -> Result<CorpusIndex, IndexError> {
     let index: CorpusIndex = serde_json::from_str(text).map_err(|e| IndexError { detail: e.to_string() })?;
     if index.version != CorpusIndex::VERSION {
-        return Err(IndexError { detail: format!("format version {} (this build reads {})", index.version, CorpusIndex::VERSION) });
+        return Err(IndexError {
+            detail: format!("format version {} (this build reads {})", index.version, CorpusIndex::VERSION),
+        });
     }
     Ok(index)
 }

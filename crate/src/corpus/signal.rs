@@ -316,7 +316,8 @@ pub fn check_band_mix(sample_rates_orig: &[u32]) -> Result<(), (usize, usize)> {
 
 /// Encodes a mono signal as a 32-bit float WAV file in memory.
 pub fn encode_mono_wav_f32(x: &[f32], sample_rate: u32) -> Vec<u8> {
-    let spec = hound::WavSpec { channels: 1, sample_rate, bits_per_sample: 32, sample_format: hound::SampleFormat::Float };
+    let spec =
+        hound::WavSpec { channels: 1, sample_rate, bits_per_sample: 32, sample_format: hound::SampleFormat::Float };
     let mut cursor = std::io::Cursor::new(Vec::with_capacity(44 + x.len() * 4));
     if let Ok(mut w) = hound::WavWriter::new(&mut cursor, spec) {
         for &v in x {

@@ -5,8 +5,9 @@
 //! go to one split, so no source, speaker or setting leaks across splits.
 //!
 //! Method, per class and separately for real and for synthetic families: the families are
-//! put in a seeded pseudo-random order (a hash of seed and name). With 3 or more families the first goes to valid, the second to
-//! test; then each next family goes to the split furthest below its 14:3:3 share of the
+//! put in a seeded pseudo-random order (a hash of seed and name). With 3 or more
+//! families the smallest one goes to valid and the next smallest to test (ties: hash
+//! order); then each next family goes to the split furthest below its 14:3:3 share of the
 //! clips assigned so far (ties: train, valid, test). With 2 families: one train, one
 //! test; with 1: train. Real families are never moved to fill a gap left by synthetic ones.
 
@@ -24,9 +25,21 @@ pub fn assign(families: &[(String, usize)], seed: u64) -> BTreeMap<String, Split
     let mut order: Vec<&(String, usize)> = families.iter().collect();
     order.sort_by_key(|(name, _)| (hash_str(&format!("{seed}/{name}")), name.clone()));
     order.dedup_by(|a, b| a.0 == b.0);
+    let n = order.len();
+    if n >= 3 {
+        // Valid and test first get the two smallest families (ties: hash order), so that a
+        // small set keeps most of its clips for training.
+        let mut by_size: Vec<usize> = (0..n).collect();
+        by_size.sort_by_key(|&i| (order[i].1, i));
+        let (a, b) = (by_size[0].min(by_size[1]), by_size[0].max(by_size[1]));
+        let second = order.remove(b);
+        let first = order.remove(a);
+        let (v, t) = if by_size[0] == a { (first, second) } else { (second, first) };
+        order.insert(0, t);
+        order.insert(0, v);
+    }
     let mut out = BTreeMap::new();
     let mut counts = [0usize; 3];
-    let n = order.len();
     for (i, (name, size)) in order.into_iter().enumerate() {
         if out.contains_key(name) {
             continue;
@@ -98,6 +111,15 @@ mod tests {
         assert_eq!(a, assign(&f, 9));
         // Another seed gives another (valid) assignment.
         assert_ne!(a, assign(&f, 10));
+    }
+
+    #[test]
+    fn small_sets_keep_the_big_family_for_training() {
+        let f = vec![("big".to_string(), 3), ("mid".to_string(), 2), ("one".to_string(), 1)];
+        let a = assign(&f, 5);
+        assert_eq!(a["big"], Split::Train);
+        assert_eq!(a["one"], Split::Valid);
+        assert_eq!(a["mid"], Split::Test);
     }
 
     #[test]

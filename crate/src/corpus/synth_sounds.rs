@@ -289,7 +289,17 @@ fn voiced(f0: &[f64], env: &[f64], formants: &[(f64, f64, f64)], breath: f64, rn
 
 /// A smooth pitch contour over `len` samples: rises from `start` to `peak` at `peak_at`
 /// (fraction), falls to `end`, with vibrato and slow random jitter.
-fn contour(len: usize, start: f64, peak: f64, end: f64, peak_at: f64, vib_hz: f64, vib_depth: f64, jitter: f64, rng: &mut Rng) -> Vec<f64> {
+fn contour(
+    len: usize,
+    start: f64,
+    peak: f64,
+    end: f64,
+    peak_at: f64,
+    vib_hz: f64,
+    vib_depth: f64,
+    jitter: f64,
+    rng: &mut Rng,
+) -> Vec<f64> {
     let mut drift = 0.0f64;
     let ph = rng.f64() * TAU;
     (0..len)
@@ -399,7 +409,14 @@ fn alarm(ps: &mut Rng, vr: &mut Rng) -> Vec<f32> {
             while t < t0 + dur {
                 let a = 0.25 * (1.0 + 0.15 * vr.normal());
                 for (k, r) in ratios.iter().enumerate() {
-                    add_mode(&mut out, secs(t), fb * r, tau / (1.0 + k as f64 * 0.8), a / (1.0 + k as f64 * 0.6), vr.f64() * TAU);
+                    add_mode(
+                        &mut out,
+                        secs(t),
+                        fb * r,
+                        tau / (1.0 + k as f64 * 0.8),
+                        a / (1.0 + k as f64 * 0.6),
+                        vr.f64() * TAU,
+                    );
                 }
                 let click = noise_burst(vr.next_u64(), 0.0005, 0.002, Some(Biquad::highpass(3000.0, 0.7)));
                 add_at(&mut out, secs(t), &click, 0.2);
@@ -427,16 +444,28 @@ fn baby(ps: &mut Rng, vr: &mut Rng) -> Vec<f32> {
         let bout = vr.range(0.4, 1.4).min(end - t);
         let len = secs(bout);
         let rise = vr.range(1.05, 1.45);
-        let f0 = contour(len, f_base * vr.range(0.85, 1.05), f_base * rise, f_base * vr.range(0.7, 0.95), vr.range(0.2, 0.6), vr.range(5.0, 9.0), 0.02, 1.0 + rough * 3.0, vr);
+        let f0 = contour(
+            len,
+            f_base * vr.range(0.85, 1.05),
+            f_base * rise,
+            f_base * vr.range(0.7, 0.95),
+            vr.range(0.2, 0.6),
+            vr.range(5.0, 9.0),
+            0.02,
+            1.0 + rough * 3.0,
+            vr,
+        );
         let env = envelope(len, 0.06, 0.12);
-        let formants = [(fm[0], 4.0, 1.0), (fm[1], 5.0, 0.7), (fm[2], 6.0, 0.35), (fm[3], 5.0, 0.15), (12000.0, 2.0, 0.05)];
+        let formants =
+            [(fm[0], 4.0, 1.0), (fm[1], 5.0, 0.7), (fm[2], 6.0, 0.35), (fm[3], 5.0, 0.15), (12000.0, 2.0, 0.05)];
         let x = voiced(&f0, &env, &formants, 0.08 + rough * 0.3, vr);
         add_at(&mut out, secs(t), &x, 0.6);
         t += bout;
         // Inhalation: a short soft noisy gasp, then a gap.
         let gap = vr.range(0.15, 0.55);
         if vr.chance(0.6) {
-            let gasp = noise_burst(vr.next_u64(), 0.05, gap * 0.25, Some(Biquad::bandpass(ps.range(1500.0, 4000.0), 1.5)));
+            let gasp =
+                noise_burst(vr.next_u64(), 0.05, gap * 0.25, Some(Biquad::bandpass(ps.range(1500.0, 4000.0), 1.5)));
             add_at(&mut out, secs(t + 0.03), &gasp, 0.08);
         }
         t += gap;
@@ -486,7 +515,12 @@ fn crash(ps: &mut Rng, vr: &mut Rng) -> Vec<f32> {
     let t0 = start_for(vr, 2.0);
     if glass {
         // Impact burst, then shards: short high-pitched rings spread over a second.
-        let impact = noise_burst(vr.next_u64(), 0.001, ps.range(0.01, 0.04), Some(Biquad::highpass(ps.range(500.0, 2000.0), 0.7)));
+        let impact = noise_burst(
+            vr.next_u64(),
+            0.001,
+            ps.range(0.01, 0.04),
+            Some(Biquad::highpass(ps.range(500.0, 2000.0), 0.7)),
+        );
         add_at(&mut out, secs(t0), &impact, 1.0);
         let shards = ps.int(30, 120);
         let spread = ps.range(0.15, 0.8);
@@ -521,14 +555,26 @@ fn crash(ps: &mut Rng, vr: &mut Rng) -> Vec<f32> {
             add_at(&mut out, secs(t), &b, a as f32);
             for m in 0..6 {
                 let f = base * (1.0 + m as f64 * vr.range(0.7, 1.9));
-                add_mode(&mut out, secs(t), f, tau / (1.0 + m as f64 * 0.5), a * 0.3 / (1.0 + m as f64), vr.f64() * TAU);
+                add_mode(
+                    &mut out,
+                    secs(t),
+                    f,
+                    tau / (1.0 + m as f64 * 0.5),
+                    a * 0.3 / (1.0 + m as f64),
+                    vr.f64() * TAU,
+                );
             }
             t += vr.range(0.06, 0.4);
         }
         // Rattling debris.
         for _ in 0..ps.int(5, 30) {
             let at = t0 + vr.range(0.05, 1.6);
-            let b = noise_burst(vr.next_u64(), 0.0005, vr.range(0.002, 0.01), Some(Biquad::bandpass(vr.log_range(1500.0, 10000.0), 2.0)));
+            let b = noise_burst(
+                vr.next_u64(),
+                0.0005,
+                vr.range(0.002, 0.01),
+                Some(Biquad::bandpass(vr.log_range(1500.0, 10000.0), 2.0)),
+            );
             add_at(&mut out, secs(at), &b, vr.range(0.05, 0.3) as f32);
         }
     }
@@ -539,7 +585,11 @@ fn dog(ps: &mut Rng, vr: &mut Rng) -> Vec<f32> {
     let mut out = vec![0.0f32; N];
     let size = ps.f64(); // 0 small … 1 large
     let f0 = 900.0 - 600.0 * size + ps.range(-60.0, 60.0);
-    let fm = [ps.range(500.0, 900.0) * (1.3 - 0.4 * size), ps.range(1400.0, 2200.0) * (1.2 - 0.3 * size), ps.range(2800.0, 4000.0)];
+    let fm = [
+        ps.range(500.0, 900.0) * (1.3 - 0.4 * size),
+        ps.range(1400.0, 2200.0) * (1.2 - 0.3 * size),
+        ps.range(2800.0, 4000.0),
+    ];
     let barks = ps.int(1, 5);
     let rough = ps.range(0.1, 0.5);
     let spacing = ps.range(0.2, 0.6);
@@ -569,8 +619,8 @@ fn scream(ps: &mut Rng, vr: &mut Rng, female: bool) -> Vec<f32> {
     let k = if female { 1.15 } else { 1.0 };
     let vowel = ps.int(0, 2);
     let fm = match vowel {
-        0 => [850.0 * k, 1300.0 * k, 2900.0 * k],  // /a/
-        1 => [550.0 * k, 1900.0 * k, 2700.0 * k],  // /ae/
+        0 => [850.0 * k, 1300.0 * k, 2900.0 * k], // /a/
+        1 => [550.0 * k, 1900.0 * k, 2700.0 * k], // /ae/
         _ => [650.0 * k, 1100.0 * k, 2500.0 * k], // /o/-ish
     };
     let rough = ps.range(0.05, 0.4);
@@ -579,9 +629,20 @@ fn scream(ps: &mut Rng, vr: &mut Rng, female: bool) -> Vec<f32> {
     for _ in 0..count {
         let dur = vr.range(0.7, 2.2);
         let len = secs(dur);
-        let track = contour(len, f_base * 0.7, f_base * vr.range(1.0, 1.25), f_base * 0.75, vr.range(0.1, 0.35), vr.range(4.5, 7.0), 0.025, 1.5 + rough * 4.0, vr);
+        let track = contour(
+            len,
+            f_base * 0.7,
+            f_base * vr.range(1.0, 1.25),
+            f_base * 0.75,
+            vr.range(0.1, 0.35),
+            vr.range(4.5, 7.0),
+            0.025,
+            1.5 + rough * 4.0,
+            vr,
+        );
         let env = envelope(len, 0.05, 0.25);
-        let formants = [(fm[0], 3.0, 1.0), (fm[1], 4.0, 0.7), (fm[2], 5.0, 0.5), (4200.0 * k, 4.0, 0.25), (8000.0, 1.5, 0.1)];
+        let formants =
+            [(fm[0], 3.0, 1.0), (fm[1], 4.0, 0.7), (fm[2], 5.0, 0.5), (4200.0 * k, 4.0, 0.25), (8000.0, 1.5, 0.1)];
         let x = voiced(&track, &env, &formants, 0.05 + rough * 0.25, vr);
         add_at(&mut out, secs(t), &x, 0.6);
         t += dur + vr.range(0.2, 0.6);
@@ -615,7 +676,12 @@ fn fire(ps: &mut Rng, vr: &mut Rng) -> Vec<f32> {
         t += -vr.f64().max(1e-9).ln() / rate;
         let at = secs(t);
         let f = (pop_centre * vr.log_range(0.4, 2.5)).min(14000.0);
-        let click = noise_burst(vr.next_u64(), 0.0003, vr.log_range(0.0008, 0.008), Some(Biquad::bandpass(f, vr.range(0.8, 3.0))));
+        let click = noise_burst(
+            vr.next_u64(),
+            0.0003,
+            vr.log_range(0.0008, 0.008),
+            Some(Biquad::bandpass(f, vr.range(0.8, 3.0))),
+        );
         add_at(&mut body, at, &click, (vr.log_range(0.05, 1.0) * 1.5) as f32);
     }
     let env = envelope(len, 0.4, 0.5);
@@ -631,7 +697,8 @@ fn knock(ps: &mut Rng, vr: &mut Rng) -> Vec<f32> {
     let mut out = vec![0.0f32; N];
     // A door or table: a few low inharmonic panel modes plus a knuckle click.
     let base = ps.range(70.0, 260.0);
-    let ratios = [1.0, ps.range(1.4, 1.8), ps.range(2.1, 2.7), ps.range(3.0, 4.2), ps.range(4.5, 6.5), ps.range(7.0, 11.0)];
+    let ratios =
+        [1.0, ps.range(1.4, 1.8), ps.range(2.1, 2.7), ps.range(3.0, 4.2), ps.range(4.5, 6.5), ps.range(7.0, 11.0)];
     let tau = ps.range(0.02, 0.12);
     let hard = ps.range(0.3, 1.0);
     let per = ps.int(2, 5);
@@ -644,9 +711,21 @@ fn knock(ps: &mut Rng, vr: &mut Rng) -> Vec<f32> {
             let a = vr.range(0.6, 1.0) * if j == per - 1 && per > 2 { 1.2 } else { 1.0 };
             for (m, r) in ratios.iter().enumerate() {
                 let f = base * r * (1.0 + 0.01 * vr.normal());
-                add_mode(&mut out, secs(t), f, tau / (1.0 + 0.4 * m as f64), a * 0.5 / (1.0 + 0.5 * m as f64), vr.f64() * TAU);
+                add_mode(
+                    &mut out,
+                    secs(t),
+                    f,
+                    tau / (1.0 + 0.4 * m as f64),
+                    a * 0.5 / (1.0 + 0.5 * m as f64),
+                    vr.f64() * TAU,
+                );
             }
-            let click = noise_burst(vr.next_u64(), 0.0004, 0.002 + 0.004 * (1.0 - hard), Some(Biquad::bandpass(vr.range(1500.0, 5000.0), 0.8)));
+            let click = noise_burst(
+                vr.next_u64(),
+                0.0004,
+                0.002 + 0.004 * (1.0 - hard),
+                Some(Biquad::bandpass(vr.range(1500.0, 5000.0), 0.8)),
+            );
             add_at(&mut out, secs(t), &click, (0.6 * hard * a) as f32);
             let air = noise_burst(vr.next_u64(), 0.0002, 0.0008, Some(Biquad::highpass(6000.0, 0.7)));
             add_at(&mut out, secs(t), &air, (0.15 * hard) as f32);
@@ -680,7 +759,14 @@ fn phone(ps: &mut Rng, vr: &mut Rng) -> Vec<f32> {
                 while t < t0 + start + on && t < 5.0 {
                     let f = fb[k % 2];
                     for (m, r) in ratios.iter().enumerate() {
-                        add_mode(&mut out, secs(t), f * r, 0.15 / (1.0 + m as f64), 0.2 / (1.0 + m as f64 * 0.7), vr.f64() * TAU);
+                        add_mode(
+                            &mut out,
+                            secs(t),
+                            f * r,
+                            0.15 / (1.0 + m as f64),
+                            0.2 / (1.0 + m as f64 * 0.7),
+                            vr.f64() * TAU,
+                        );
                     }
                     k += 1;
                     t += 1.0 / rate;
@@ -697,7 +783,8 @@ fn phone(ps: &mut Rng, vr: &mut Rng) -> Vec<f32> {
             let mut start = t0;
             while start < 5.0 {
                 let n = secs(on.min(5.0 - start));
-                let f0: Vec<f64> = (0..n).map(|i| if ((i as f64 / SR * warble * 2.0) as usize) % 2 == 0 { f1 } else { f2 }).collect();
+                let f0: Vec<f64> =
+                    (0..n).map(|i| if ((i as f64 / SR * warble * 2.0) as usize) % 2 == 0 { f1 } else { f2 }).collect();
                 let mut x = square(&f0, 0.0);
                 filt(&mut x, Biquad::lowpass(ps.range(8000.0, 14000.0), 0.7));
                 let env = envelope(n, 0.01, 0.02);
@@ -712,7 +799,8 @@ fn phone(ps: &mut Rng, vr: &mut Rng) -> Vec<f32> {
             // Melodic ringtone: a short pentatonic motif played twice.
             let root = ps.range(440.0, 1000.0);
             let steps = [0.0, 2.0, 4.0, 7.0, 9.0, 12.0, 14.0];
-            let notes: Vec<f64> = (0..ps.int(5, 9)).map(|_| root * 2f64.powf(steps[ps.int(0, steps.len() - 1)] / 12.0)).collect();
+            let notes: Vec<f64> =
+                (0..ps.int(5, 9)).map(|_| root * 2f64.powf(steps[ps.int(0, steps.len() - 1)] / 12.0)).collect();
             let dur = ps.range(0.1, 0.22);
             let bright = ps.range(0.2, 0.8);
             let mut t = t0;

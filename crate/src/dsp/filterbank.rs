@@ -59,7 +59,15 @@ pub struct FilterBank {
 impl FilterBank {
     /// Builds the bank for bins `first_bin ..= last_bin` of an FFT whose bins are `bin_hz`
     /// apart, with band points from `f_lo` to `f_hi` Hz.
-    pub fn new(scale: BandScale, n_bands: usize, f_lo: f64, f_hi: f64, bin_hz: f64, first_bin: usize, last_bin: usize) -> Self {
+    pub fn new(
+        scale: BandScale,
+        n_bands: usize,
+        f_lo: f64,
+        f_hi: f64,
+        bin_hz: f64,
+        first_bin: usize,
+        last_bin: usize,
+    ) -> Self {
         assert!(n_bands > 0 && f_hi > f_lo && last_bin >= first_bin, "invalid filter bank");
         let (m_lo, m_hi) = (scale.warp(f_lo), scale.warp(f_hi));
         let step = (m_hi - m_lo) / (n_bands + 1) as f64;
@@ -138,11 +146,8 @@ impl FilterBank {
     pub fn apply(&self, values: &[f32], out: &mut [f32]) {
         debug_assert!(values.len() > self.last_bin - self.first_bin);
         for (o, band) in out.iter_mut().zip(&self.bands) {
-            *o = values[band.start..band.start + band.weights.len()]
-                .iter()
-                .zip(&band.weights)
-                .map(|(v, w)| v * w)
-                .sum();
+            *o =
+                values[band.start..band.start + band.weights.len()].iter().zip(&band.weights).map(|(v, w)| v * w).sum();
         }
     }
 

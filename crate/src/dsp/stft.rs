@@ -103,9 +103,7 @@ impl Stft {
         }
         self.input[self.config.win_len..].fill(0.0);
         // Lengths come from the plan itself, so process cannot fail.
-        self.fft
-            .process_with_scratch(&mut self.input, out, &mut self.scratch)
-            .expect("FFT buffers sized by the plan");
+        self.fft.process_with_scratch(&mut self.input, out, &mut self.scratch).expect("FFT buffers sized by the plan");
     }
 }
 
@@ -114,7 +112,9 @@ impl Stft {
 #[derive(Debug, Clone)]
 pub struct Framer {
     config: StftConfig,
+    /// Pending samples; the next frame's window starts at `buf[pos]`.
     buf: Vec<f32>,
+    pos: usize,
     /// Samples pushed so far (not counting the zero lead-in).
     pushed: u64,
     /// Frames emitted so far.
@@ -123,10 +123,16 @@ pub struct Framer {
 
 impl Framer {
     pub fn new(config: StftConfig) -> Self {
-        Self { config, buf: vec![0.0; config.lead()], pushed: 0, emitted: 0 }
+        Self { config, buf: vec![0.0; config.lead()], pos: 0, pushed: 0, emitted: 0 }
     }
 
     pub fn push(&mut self, x: &[f32]) {
+        // Compact what earlier frames consumed (amortized O(1) per sample, never a
+        // front-removal per frame: whole files are pushed at once).
+        if self.pos > 0 {
+            self.buf.drain(..self.pos);
+            self.pos = 0;
+        }
         self.buf.extend_from_slice(x);
         self.pushed += x.len() as u64;
     }
@@ -149,20 +155,19 @@ impl Framer {
             if self.emitted >= total {
                 return None;
             }
-            if self.buf.len() < win_len {
-                self.buf.resize(win_len, 0.0);
+            if self.buf.len() - self.pos < win_len {
+                self.buf.resize(self.pos + win_len, 0.0);
             }
-        } else if self.buf.len() < win_len {
+        } else if self.buf.len() - self.pos < win_len {
             return None;
         }
         self.emitted += 1;
-        Some(&self.buf[..win_len])
+        Some(&self.buf[self.pos..self.pos + win_len])
     }
 
     /// Advances past the frame last returned (call after using it).
     pub fn advance(&mut self) {
-        let hop = self.config.hop.min(self.buf.len());
-        self.buf.drain(..hop);
+        self.pos = (self.pos + self.config.hop).min(self.buf.len());
     }
 
     pub fn frames_emitted(&self) -> u64 {

@@ -98,10 +98,11 @@ pub fn read_header(bytes: &[u8]) -> Result<(Header, usize), HrtfError> {
         return Err(HrtfError::UnsupportedVersion { found: version, supported: FORMAT_VERSION });
     }
     let hlen = u32_at(12) as usize;
-    let data_start = 16usize.checked_add(hlen).ok_or(HrtfError::BadHeader { detail: "header length overflows".into() })?;
+    let data_start =
+        16usize.checked_add(hlen).ok_or(HrtfError::BadHeader { detail: "header length overflows".into() })?;
     need("the JSON header", data_start)?;
-    let header: Header = serde_json::from_slice(&bytes[16..data_start])
-        .map_err(|e| HrtfError::BadHeader { detail: e.to_string() })?;
+    let header: Header =
+        serde_json::from_slice(&bytes[16..data_start]).map_err(|e| HrtfError::BadHeader { detail: e.to_string() })?;
     Ok((header, data_start))
 }
 
@@ -132,6 +133,7 @@ pub fn from_bytes(bytes: &[u8]) -> Result<HrirSet, HrtfError> {
 }
 
 #[cfg(test)]
+#[allow(clippy::unwrap_used)]
 mod tests {
     use super::*;
     use crate::hrtf::tests::toy_set;

@@ -125,7 +125,10 @@ pub fn import(files: &[KaistFile], source_rate: u32, cfg: &ImportConfig) -> Resu
         if (w[0].0, w[0].1) == (w[1].0, w[1].1) {
             return Err(HrtfError::Kaist {
                 file: w[1].2.path.clone(),
-                detail: format!("direction a{:03}e{:+03} appears twice (also {}): keep one file per direction", w[1].0, w[1].1, w[0].2.path),
+                detail: format!(
+                    "direction a{:03}e{:+03} appears twice (also {}): keep one file per direction",
+                    w[1].0, w[1].1, w[0].2.path
+                ),
             });
         }
     }
@@ -140,13 +143,17 @@ pub fn import(files: &[KaistFile], source_rate: u32, cfg: &ImportConfig) -> Resu
             Some(n) if n != l.len() => {
                 return Err(HrtfError::Kaist {
                     file: f.path.clone(),
-                    detail: format!("{} rows, but the other files have {n}: all impulse responses must have the same length", l.len()),
+                    detail: format!(
+                        "{} rows, but the other files have {n}: all impulse responses must have the same length",
+                        l.len()
+                    ),
                 })
             }
             _ => {}
         }
         let n = l.len();
-        let st = Stereo::new(l, r, source_rate).map_err(|e| HrtfError::Resample { from: source_rate as f32, detail: e.to_string() })?;
+        let st = Stereo::new(l, r, source_rate)
+            .map_err(|e| HrtfError::Resample { from: source_rate as f32, detail: e.to_string() })?;
         let rs = audio::resample(&st, crate::SAMPLE_RATE)
             .map_err(|e| HrtfError::Resample { from: source_rate as f32, detail: e.to_string() })?;
         let want = (n as u64 * u64::from(crate::SAMPLE_RATE)).div_ceil(u64::from(source_rate)) as usize;
@@ -174,8 +181,16 @@ pub fn import(files: &[KaistFile], source_rate: u32, cfg: &ImportConfig) -> Resu
     }
     let info = HrtfInfo {
         name: if cfg.name.is_empty() { "KAIST HRTF".into() } else { cfg.name.clone() },
-        source: if cfg.source.is_empty() { "KAIST text layout (aXXX/aXXXe±YY.txt)".into() } else { cfg.source.clone() },
-        licence: if cfg.licence.is_empty() { "unknown: set the licence with `biseld hrtf import --licence`".into() } else { cfg.licence.clone() },
+        source: if cfg.source.is_empty() {
+            "KAIST text layout (aXXX/aXXXe±YY.txt)".into()
+        } else {
+            cfg.source.clone()
+        },
+        licence: if cfg.licence.is_empty() {
+            "unknown: set the licence with `biseld hrtf import --licence`".into()
+        } else {
+            cfg.licence.clone()
+        },
         original_sample_rate: source_rate as f32,
         original_filter_len: orig_len.unwrap_or(0),
         processing: notes.join("; "),
@@ -184,6 +199,7 @@ pub fn import(files: &[KaistFile], source_rate: u32, cfg: &ImportConfig) -> Resu
 }
 
 #[cfg(test)]
+#[allow(clippy::unwrap_used)]
 mod tests {
     use super::*;
 
@@ -212,14 +228,19 @@ mod tests {
         let cfg = ImportConfig::default();
         let e = import(&[file("a090/a095e+00.txt", 48, (1.0, 1.0))], 48000, &cfg).unwrap_err();
         assert!(e.to_string().contains("a095e+00.txt") && e.to_string().contains("folder"), "{e}");
-        let e = import(&[file("a090/a090e+00.txt", 48, (1.0, 1.0)), file("a090/a090e+10.txt", 40, (1.0, 1.0))], 48000, &cfg)
-            .unwrap_err();
+        let e = import(
+            &[file("a090/a090e+00.txt", 48, (1.0, 1.0)), file("a090/a090e+10.txt", 40, (1.0, 1.0))],
+            48000,
+            &cfg,
+        )
+        .unwrap_err();
         assert!(e.to_string().contains("same length"), "{e}");
         let mut f = file("a000/a000e+00.txt", 8, (1.0, 1.0));
         f.text.push_str("1 2 3\n");
         let e = import(&[f], 48000, &cfg).unwrap_err();
         assert!(e.to_string().contains("line 9") && e.to_string().contains("instead of 2"), "{e}");
-        let e = import(&[KaistFile { path: "a000/a000e+00.txt".into(), text: "0 nan\n".into() }], 48000, &cfg).unwrap_err();
+        let e =
+            import(&[KaistFile { path: "a000/a000e+00.txt".into(), text: "0 nan\n".into() }], 48000, &cfg).unwrap_err();
         assert!(e.to_string().contains("not a finite number"), "{e}");
         assert!(import(&[], 48000, &cfg).is_err());
     }
@@ -227,7 +248,11 @@ mod tests {
     #[test]
     fn imports_and_converts() {
         // Right-ear louder at a090, left louder at a270; resampled 48 → 32 kHz.
-        let files = [file("a090/a090e+00.txt", 48, (0.5, 1.0)), file("a270/a270e+00.txt", 48, (1.0, 0.5)), file("a000/a000e-30.txt", 48, (1.0, 1.0))];
+        let files = [
+            file("a090/a090e+00.txt", 48, (0.5, 1.0)),
+            file("a270/a270e+00.txt", 48, (1.0, 0.5)),
+            file("a000/a000e-30.txt", 48, (1.0, 1.0)),
+        ];
         let cfg = ImportConfig { normalize: false, ..ImportConfig::default() };
         let set = import(&files, 48000, &cfg).unwrap();
         assert_eq!(set.len(), 3);

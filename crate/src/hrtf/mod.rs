@@ -35,7 +35,9 @@ pub enum HrtfError {
     Truncated { what: &'static str, expected: u64, got: u64 },
     #[error("the HRIR set file has {extra} bytes after its data: it is corrupt or not one file; re-import it with `biseld hrtf import`")]
     TrailingBytes { extra: u64 },
-    #[error("the HRIR set header is unreadable ({detail}): the file is corrupt; re-import it with `biseld hrtf import`")]
+    #[error(
+        "the HRIR set header is unreadable ({detail}): the file is corrupt; re-import it with `biseld hrtf import`"
+    )]
     BadHeader { detail: String },
     #[error("the HRIR set data does not match its checksum (stored {stored}, computed {computed}): the file is corrupt; copy or re-import it again")]
     Checksum { stored: String, computed: String },
@@ -298,6 +300,7 @@ fn nearest_index(directions: &[Direction], d: Direction) -> usize {
 }
 
 #[cfg(test)]
+#[allow(clippy::unwrap_used)]
 pub(crate) mod tests {
     use super::*;
 
@@ -336,15 +339,25 @@ pub(crate) mod tests {
         // (170°, 80°) is ~15° away, although its azimuth differs by 170°.
         assert_eq!(set.nearest(Direction::new(0.0, 85.0)), 4);
         assert_eq!(set.nearest(Direction::new(175.0, 82.0)), 5, "(175°, 82°) is 8° from the top, ~2° from (170°, 80°)");
-        assert_eq!(set.nearest(Direction::new(-10.0, 80.0)), 4, "(−10°, 80°) is 10° from the top, 20° from (170°, 80°)");
+        assert_eq!(
+            set.nearest(Direction::new(-10.0, 80.0)),
+            4,
+            "(−10°, 80°) is 10° from the top, 20° from (170°, 80°)"
+        );
     }
 
     #[test]
     fn invalid_sets_are_refused() {
         let info = toy_set(&[(0.0, 0.0)], 4).info().clone();
         let d = vec![Direction::new(0.0, 0.0)];
-        assert!(matches!(HrirSet::new(info.clone(), 32000, 4, d.clone(), vec![0.0; 7]), Err(HrtfError::Invalid { .. })));
-        assert!(matches!(HrirSet::new(info.clone(), 44100, 4, d.clone(), vec![0.0; 8]), Err(HrtfError::Invalid { .. })));
+        assert!(matches!(
+            HrirSet::new(info.clone(), 32000, 4, d.clone(), vec![0.0; 7]),
+            Err(HrtfError::Invalid { .. })
+        ));
+        assert!(matches!(
+            HrirSet::new(info.clone(), 44100, 4, d.clone(), vec![0.0; 8]),
+            Err(HrtfError::Invalid { .. })
+        ));
         assert!(matches!(HrirSet::new(info.clone(), 32000, 4, vec![], vec![]), Err(HrtfError::Invalid { .. })));
         let mut nan = vec![0.0; 8];
         nan[5] = f32::NAN;

@@ -30,7 +30,9 @@ pub fn import(bytes: &[u8], cfg: &ImportConfig) -> Result<HrirSet, HrtfError> {
         return Err(HrtfError::Sofa { detail: "the file is empty (0 bytes)".into() });
     }
     if bytes.len() < 8 || &bytes[..8] != b"\x89HDF\r\n\x1a\n" {
-        return Err(HrtfError::Sofa { detail: "it does not start with the HDF5 signature, so it is not a SOFA file".into() });
+        return Err(HrtfError::Sofa {
+            detail: "it does not start with the HDF5 signature, so it is not a SOFA file".into(),
+        });
     }
     let sofa = sofar::reader::OpenOptions::new()
         .sample_rate(crate::SAMPLE_RATE as f32)
@@ -41,19 +43,26 @@ pub fn import(bytes: &[u8], cfg: &ImportConfig) -> Result<HrirSet, HrtfError> {
     let dims = h.dimensions();
     let (m, r, n) = (dims.m as usize, dims.r as usize, dims.n as usize);
     if r != 2 {
-        return Err(HrtfError::Sofa { detail: format!("it has {r} receivers; an HRTF needs exactly 2 (left and right ear)") });
+        return Err(HrtfError::Sofa {
+            detail: format!("it has {r} receivers; an HRTF needs exactly 2 (left and right ear)"),
+        });
     }
     if m == 0 || n == 0 {
         return Err(HrtfError::Sofa { detail: format!("it holds {m} measurements of {n} taps: nothing to import") });
     }
     let ir = &h.data_ir.values;
     if ir.len() < m * r * n {
-        return Err(HrtfError::Sofa { detail: format!("Data.IR holds {} values, fewer than M·R·N = {}", ir.len(), m * r * n) });
+        return Err(HrtfError::Sofa {
+            detail: format!("Data.IR holds {} values, fewer than M·R·N = {}", ir.len(), m * r * n),
+        });
     }
     let pos = &h.source_position.values;
     if pos.len() < 3 * m {
         return Err(HrtfError::Sofa {
-            detail: format!("SourcePosition holds {} values for {m} measurements (one position per measurement is needed)", pos.len()),
+            detail: format!(
+                "SourcePosition holds {} values for {m} measurements (one position per measurement is needed)",
+                pos.len()
+            ),
         });
     }
     // Which receiver is the left ear: the larger SOFA y (listener's left).
@@ -90,7 +99,9 @@ pub fn import(bytes: &[u8], cfg: &ImportConfig) -> Result<HrirSet, HrtfError> {
     for i in 0..m {
         let p = [pos[3 * i], pos[3 * i + 1], pos[3 * i + 2]];
         let d = sofa_cartesian_to_direction(p).ok_or_else(|| HrtfError::Sofa {
-            detail: format!("measurement {i} has the source at the listener's centre (position {p:?}), so it has no direction"),
+            detail: format!(
+                "measurement {i} has the source at the listener's centre (position {p:?}), so it has no direction"
+            ),
         })?;
         directions.push(d);
         for rec in [li, ri] {
@@ -115,15 +126,24 @@ pub fn import(bytes: &[u8], cfg: &ImportConfig) -> Result<HrirSet, HrtfError> {
         notes.push(post);
     }
     let title = attr("Title").or_else(|| attr("DatabaseName")).unwrap_or_else(|| "SOFA HRTF".into());
-    let source = [attr("DatabaseName"), attr("Organization"), attr("AuthorContact"), attr("References"), attr("Comment")]
-        .into_iter()
-        .flatten()
-        .collect::<Vec<_>>()
-        .join("; ");
+    let source =
+        [attr("DatabaseName"), attr("Organization"), attr("AuthorContact"), attr("References"), attr("Comment")]
+            .into_iter()
+            .flatten()
+            .collect::<Vec<_>>()
+            .join("; ");
     let orig = original_shape(bytes);
     let info = HrtfInfo {
         name: if cfg.name.is_empty() { title } else { cfg.name.clone() },
-        source: if cfg.source.is_empty() { if source.is_empty() { "SOFA file".into() } else { source } } else { cfg.source.clone() },
+        source: if cfg.source.is_empty() {
+            if source.is_empty() {
+                "SOFA file".into()
+            } else {
+                source
+            }
+        } else {
+            cfg.source.clone()
+        },
         licence: if cfg.licence.is_empty() {
             attr("License").unwrap_or_else(|| "unknown: set the licence with `biseld hrtf import --licence`".into())
         } else {
@@ -146,6 +166,7 @@ fn original_shape(bytes: &[u8]) -> Option<(f32, usize)> {
 }
 
 #[cfg(test)]
+#[allow(clippy::unwrap_used)]
 mod tests {
     use super::*;
 

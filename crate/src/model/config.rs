@@ -34,12 +34,24 @@ pub struct TrinityNetConfig {
 impl TrinityNetConfig {
     /// SPEC §4 `paper` table (≈ 6.4 M parameters; thesis Table 5.4: 6.14 M).
     pub fn paper() -> Self {
-        Self { stem: 32, channels: [64, 64, 128, 128, 256, 256, 512, 512, 1024, 1024], gru: vec![256, 128], fc: vec![128, 128], dropout: 0.0 }
+        Self {
+            stem: 32,
+            channels: [64, 64, 128, 128, 256, 256, 512, 512, 1024, 1024],
+            gru: vec![256, 128],
+            fc: vec![128, 128],
+            dropout: 0.0,
+        }
     }
 
     /// Narrower, same stages, for CPU training and live use in the browser (docs/MODEL.md).
     pub fn lite() -> Self {
-        Self { stem: 16, channels: [24, 24, 32, 32, 48, 48, 64, 64, 96, 96], gru: vec![64, 64], fc: vec![64, 64], dropout: 0.0 }
+        Self {
+            stem: 16,
+            channels: [24, 24, 32, 32, 48, 48, 64, 64, 96, 96],
+            gru: vec![64, 64],
+            fc: vec![64, 64],
+            dropout: 0.0,
+        }
     }
 
     /// Frequency bins left after all pools (64 / 32 = 2).
@@ -103,7 +115,9 @@ impl ModelConfig {
                     return Err("the input D-Conv needs at least 1 channel".into());
                 }
                 if let Some(w) = c.channels.iter().find(|w| **w < 12) {
-                    return Err(format!("Trinity module width {w} is below 12 (each of its six D-Convs needs ≥ 1 channel)"));
+                    return Err(format!(
+                        "Trinity module width {w} is below 12 (each of its six D-Convs needs ≥ 1 channel)"
+                    ));
                 }
                 if c.gru.is_empty() || c.gru.contains(&0) {
                     return Err("the network needs at least one BiGRU layer of size ≥ 1".into());

@@ -6,6 +6,7 @@
 //! WebGPU), `.autodiff()` of it for training. Batch norm and dropout train only on an
 //! autodiff device; [`burn::module::Module::valid`] gives the inference copy.
 
+pub mod bench;
 pub mod config;
 pub mod crnn;
 pub mod dconv;
@@ -100,15 +101,23 @@ mod tests {
         assert!(p.iter().all(|v| *v >= 0.0));
     }
 
-    /// Parameter counts: the formulas of docs/MODEL.md against burn's own count.
+    /// Parameter counts: the formulas of docs/MODEL.md against burn's own count. Like
+    /// Keras's "total params", burn counts a batch norm's running mean and variance too:
+    /// 4 values per channel (γ, β, mean, variance).
     #[test]
     fn parameter_counts() {
         let dev = Device::flex();
-        let dconv = |i: usize, o: usize| i * 9 + i * o + 2 * o;
+        let dconv = |i: usize, o: usize| i * 9 + i * o + 4 * o;
         let trinity = |i: usize, c: usize| {
             let t = TrinityConfig::new(i, c);
             let [a, b1, b2, c1, c2, c3] = t.kernel_counts();
-            dconv(i, a) + dconv(i, b1) + dconv(b1, b2) + dconv(i, c1) + dconv(c1, c2) + dconv(c2, c3) + if i != c { i * c + 2 * c } else { 0 }
+            dconv(i, a)
+                + dconv(i, b1)
+                + dconv(b1, b2)
+                + dconv(i, c1)
+                + dconv(c1, c2)
+                + dconv(c2, c3)
+                + if i != c { i * c + 4 * c } else { 0 }
         };
         let gru = |i: usize, h: usize| 2 * 3 * (i * h + h * h + 2 * h);
         let p = TrinityConfig::new(32, 64).init(&dev).num_params();
@@ -129,7 +138,8 @@ mod tests {
 
         let crnn = ModelConfig::preset("crnn").unwrap().init(&dev).num_params();
         let conv = |i: usize| i * 64 * 9 + 64;
-        let want = conv(8) + conv(64) + 128 + 4 * (2 * conv(64) + 128) + gru(128, 128) + gru(256, 128) + 32896 + 16512 + 4644;
+        let want =
+            conv(8) + conv(64) + 256 + 4 * (2 * conv(64) + 256) + gru(128, 128) + gru(256, 128) + 32896 + 16512 + 4644;
         assert_eq!(crnn, want);
         assert!((800_000..950_000).contains(&crnn), "crnn has {crnn}");
 
@@ -149,6 +159,18 @@ mod tests {
             let v: Vec<f32> = y.into_data().try_into_vec().unwrap();
             assert!(v.iter().all(|x| x.is_finite() && (-1.0..=1.0).contains(x)), "{name}");
         }
+    }
+
+    /// The timing table of docs/MODEL.md (run in release: `cargo test --release -p biseld
+    /// --features model --lib bench_models -- --ignored --nocapture`; `BENCH_MODELS`,
+    /// `BENCH_REPS`).
+    #[test]
+    #[ignore]
+    fn bench_models() {
+        let models = std::env::var("BENCH_MODELS").unwrap_or_else(|_| "trinity-lite,crnn,trinity-paper".into());
+        let reps = std::env::var("BENCH_REPS").ok().and_then(|v| v.parse().ok()).unwrap_or(3);
+        let list: Vec<&str> = models.split(',').collect();
+        println!("{}", bench::table(&list, reps, 16));
     }
 
     #[test]

@@ -47,7 +47,12 @@ impl Predictor {
     }
 
     /// Prediction rows (SPEC §2 label format) of a whole recording's raw BTFF.
-    pub fn predict(&self, features: &Features, chunk: &ChunkConfig, threshold: f32) -> Result<Vec<LabelRow>, ChunkError> {
+    pub fn predict(
+        &self,
+        features: &Features,
+        chunk: &ChunkConfig,
+        threshold: f32,
+    ) -> Result<Vec<LabelRow>, ChunkError> {
         Ok(accdoa::decode(&self.outputs(features, chunk)?, 0, threshold))
     }
 }

@@ -41,7 +41,16 @@ pub struct TrainConfig {
 
 impl TrainConfig {
     pub fn new(model: ModelConfig) -> Self {
-        Self { model, lr: 1e-3, batch: 16, max_epochs: 1000, patience: 50, seed: 1, window: 250, threshold: accdoa::DEFAULT_THRESHOLD }
+        Self {
+            model,
+            lr: 1e-3,
+            batch: 16,
+            max_epochs: 1000,
+            patience: 50,
+            seed: 1,
+            window: 250,
+            threshold: accdoa::DEFAULT_THRESHOLD,
+        }
     }
 }
 
@@ -50,7 +59,9 @@ impl TrainConfig {
 pub enum TrainError {
     #[error("invalid training configuration: {0}")]
     Config(String),
-    #[error("the checkpoint cannot be resumed ({0}): start a new run, or resume with the configuration it was written with")]
+    #[error(
+        "the checkpoint cannot be resumed ({0}): start a new run, or resume with the configuration it was written with"
+    )]
     Checkpoint(String),
     #[error("there is no training data: the train split holds no 5-s sequence")]
     NoData,
@@ -111,7 +122,16 @@ pub struct TrainState {
 
 impl Default for TrainState {
     fn default() -> Self {
-        Self { epoch: 0, batch_in_epoch: 0, loss_sum: 0.0, best_seld: f64::INFINITY, best_epoch: 0, epochs_since_best: 0, elapsed_s: 0.0, steps: 0 }
+        Self {
+            epoch: 0,
+            batch_in_epoch: 0,
+            loss_sum: 0.0,
+            best_seld: f64::INFINITY,
+            best_epoch: 0,
+            epochs_since_best: 0,
+            elapsed_s: 0.0,
+            steps: 0,
+        }
     }
 }
 
@@ -142,7 +162,11 @@ impl Trainer {
     /// A fresh run on `device` (made autodiff here), seeded.
     pub fn new(config: TrainConfig, device: Device) -> Result<Self, TrainError> {
         config.model.validate().map_err(TrainError::Config)?;
-        if config.batch == 0 || config.window == 0 || config.window % 5 != 0 || !(config.lr > 0.0 && config.lr.is_finite()) {
+        if config.batch == 0
+            || config.window == 0
+            || config.window % 5 != 0
+            || !(config.lr > 0.0 && config.lr.is_finite())
+        {
             return Err(TrainError::Config(format!(
                 "batch {} must be ≥ 1, window {} a positive multiple of 5, learning rate {} positive",
                 config.batch, config.window, config.lr
@@ -214,7 +238,11 @@ impl Trainer {
     /// Runs the rest of the current epoch over `data` (from `state.batch_in_epoch` on),
     /// calling `after_batch(self, done, total)` after each batch (the CLI checkpoints
     /// there). Returns the epoch's mean batch loss and advances `state.epoch`.
-    pub fn run_epoch(&mut self, data: &[Sequence], mut after_batch: impl FnMut(&Trainer, usize, usize)) -> Result<f64, TrainError> {
+    pub fn run_epoch(
+        &mut self,
+        data: &[Sequence],
+        mut after_batch: impl FnMut(&Trainer, usize, usize),
+    ) -> Result<f64, TrainError> {
         if data.is_empty() {
             return Err(TrainError::NoData);
         }
@@ -237,7 +265,13 @@ impl Trainer {
 
     /// Scores of the current weights on recordings (chunked as at inference).
     pub fn evaluate(&self, recordings: &[EvalRecording], metrics: MetricsConfig) -> Scores {
-        evaluate_model(&self.inference_model(), &self.device.clone().inner(), recordings, self.config.threshold, metrics)
+        evaluate_model(
+            &self.inference_model(),
+            &self.device.clone().inner(),
+            recordings,
+            self.config.threshold,
+            metrics,
+        )
     }
 
     /// Records the epoch's validation SELD error; returns whether it is the best so far.
@@ -268,7 +302,13 @@ impl Trainer {
 }
 
 /// Evaluates an inference model on recordings.
-pub fn evaluate_model(net: &BiseldNet, device: &Device, recordings: &[EvalRecording], threshold: f32, metrics: MetricsConfig) -> Scores {
+pub fn evaluate_model(
+    net: &BiseldNet,
+    device: &Device,
+    recordings: &[EvalRecording],
+    threshold: f32,
+    metrics: MetricsConfig,
+) -> Scores {
     let mut acc = SeldAccumulator::new(metrics);
     let chunk = ChunkConfig::default();
     for r in recordings {

@@ -122,7 +122,12 @@ impl Head {
             fcs.push(LinearConfig::new(d, h).init(device));
             d = h;
         }
-        Head { grus, fcs, out: LinearConfig::new(d, N_OUTPUTS).init(device), dropout: DropoutConfig::new(dropout).init() }
+        Head {
+            grus,
+            fcs,
+            out: LinearConfig::new(d, N_OUTPUTS).init(device),
+            dropout: DropoutConfig::new(dropout).init(),
+        }
     }
 
     /// `[B, T', D]` → `[B, T', 36]` in (−1, 1).

@@ -74,28 +74,20 @@ fn to_mono_32k(d: &Decoded, what: &str) -> anyhow::Result<Vec<f32>> {
         bail!("{what} decodes to no samples: the manifest entry is wrong; regenerate the manifest");
     }
     let st = Stereo { left: mono.clone(), right: mono, sample_rate: d.sample_rate };
-    let r = resample_32k(st).with_context(|| format!("cannot resample {what}"))?;
+    let r = audio::resample(&st, SAMPLE_RATE).with_context(|| format!("cannot resample {what}"))?;
     Ok(signal::trim_silence(&r.left).to_vec())
 }
 
-/// `audio::resample` to 32 kHz. Works around a failure of the streaming resampler's
-/// flush when the input length is a multiple of its 1024-sample chunk ("Insufficient
-/// buffer size 0"): such inputs get one zero sample appended, and the output is cut back
-/// to ceil(len · 32000 / rate) samples.
-fn resample_32k(mut st: Stereo) -> anyhow::Result<Stereo> {
-    let len = st.len();
-    let want = (len as u64 * u64::from(SAMPLE_RATE)).div_ceil(u64::from(st.sample_rate)) as usize;
-    if st.sample_rate != SAMPLE_RATE && len % 1024 == 0 {
-        st.left.push(0.0);
-        st.right.push(0.0);
-    }
-    let mut r = audio::resample(&st, SAMPLE_RATE)?;
-    r.left.truncate(want);
-    r.right.truncate(want);
-    Ok(r)
-}
-
-fn finish_sample(mut audio: Vec<f32>, id: String, class: usize, family: String, origin: Origin, source: String, licence: String, rate_orig: u32) -> Option<Sample> {
+fn finish_sample(
+    mut audio: Vec<f32>,
+    id: String,
+    class: usize,
+    family: String,
+    origin: Origin,
+    source: String,
+    licence: String,
+    rate_orig: u32,
+) -> Option<Sample> {
     signal::normalize_level(&mut audio);
     let active = signal::activity(&audio);
     if !active.iter().any(|&a| a) {
@@ -128,7 +120,13 @@ pub fn run(a: BuildArgs) -> anyhow::Result<()> {
         std::fs::remove_dir_all(&work).with_context(|| format!("cannot clean {}", work.display()))?;
     }
     std::fs::create_dir_all(&work).with_context(|| format!("cannot create {}", work.display()))?;
-    eprintln!("corpus build → {} (manifest {} files, sha256 {}…, seed {})", out.display(), manifest.files.len(), &manifest_sha[..12], a.seed);
+    eprintln!(
+        "corpus build → {} (manifest {} files, sha256 {}…, seed {})",
+        out.display(),
+        manifest.files.len(),
+        &manifest_sha[..12],
+        a.seed
+    );
 
     // Tools.
     let mut updated = false;
@@ -161,7 +159,13 @@ pub fn run(a: BuildArgs) -> anyhow::Result<()> {
         if fresh {
             downloaded_now += size;
         }
-        eprintln!("[package {}/{}] {pkg} {ver}: {:.1} MB {}", i + 1, pkgs.len(), size as f64 / 1e6, if fresh { "downloaded" } else { "cached" });
+        eprintln!(
+            "[package {}/{}] {pkg} {ver}: {:.1} MB {}",
+            i + 1,
+            pkgs.len(),
+            size as f64 / 1e6,
+            if fresh { "downloaded" } else { "cached" }
+        );
         deb_paths.insert(pkg.to_string(), path);
     }
     let dl_s = t_dl.elapsed().as_secs_f64();
@@ -174,7 +178,8 @@ pub fn run(a: BuildArgs) -> anyhow::Result<()> {
         let n = files.len();
         for (idx, bytes) in files {
             let f = &manifest.files[idx];
-            let d = audio::decode_all(&bytes).with_context(|| format!("cannot decode {pkg}:{} (sha256 verified)", f.path))?;
+            let d = audio::decode_all(&bytes)
+                .with_context(|| format!("cannot decode {pkg}:{} (sha256 verified)", f.path))?;
             decoded.insert(idx, d);
         }
         eprintln!("[verify {}/{}] {pkg}: {n} files, sha256 ok", i + 1, deb_paths.len());
@@ -206,9 +211,15 @@ pub fn run(a: BuildArgs) -> anyhow::Result<()> {
             *k += 1;
             let mut rng = Rng::new(hash_str(&format!("{}/{id}", a.seed)));
             let clip = signal::fit_to_length(&x, EVENT_SAMPLES, s, rng.f64());
-            let window = if x.len() > EVENT_SAMPLES { format!(" @{:.2}s", s as f64 / f64::from(SAMPLE_RATE)) } else { String::new() };
+            let window = if x.len() > EVENT_SAMPLES {
+                format!(" @{:.2}s", s as f64 / f64::from(SAMPLE_RATE))
+            } else {
+                String::new()
+            };
             let source = format!("deb:{}={}:{}{window}", f0.package, f0.version, paths.join(" + "));
-            if let Some(smp) = finish_sample(clip, id, class, f0.family.clone(), Origin::Recorded, source, licence.clone(), rate_orig) {
+            if let Some(smp) =
+                finish_sample(clip, id, class, f0.family.clone(), Origin::Recorded, source, licence.clone(), rate_orig)
+            {
                 samples.push(smp);
             }
         }
@@ -223,15 +234,22 @@ pub fn run(a: BuildArgs) -> anyhow::Result<()> {
     for v in &voices {
         for k in 0..v.clips {
             let utt = tts::render(v, k, a.seed, &work)?;
-            let d = audio::decode_all(&utt.wav).with_context(|| format!("cannot decode the output of {}", utt.recipe))?;
+            let d =
+                audio::decode_all(&utt.wav).with_context(|| format!("cannot decode the output of {}", utt.recipe))?;
             let x = to_mono_32k(&d, &utt.recipe)?;
             let start = signal::loud_windows(&x, EVENT_SAMPLES, 1)[0];
             let id = format!("{}-{k}", slug(&v.family()));
             let mut rng = Rng::new(hash_str(&format!("{}/{id}", a.seed)));
             let clip = signal::fit_to_length(&x, EVENT_SAMPLES, start, rng.f64());
-            let (ver, lic) = if v.program == "espeak-ng" { (&espeak_v, "GPL-3.0-or-later") } else { (&flite_v, "LicenseRef-CMU-Flite") };
+            let (ver, lic) = if v.program == "espeak-ng" {
+                (&espeak_v, "GPL-3.0-or-later")
+            } else {
+                (&flite_v, "LicenseRef-CMU-Flite")
+            };
             let source = format!("tts:{} {ver}: {}", v.program, utt.recipe);
-            if let Some(s) = finish_sample(clip, id, v.class, v.family(), Origin::Tts, source, lic.into(), d.sample_rate) {
+            if let Some(s) =
+                finish_sample(clip, id, v.class, v.family(), Origin::Tts, source, lic.into(), d.sample_rate)
+            {
                 samples.push(s);
             }
             done += 1;
@@ -277,7 +295,16 @@ pub fn run(a: BuildArgs) -> anyhow::Result<()> {
                             if n % 25 == 0 || n == total_tasks {
                                 eprint!("\r[synthesis] {n}/{total_tasks} clips");
                             }
-                            finish_sample(x, id, kind.class(), family, Origin::Procedural, source, "CC0-1.0".into(), SAMPLE_RATE)
+                            finish_sample(
+                                x,
+                                id,
+                                kind.class(),
+                                family,
+                                Origin::Procedural,
+                                source,
+                                "CC0-1.0".into(),
+                                SAMPLE_RATE,
+                            )
                         })
                         .collect::<Vec<_>>()
                 })
@@ -354,15 +381,24 @@ pub fn run(a: BuildArgs) -> anyhow::Result<()> {
             y.rotate_left(x.len() / 3);
             (x, y)
         };
-        let st = resample_32k(Stereo { left: l, right: r, sample_rate: d.sample_rate }).with_context(|| format!("cannot resample {}", f.path))?;
+        let st = audio::resample(&Stereo { left: l, right: r, sample_rate: d.sample_rate }, SAMPLE_RATE)
+            .with_context(|| format!("cannot resample {}", f.path))?;
         let (mut l, mut r) = signal::loop_to_length(&st.left, &st.right, bg_len, SAMPLE_RATE as usize);
         signal::normalize_stereo(&mut l, &mut r, BACKGROUND_DBFS);
-        let looped = if st.left.len() < bg_len { format!(", looped from {:.1} s", st.duration_s()) } else { String::new() };
+        let looped =
+            if st.left.len() < bg_len { format!(", looped from {:.1} s", st.duration_s()) } else { String::new() };
         bgs.push(Bg {
             id: slug(&f.family),
             family: f.family.clone(),
             synthetic: false,
-            source: format!("deb:{}={}:{} ({} ch, {} Hz{looped})", f.package, f.version, f.path, d.channels.len(), d.sample_rate),
+            source: format!(
+                "deb:{}={}:{} ({} ch, {} Hz{looped})",
+                f.package,
+                f.version,
+                f.path,
+                d.channels.len(),
+                d.sample_rate
+            ),
             licence: f.licence.clone(),
             left: l,
             right: r,
@@ -386,7 +422,9 @@ pub fn run(a: BuildArgs) -> anyhow::Result<()> {
         .iter()
         .enumerate()
         .filter(|(_, f)| f.role == Role::Ingredient)
-        .map(|(i, f)| Ok((to_mono_32k(&decoded[&i], &f.path)?, f.licence.as_str(), format!("{}:{}", f.package, f.path))))
+        .map(|(i, f)| {
+            Ok((to_mono_32k(&decoded[&i], &f.path)?, f.licence.as_str(), format!("{}:{}", f.package, f.path)))
+        })
         .collect::<anyhow::Result<_>>()?;
     for (fam, _) in &synth_fams {
         let sp = synth_assign[fam];
@@ -417,7 +455,10 @@ pub fn run(a: BuildArgs) -> anyhow::Result<()> {
             }
         }
         if is_babble {
-            let speech: Vec<&Sample> = samples.iter().filter(|s| (s.class == 6 || s.class == 10) && split_of.get(&s.family) == Some(&sp)).collect();
+            let speech: Vec<&Sample> = samples
+                .iter()
+                .filter(|s| (s.class == 6 || s.class == 10) && split_of.get(&s.family) == Some(&sp))
+                .collect();
             let clips: Vec<&[f32]> = speech.iter().map(|s| signal::trim_silence(&s.audio)).collect();
             let talkers = rng.int(6, 14);
             let (bl, br) = synth_sounds::babble(&clips, talkers, s_seed, bg_len);
@@ -427,7 +468,11 @@ pub fn run(a: BuildArgs) -> anyhow::Result<()> {
             for s in &speech {
                 licences.insert(s.licence.clone());
             }
-            parts.push(format!("babble of {talkers} talkers from the {} split's {} speech clips", sp.name(), speech.len()));
+            parts.push(format!(
+                "babble of {talkers} talkers from the {} split's {} speech clips",
+                sp.name(),
+                speech.len()
+            ));
         }
         signal::normalize_stereo(&mut l, &mut r, BACKGROUND_DBFS);
         bg_split.insert(fam.clone(), sp);
@@ -503,20 +548,38 @@ pub fn run(a: BuildArgs) -> anyhow::Result<()> {
 
     clips.sort_by(|x, y| (x.split, x.class, &x.id).cmp(&(y.split, y.class, &y.id)));
     backgrounds.sort_by(|x, y| (x.split, &x.id).cmp(&(y.split, &y.id)));
-    let index = CorpusIndex { version: CorpusIndex::VERSION, manifest_sha256: manifest_sha.clone(), clips, backgrounds };
+    let index =
+        CorpusIndex { version: CorpusIndex::VERSION, manifest_sha256: manifest_sha.clone(), clips, backgrounds };
 
     // 9. Attribution, report, index (last).
-    let attr = attribution::render(&manifest, &super::generated_sources(&espeak_v, &flite_v), "# Attribution of this corpus\n\nGenerated by `biseld corpus build` from the committed manifest.");
+    let attr = attribution::render(
+        &manifest,
+        &super::generated_sources(&espeak_v, &flite_v),
+        "# Attribution of this corpus\n\nGenerated by `biseld corpus build` from the committed manifest.",
+    );
     write_atomic(&out.join("ATTRIBUTION.md"), attr.as_bytes())?;
     let total_s = t0.elapsed().as_secs_f64();
-    let timings = [("packages", dl_s), ("extract+verify+decode", ex_s), ("events", ev_s), ("backgrounds", bg_s), ("write", wr_s), ("total", total_s)];
-    let report = render_report(&index, &samples, &split_notes, deb_bytes, downloaded_now, &timings, &espeak_v, &flite_v, a.seed);
+    let timings = [
+        ("packages", dl_s),
+        ("extract+verify+decode", ex_s),
+        ("events", ev_s),
+        ("backgrounds", bg_s),
+        ("write", wr_s),
+        ("total", total_s),
+    ];
+    let report =
+        render_report(&index, &samples, &split_notes, deb_bytes, downloaded_now, &timings, &espeak_v, &flite_v, a.seed);
     write_atomic(&out.join("REPORT.md"), report.as_bytes())?;
     let json = serde_json::to_vec_pretty(&index).context("cannot serialize corpus.json")?;
     let _ = std::fs::remove_dir_all(&work);
     write_atomic(&index_path, &json)?;
     eprintln!("{report}");
-    eprintln!("done in {total_s:.0} s: {} event clips, {} backgrounds → {}", index.clips.len(), index.backgrounds.len(), index_path.display());
+    eprintln!(
+        "done in {total_s:.0} s: {} event clips, {} backgrounds → {}",
+        index.clips.len(),
+        index.backgrounds.len(),
+        index_path.display()
+    );
     Ok(())
 }
 
@@ -557,11 +620,27 @@ fn median(mut v: Vec<f32>) -> f32 {
 }
 
 #[allow(clippy::too_many_arguments)]
-fn render_report(index: &CorpusIndex, samples: &[Sample], notes: &[String], deb_bytes: u64, downloaded: u64, timings: &[(&str, f64)], espeak: &str, flite: &str, seed: u64) -> String {
+fn render_report(
+    index: &CorpusIndex,
+    samples: &[Sample],
+    notes: &[String],
+    deb_bytes: u64,
+    downloaded: u64,
+    timings: &[(&str, f64)],
+    espeak: &str,
+    flite: &str,
+    seed: u64,
+) -> String {
     let mut s = String::new();
     let _ = writeln!(s, "# Corpus build report\n");
-    let _ = writeln!(s, "manifest sha256 `{}`, seed {seed}, espeak-ng {espeak}, flite {flite}\n", index.manifest_sha256);
-    let _ = writeln!(s, "Packages: {:.1} MB of .deb files ({:.1} MB downloaded in this run).\n", deb_bytes as f64 / 1e6, downloaded as f64 / 1e6);
+    let _ =
+        writeln!(s, "manifest sha256 `{}`, seed {seed}, espeak-ng {espeak}, flite {flite}\n", index.manifest_sha256);
+    let _ = writeln!(
+        s,
+        "Packages: {:.1} MB of .deb files ({:.1} MB downloaded in this run).\n",
+        deb_bytes as f64 / 1e6,
+        downloaded as f64 / 1e6
+    );
     let _ = writeln!(s, "## Event clips per class\n");
     let _ = writeln!(s, "Seconds: clips × 5 s; active: seconds of active 100-ms frames. Band-limited: source sample rate ≤ 16 kHz. bw99: median frequency below which 99 % of the energy lies; edge: median upper band edge (−60 dB).\n");
     let _ = writeln!(s, "| class | clips | recorded | tts | procedural | seconds | active s (rec / gen) | train/valid/test | band-limited | bw99 Hz | edge Hz |");
@@ -570,8 +649,15 @@ fn render_report(index: &CorpusIndex, samples: &[Sample], notes: &[String], deb_
     for (c, name) in CLASS_NAMES.iter().enumerate() {
         let cs: Vec<&Sample> = samples.iter().filter(|x| x.class == c).collect();
         let count = |o: Origin| cs.iter().filter(|x| x.origin == o).count();
-        let act = |rec: bool| cs.iter().filter(|x| (x.origin == Origin::Recorded) == rec).map(|x| x.active.iter().filter(|&&a| a).count()).sum::<usize>() as f64 * 0.1;
-        let sp: Vec<usize> = Split::ALL.iter().map(|&p| index.clips.iter().filter(|x| x.class == c && x.split == p).count()).collect();
+        let act = |rec: bool| {
+            cs.iter()
+                .filter(|x| (x.origin == Origin::Recorded) == rec)
+                .map(|x| x.active.iter().filter(|&&a| a).count())
+                .sum::<usize>() as f64
+                * 0.1
+        };
+        let sp: Vec<usize> =
+            Split::ALL.iter().map(|&p| index.clips.iter().filter(|x| x.class == c && x.split == p).count()).collect();
         let narrow = cs.iter().filter(|x| signal::is_narrowband(x.rate_orig)).count();
         let (r, t, p) = (count(Origin::Recorded), count(Origin::Tts), count(Origin::Procedural));
         tot[0] += cs.len();
@@ -611,7 +697,15 @@ fn render_report(index: &CorpusIndex, samples: &[Sample], notes: &[String], deb_
     for sp in Split::ALL {
         let b: Vec<&Background> = index.backgrounds.iter().filter(|b| b.split == sp).collect();
         let synth = b.iter().filter(|b| b.synthetic).count();
-        let _ = writeln!(s, "- {}: {} ({} recorded, {} synthetic), {} s each", sp.name(), b.len(), b.len() - synth, synth, BACKGROUND_SECONDS);
+        let _ = writeln!(
+            s,
+            "- {}: {} ({} recorded, {} synthetic), {} s each",
+            sp.name(),
+            b.len(),
+            b.len() - synth,
+            synth,
+            BACKGROUND_SECONDS
+        );
     }
     let _ = writeln!(s, "\n## Timings (s)\n");
     for (k, v) in timings {

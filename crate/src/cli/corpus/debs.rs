@@ -35,7 +35,8 @@ pub fn apt_update(done: &mut bool) -> anyhow::Result<()> {
         return Ok(());
     }
     eprintln!("  running apt-get update …");
-    run_checked(Command::new("apt-get").arg("update"), "apt-get update").context("apt-get update failed: check that the package registry is reachable and that you are root")?;
+    run_checked(Command::new("apt-get").arg("update"), "apt-get update")
+        .context("apt-get update failed: check that the package registry is reachable and that you are root")?;
     *done = true;
     Ok(())
 }
@@ -44,13 +45,22 @@ pub fn apt_update(done: &mut bool) -> anyhow::Result<()> {
 pub fn apt_install(pkgs: &[&str], updated: &mut bool) -> anyhow::Result<()> {
     let attempt = |pkgs: &[&str]| {
         run_checked(
-            Command::new("apt-get").args(["install", "-y", "--no-install-recommends"]).args(pkgs).env("DEBIAN_FRONTEND", "noninteractive"),
+            Command::new("apt-get")
+                .args(["install", "-y", "--no-install-recommends"])
+                .args(pkgs)
+                .env("DEBIAN_FRONTEND", "noninteractive"),
             "apt-get install",
         )
     };
     if attempt(pkgs).is_err() {
         apt_update(updated)?;
-        attempt(pkgs).with_context(|| format!("cannot install {}: install them yourself (apt-get install {}) or run as root", pkgs.join(", "), pkgs.join(" ")))?;
+        attempt(pkgs).with_context(|| {
+            format!(
+                "cannot install {}: install them yourself (apt-get install {}) or run as root",
+                pkgs.join(", "),
+                pkgs.join(" ")
+            )
+        })?;
     }
     Ok(())
 }
@@ -71,7 +81,9 @@ pub fn ensure_deb(cache: &Path, pkg: &str, version: &str, updated: &mut bool) ->
     std::fs::create_dir_all(cache).with_context(|| format!("cannot create the package cache {}", cache.display()))?;
     let target = cache.join(deb_name(pkg, version));
     if target.exists() {
-        if deb_field(&target, "Package").as_deref() == Some(pkg) && deb_field(&target, "Version").as_deref() == Some(version) {
+        if deb_field(&target, "Package").as_deref() == Some(pkg)
+            && deb_field(&target, "Version").as_deref() == Some(version)
+        {
             return Ok((target, false));
         }
         eprintln!("  {} is not {pkg} {version}: downloading again", target.display());
@@ -83,7 +95,8 @@ pub fn ensure_deb(cache: &Path, pkg: &str, version: &str, updated: &mut bool) ->
     }
     std::fs::create_dir_all(&tmp).with_context(|| format!("cannot create {}", tmp.display()))?;
     let spec = format!("{pkg}={version}");
-    let download = || run_checked(Command::new("apt-get").arg("download").arg(&spec).current_dir(&tmp), "apt-get download");
+    let download =
+        || run_checked(Command::new("apt-get").arg("download").arg(&spec).current_dir(&tmp), "apt-get download");
     if let Err(first) = download() {
         eprintln!("  apt-get download {spec} failed ({first}); updating the package lists and retrying");
         apt_update(updated)?;
@@ -106,14 +119,20 @@ pub fn ensure_deb(cache: &Path, pkg: &str, version: &str, updated: &mut bool) ->
 
 /// Extracts a package into a temporary folder, reads the manifest's files of that package,
 /// checks each sha256 and removes the folder. Returns file index → bytes.
-pub fn read_package_files(manifest: &Manifest, pkg: &str, deb: &Path, work: &Path) -> anyhow::Result<HashMap<usize, Vec<u8>>> {
+pub fn read_package_files(
+    manifest: &Manifest,
+    pkg: &str,
+    deb: &Path,
+    work: &Path,
+) -> anyhow::Result<HashMap<usize, Vec<u8>>> {
     let dir = work.join(format!("extract-{pkg}.partial"));
     if dir.exists() {
         std::fs::remove_dir_all(&dir).with_context(|| format!("cannot clean {}", dir.display()))?;
     }
     std::fs::create_dir_all(&dir).with_context(|| format!("cannot create {}", dir.display()))?;
-    run_checked(Command::new("dpkg-deb").arg("-x").arg(deb).arg(&dir), "dpkg-deb -x")
-        .with_context(|| format!("cannot extract {}: the file may be damaged; delete it and rerun to download it again", deb.display()))?;
+    run_checked(Command::new("dpkg-deb").arg("-x").arg(deb).arg(&dir), "dpkg-deb -x").with_context(|| {
+        format!("cannot extract {}: the file may be damaged; delete it and rerun to download it again", deb.display())
+    })?;
     let mut out = HashMap::new();
     let mut problem = None;
     for (i, f) in manifest.files.iter().enumerate().filter(|(_, f)| f.package == pkg) {

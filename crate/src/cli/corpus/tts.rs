@@ -66,19 +66,33 @@ impl Voice {
     }
 }
 
-const ACCENTS: [&str; 8] = ["en-us", "en-gb", "en-gb-scotland", "en-gb-x-rp", "en-029", "en-gb-x-gbclan", "en-us-nyc", "en-gb-x-gbcwmd"];
+const ACCENTS: [&str; 8] =
+    ["en-us", "en-gb", "en-gb-scotland", "en-gb-x-rp", "en-029", "en-gb-x-gbclan", "en-us-nyc", "en-gb-x-gbcwmd"];
 
 /// The voices of the corpus: female and male espeak-ng variants over English accents, and
 /// flite's voices (8–16 kHz: a minority of each speech class).
 pub fn voices() -> Vec<Voice> {
-    let female = ["f1", "f2", "f3", "f4", "f5", "Alicia", "Andrea", "Annie", "anika", "aunty", "belinda", "grandma", "linda", "steph", "steph2", "steph3"];
+    let female = [
+        "f1", "f2", "f3", "f4", "f5", "Alicia", "Andrea", "Annie", "anika", "aunty", "belinda", "grandma", "linda",
+        "steph", "steph2", "steph3",
+    ];
     let male = ["m1", "m2", "m3", "m4", "m5", "m6", "m7", "adam", "caleb", "david", "edward", "john", "paul", "zac"];
     let mut v = Vec::new();
     for (i, var) in female.iter().enumerate() {
-        v.push(Voice { program: "espeak-ng", voice: format!("{}+{var}", ACCENTS[i % ACCENTS.len()]), class: 6, clips: 3 });
+        v.push(Voice {
+            program: "espeak-ng",
+            voice: format!("{}+{var}", ACCENTS[i % ACCENTS.len()]),
+            class: 6,
+            clips: 3,
+        });
     }
     for (i, var) in male.iter().enumerate() {
-        v.push(Voice { program: "espeak-ng", voice: format!("{}+{var}", ACCENTS[(i + 3) % ACCENTS.len()]), class: 10, clips: 2 });
+        v.push(Voice {
+            program: "espeak-ng",
+            voice: format!("{}+{var}", ACCENTS[(i + 3) % ACCENTS.len()]),
+            class: 10,
+            clips: 2,
+        });
     }
     v.push(Voice { program: "flite", voice: "slt".into(), class: 6, clips: 3 });
     for m in ["kal", "kal16", "awb", "rms"] {
@@ -104,14 +118,24 @@ pub fn render(v: &Voice, k: usize, seed: u64, work: &Path) -> anyhow::Result<Utt
         let speed = rng.int(135, 180);
         let pitch = rng.int(30, 70);
         let mut c = Command::new("espeak-ng");
-        c.arg("-v").arg(&v.voice).arg("-s").arg(speed.to_string()).arg("-p").arg(pitch.to_string()).arg("-w").arg(&out).arg(text);
+        c.arg("-v")
+            .arg(&v.voice)
+            .arg("-s")
+            .arg(speed.to_string())
+            .arg("-p")
+            .arg(pitch.to_string())
+            .arg("-w")
+            .arg(&out)
+            .arg(text);
         (c, format!("espeak-ng -v {} -s {speed} -p {pitch} \"{text}\"", v.voice))
     } else {
         let mut c = Command::new("flite");
         c.arg("-voice").arg(&v.voice).arg("-t").arg(text).arg("-o").arg(&out);
         (c, format!("flite -voice {} -t \"{text}\"", v.voice))
     };
-    let res = cmd.output().with_context(|| format!("cannot start {}: install it (apt-get install {})", v.program, v.program))?;
+    let res = cmd
+        .output()
+        .with_context(|| format!("cannot start {}: install it (apt-get install {})", v.program, v.program))?;
     if !res.status.success() {
         bail!("{} failed for voice {}: {}", v.program, v.voice, String::from_utf8_lossy(&res.stderr).trim());
     }

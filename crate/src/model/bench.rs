@@ -1,0 +1,90 @@
+//! Timing of the networks (docs/MODEL.md): parameters, native inference time for 60 s of
+//! audio (12 windows of 5 s) at batch 1 and 8, and one training step. Used by
+//! `crate/benches/model.rs` and the ignored test `model::tests::bench_models`.
+
+use std::time::Instant;
+
+use burn::module::Module;
+use burn::tensor::Device;
+
+use super::config::ModelConfig;
+use super::predict::run_net;
+use super::train::{Sequence, TrainConfig, Trainer};
+use crate::chunk::{run_chunked, ChunkConfig};
+
+/// One row of the table.
+#[derive(Debug, Clone, PartialEq)]
+pub struct BenchRow {
+    pub model: String,
+    pub params: usize,
+    /// Seconds for 60 s of audio, windows one by one.
+    pub infer_b1_s: f64,
+    /// Seconds for 60 s of audio, 8 windows per call.
+    pub infer_b8_s: f64,
+    /// Seconds per training step (forward + backward + Adam) of `train_batch` sequences.
+    pub train_step_s: f64,
+    pub train_batch: usize,
+}
+
+fn median(mut v: Vec<f64>) -> f64 {
+    v.sort_by(|a, b| a.total_cmp(b));
+    v[v.len() / 2]
+}
+
+/// Times `preset` on flex: median of `reps` runs after one warm-up.
+pub fn bench(preset: &str, reps: usize, train_batch: usize) -> Option<BenchRow> {
+    let cfg = ModelConfig::preset(preset)?;
+    let reps = reps.max(1);
+    let frames = 3000; // 60 s
+    let feats: Vec<f32> = (0..8 * frames * 64).map(|i| ((i * 7919) % 1000) as f32 / 500.0 - 1.0).collect();
+    let dev = Device::flex();
+    let net = cfg.init(&dev).valid();
+    let params = net.num_params();
+    let infer = |batch: usize| {
+        let chunk = ChunkConfig { batch, ..Default::default() };
+        let _ = run_chunked(&feats, frames, &chunk, |b, n| run_net(&net, &dev, b, n));
+        median(
+            (0..reps)
+                .map(|_| {
+                    let t = Instant::now();
+                    let _ = run_chunked(&feats, frames, &chunk, |b, n| run_net(&net, &dev, b, n));
+                    t.elapsed().as_secs_f64()
+                })
+                .collect(),
+        )
+    };
+    let (infer_b1_s, infer_b8_s) = (infer(1), infer(8));
+    let mut tr = Trainer::new(TrainConfig { batch: train_batch, ..TrainConfig::new(cfg) }, Device::flex()).ok()?;
+    let seqs: Vec<Sequence> = (0..train_batch)
+        .map(|k| Sequence { features: feats[k * 64..k * 64 + 8 * 250 * 64].to_vec(), targets: vec![0.1; 50 * 36] })
+        .collect();
+    let refs: Vec<&Sequence> = seqs.iter().collect();
+    let _ = tr.step(&refs);
+    let train_step_s = median(
+        (0..reps)
+            .map(|_| {
+                let t = Instant::now();
+                let _ = tr.step(&refs);
+                t.elapsed().as_secs_f64()
+            })
+            .collect(),
+    );
+    Some(BenchRow { model: preset.to_string(), params, infer_b1_s, infer_b8_s, train_step_s, train_batch })
+}
+
+/// A markdown table of [`bench`] over `presets`.
+pub fn table(presets: &[&str], reps: usize, train_batch: usize) -> String {
+    let threads = std::thread::available_parallelism().map_or(1, |n| n.get());
+    let mut s = format!(
+        "{threads} hardware threads, median of {reps}\n\n| model | parameters | 60 s, batch 1 (s) | 60 s, batch 8 (s) | train step, batch {train_batch} (s) |\n|---|---|---|---|---|\n"
+    );
+    for p in presets {
+        if let Some(r) = bench(p, reps, train_batch) {
+            s.push_str(&format!(
+                "| {} | {} | {:.3} | {:.3} | {:.3} |\n",
+                r.model, r.params, r.infer_b1_s, r.infer_b8_s, r.train_step_s
+            ));
+        }
+    }
+    s
+}
