@@ -146,8 +146,7 @@ impl FilterBank {
     pub fn apply(&self, values: &[f32], out: &mut [f32]) {
         debug_assert!(values.len() > self.last_bin - self.first_bin);
         for (o, band) in out.iter_mut().zip(&self.bands) {
-            *o =
-                values[band.start..band.start + band.weights.len()].iter().zip(&band.weights).map(|(v, w)| v * w).sum();
+            *o = dot(&values[band.start..band.start + band.weights.len()], &band.weights);
         }
     }
 
@@ -163,6 +162,25 @@ impl FilterBank {
             })
             .collect()
     }
+}
+
+/// Dot product with 8 independent accumulators: a single running sum is bound by the
+/// latency of each addition (it was a third of the BTFF's time); this form vectorizes.
+/// The summation order is fixed, so results are deterministic on every platform.
+#[inline]
+fn dot(a: &[f32], b: &[f32]) -> f32 {
+    let (ca, cb) = (a.chunks_exact(8), b.chunks_exact(8));
+    let mut s: f32 = ca.remainder().iter().zip(cb.remainder()).map(|(x, y)| x * y).sum();
+    let mut acc = [0.0f32; 8];
+    for (x, y) in ca.zip(cb) {
+        for i in 0..8 {
+            acc[i] += x[i] * y[i];
+        }
+    }
+    for v in acc {
+        s += v;
+    }
+    s
 }
 
 #[cfg(test)]
