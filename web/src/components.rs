@@ -103,7 +103,7 @@ pub fn App() -> Html {
     }
 }
 
-#[derive(Properties, PartialEq)]
+#[derive(Debug, Properties, PartialEq)]
 pub struct SubMapProps {
     pub channel: usize,
     pub feats: Option<std::rc::Rc<Features>>,
