@@ -114,6 +114,12 @@ impl BtffConfig {
         }
     }
 
+    /// Whether a channel's values are signed differences (V, ITD, ILD), drawn on a range
+    /// symmetric about 0, rather than levels (MS, SC).
+    pub fn channel_is_signed(channel: usize) -> bool {
+        matches!(channel, ch::V_L | ch::V_R | ch::ITD | ch::ILD)
+    }
+
     /// Unit of each channel's values.
     pub fn channel_unit(channel: usize) -> &'static str {
         match channel {

@@ -114,14 +114,13 @@ pub struct SubMapProps {
 pub fn SubMap(props: &SubMapProps) -> Html {
     let canvas = use_node_ref();
     let c = props.channel;
-    let symmetric = matches!(c, btff::ch::V_L | btff::ch::V_R | btff::ch::ITD | btff::ch::ILD);
-    let range = props.feats.as_ref().map(|f| viz::color_range(f.channel(c), symmetric));
+    let range = props.feats.as_ref().map(|f| viz::color_range(f.channel(c), BtffConfig::channel_is_signed(c)));
     {
         let canvas = canvas.clone();
         let feats = props.feats.clone();
-        use_effect_with((feats, c), move |(feats, c)| {
-            if let (Some(f), Some(el)) = (feats, canvas.cast::<HtmlCanvasElement>()) {
-                draw(&el, f, *c, symmetric);
+        use_effect_with((feats, c, range), move |(feats, c, range)| {
+            if let (Some(f), Some(range), Some(el)) = (feats, range, canvas.cast::<HtmlCanvasElement>()) {
+                draw(&el, f, *c, *range);
             }
         });
     }
@@ -143,13 +142,12 @@ pub fn SubMap(props: &SubMapProps) -> Html {
     }
 }
 
-fn draw(el: &HtmlCanvasElement, f: &Features, c: usize, symmetric: bool) {
+fn draw(el: &HtmlCanvasElement, f: &Features, c: usize, range: (f32, f32)) {
     let w = (f.frames().clamp(1, 1200)) as u32;
     let h = N_BANDS as u32;
     el.set_width(w);
     el.set_height(h);
     let values = f.channel(c);
-    let range = viz::color_range(values, symmetric);
     let rgba = viz::heatmap_rgba(values, f.frames(), N_BANDS, w as usize, h as usize, range);
     let Ok(Some(ctx)) = el.get_context("2d") else { return };
     let Ok(ctx) = ctx.dyn_into::<CanvasRenderingContext2d>() else { return };

@@ -137,7 +137,7 @@ pub fn btff_png(feats: &Features, btff: &Btff, title: &str) -> anyhow::Result<Ve
         let frame_s = btff.config().stft.hop as f64 / f64::from(btff.config().sample_rate);
         for (c, area) in root.split_evenly((4, 2)).iter().enumerate() {
             let values = feats.channel(c);
-            let symmetric = matches!(c, btff::ch::V_L | btff::ch::V_R | btff::ch::ITD | btff::ch::ILD);
+            let symmetric = BtffConfig::channel_is_signed(c);
             let (lo_hz, hi_hz) = btff.config().channel_range_hz(c);
             let panel = Panel {
                 title: format!("{}  ({:.0}–{:.0} Hz)", btff::CHANNELS[c], lo_hz, hi_hz),
