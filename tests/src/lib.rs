@@ -66,3 +66,44 @@ pub fn median(v: &[f32]) -> f32 {
     s.sort_by(f32::total_cmp);
     s[s.len() / 2]
 }
+
+/// A reference event of a label file: one class, one direction, a run of frames.
+#[derive(Debug, Clone, PartialEq)]
+pub struct RefEvent {
+    pub class: u8,
+    pub start: u32,
+    pub end: u32,
+    pub direction: biseld::geometry::Direction,
+}
+
+/// Groups label rows into reference events (same class and direction, consecutive frames).
+pub fn reference_events(rows: &[biseld::labels::LabelRow]) -> Vec<RefEvent> {
+    let mut rows: Vec<_> = rows.to_vec();
+    rows.sort_by_key(|r| (r.class, r.azimuth, r.elevation, r.frame));
+    let mut out: Vec<RefEvent> = Vec::new();
+    for r in rows {
+        let d = biseld::geometry::Direction::new(r.azimuth as f32, r.elevation as f32);
+        match out.last_mut() {
+            Some(e) if e.class == r.class && e.direction == d && e.end == r.frame => e.end += 1,
+            _ => out.push(RefEvent { class: r.class, start: r.frame, end: r.frame + 1, direction: d }),
+        }
+    }
+    out.sort_by_key(|e| (e.start, e.class));
+    out
+}
+
+/// For each reference event, the smallest angle (degrees) between its direction and a
+/// detected event of the same class that overlaps it in time; `None` when no detection of
+/// that class overlaps.
+pub fn match_reference(reference: &[RefEvent], detected: &[biseld::accdoa::Event]) -> Vec<Option<f32>> {
+    reference
+        .iter()
+        .map(|r| {
+            detected
+                .iter()
+                .filter(|e| e.class == r.class && e.start < r.end && r.start < e.end)
+                .map(|e| e.direction.angle_to(r.direction))
+                .fold(None, |m: Option<f32>, a| Some(m.map_or(a, |m| m.min(a))))
+        })
+        .collect()
+}

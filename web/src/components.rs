@@ -1,19 +1,51 @@
-//! Yew components of the app.
+//! Yew components of the app: the controls, the BTFF sub-maps, the DOA sphere, the timeline
+//! and tracks, the event list and the About panel. All analysis runs in the worker
+//! ([`crate::client`]); this thread only draws.
 
+use std::rc::Rc;
+
+use biseld::accdoa::Event;
 use biseld::btff::{self, BtffConfig, Features, N_BANDS};
-use biseld::viz;
+use biseld::labels::{self, LabelRow};
+use biseld::viz::{self, CLASS_COLORS, CLASS_SHORT};
 use wasm_bindgen::{Clamped, JsCast};
 use wasm_bindgen_futures::JsFuture;
-use web_sys::{CanvasRenderingContext2d, HtmlCanvasElement, HtmlInputElement, ImageData};
+use web_sys::{CanvasRenderingContext2d, HtmlCanvasElement, HtmlInputElement, HtmlSelectElement, ImageData};
 use yew::prelude::*;
 
-use crate::analysis::btff_of_file;
+use crate::client::{Client, FromWorker};
+use crate::engine::{Analysis, ModelInfo};
+use crate::views::{self, Camera};
+
+/// Where the app finds its model and demo clips (copied into the site by trunk).
+pub const MODEL_URL: &str = "./models/biseld.biseld";
+pub const DEMO_INDEX_URL: &str = "./demo/index.json";
+
+/// The model to load: `?model=PATH` (a same-origin relative path, for trying another model
+/// file) or [`MODEL_URL`].
+fn model_url() -> String {
+    let search = web_sys::window().and_then(|w| w.location().search().ok()).unwrap_or_default();
+    let param = web_sys::UrlSearchParams::new_with_str(&search).ok().and_then(|p| p.get("model"));
+    match param {
+        Some(p) if !p.contains(':') && !p.starts_with("//") && !p.is_empty() => p,
+        _ => MODEL_URL.to_string(),
+    }
+}
+
+/// A bundled demo clip (from `public/demo/index.json`).
+#[derive(Debug, Clone, PartialEq, serde::Deserialize)]
+pub struct Demo {
+    pub file: String,
+    pub labels: String,
+    pub title: String,
+}
 
 #[derive(Clone, PartialEq)]
 enum Status {
+    LoadingModel,
     Idle,
-    Running(String),
-    Done { name: String, seconds: f64, ms: f64 },
+    Running { name: String, stage: String, fraction: f64 },
+    Done { name: String },
     Error(String),
 }
 
@@ -21,11 +53,18 @@ impl Status {
     fn state(&self) -> &'static str {
         match self {
             Status::Idle => "idle",
-            Status::Running(_) => "running",
+            Status::LoadingModel | Status::Running { .. } => "running",
             Status::Done { .. } => "done",
             Status::Error(_) => "error",
         }
     }
+}
+
+/// The result shown: analysis, features and the reference labels when known.
+#[derive(Clone, PartialEq)]
+struct Shown {
+    analysis: Rc<Analysis>,
+    features: Rc<Features>,
 }
 
 async fn read_file(file: web_sys::File) -> Result<Vec<u8>, String> {
@@ -34,79 +73,425 @@ async fn read_file(file: web_sys::File) -> Result<Vec<u8>, String> {
     Ok(js_sys::Uint8Array::new(&buf).to_vec())
 }
 
+async fn fetch_bytes(url: &str) -> Result<Vec<u8>, String> {
+    let win = web_sys::window().ok_or("no window")?;
+    let resp = JsFuture::from(win.fetch_with_str(url)).await.map_err(|e| format!("cannot fetch {url}: {e:?}"))?;
+    let resp: web_sys::Response = resp.dyn_into().map_err(|_| "fetch returned no response".to_string())?;
+    if !resp.ok() {
+        return Err(format!("{url}: HTTP {}", resp.status()));
+    }
+    let buf = JsFuture::from(resp.array_buffer().map_err(|e| format!("{e:?}"))?)
+        .await
+        .map_err(|e| format!("reading {url} failed: {e:?}"))?;
+    Ok(js_sys::Uint8Array::new(&buf).to_vec())
+}
+
+fn select_value(e: &Event_) -> Option<String> {
+    e.target().and_then(|t| t.dyn_into::<HtmlSelectElement>().ok()).map(|s| s.value())
+}
+type Event_ = web_sys::Event;
+
 #[component]
 pub fn App() -> Html {
-    let status = use_state(|| Status::Idle);
-    let feats = use_state(|| None::<std::rc::Rc<Features>>);
+    let status = use_state(|| Status::LoadingModel);
+    let shown = use_state(|| None::<Shown>);
+    let reference = use_state(|| None::<Rc<Vec<LabelRow>>>);
+    let model = use_state(|| None::<ModelInfo>);
+    let demos = use_state(Vec::<Demo>::new);
+    let backend_choice = use_state(|| "auto".to_string());
+    let backend_note = use_state(String::new);
+    let client = use_mut_ref(|| None::<Client>);
+    // The name of the file in analysis (the worker's progress messages do not repeat it).
+    let current = use_mut_ref(String::new);
+
+    // Start the worker once and load the model into it.
+    {
+        let (status, shown, model, client) = (status.clone(), shown.clone(), model.clone(), client.clone());
+        let current = current.clone();
+        use_effect_with((), move |_| {
+            let status_err = status.clone();
+            let on_msg = move |m: FromWorker| match m {
+                FromWorker::Ready(info) => {
+                    model.set(Some(info));
+                    status.set(Status::Idle);
+                }
+                FromWorker::Progress { stage, fraction } => {
+                    let name = current.borrow().clone();
+                    status.set(Status::Running { name, stage, fraction });
+                }
+                FromWorker::Result { name, analysis, features } => {
+                    shown.set(Some(Shown { analysis: Rc::new(analysis), features: Rc::new(features) }));
+                    status.set(Status::Done { name });
+                }
+                FromWorker::Error { during, message } => {
+                    let msg =
+                        if during == "load" { format!("The model could not be loaded: {message}") } else { message };
+                    status.set(Status::Error(msg));
+                }
+            };
+            match Client::spawn(on_msg) {
+                Ok(c) => {
+                    c.load(&model_url());
+                    *client.borrow_mut() = Some(c);
+                }
+                Err(e) => status_err.set(Status::Error(format!("The analysis worker could not start: {e}"))),
+            }
+            || ()
+        });
+    }
+    // The demo list.
+    {
+        let demos = demos.clone();
+        use_effect_with((), move |_| {
+            wasm_bindgen_futures::spawn_local(async move {
+                if let Ok(b) = fetch_bytes(DEMO_INDEX_URL).await {
+                    if let Ok(list) = serde_json::from_slice::<Vec<Demo>>(&b) {
+                        demos.set(list);
+                    }
+                }
+            });
+            || ()
+        });
+    }
+
+    let start = {
+        let (status, client, current) = (status.clone(), client.clone(), current.clone());
+        Rc::new(move |name: String, bytes: Vec<u8>| {
+            if let Some(c) = client.borrow().as_ref() {
+                *current.borrow_mut() = name.clone();
+                status.set(Status::Running { name: name.clone(), stage: "decode".into(), fraction: 0.0 });
+                c.analyze(&name, bytes);
+            }
+        })
+    };
 
     let on_file = {
-        let status = status.clone();
-        let feats = feats.clone();
-        Callback::from(move |e: Event| {
+        let (status, reference, start) = (status.clone(), reference.clone(), start.clone());
+        Callback::from(move |e: Event_| {
             let Some(input) = e.target().and_then(|t| t.dyn_into::<HtmlInputElement>().ok()) else { return };
             let Some(file) = input.files().and_then(|f| f.get(0)) else { return };
             let name = file.name();
-            status.set(Status::Running(name.clone()));
-            let status = status.clone();
-            let feats = feats.clone();
+            reference.set(None);
+            let (status, start) = (status.clone(), start.clone());
             wasm_bindgen_futures::spawn_local(async move {
-                let bytes = match read_file(file).await {
-                    Ok(b) => b,
-                    Err(e) => return status.set(Status::Error(e)),
-                };
-                let t0 = crate::now_ms();
-                match btff_of_file(&bytes) {
-                    Ok((f, seconds)) => {
-                        let ms = crate::now_ms() - t0;
-                        feats.set(Some(std::rc::Rc::new(f)));
-                        status.set(Status::Done { name, seconds, ms });
-                    }
-                    Err(e) => {
-                        feats.set(None);
-                        status.set(Status::Error(format!("{name}: {e}")));
-                    }
+                match read_file(file).await {
+                    Ok(b) => start(name, b),
+                    Err(e) => status.set(Status::Error(e)),
                 }
             });
         })
     };
 
+    let on_drop = {
+        let (status, reference, start) = (status.clone(), reference.clone(), start.clone());
+        Callback::from(move |e: DragEvent| {
+            e.prevent_default();
+            let Some(file) = e.data_transfer().and_then(|d| d.files()).and_then(|f| f.get(0)) else { return };
+            let name = file.name();
+            reference.set(None);
+            let (status, start) = (status.clone(), start.clone());
+            wasm_bindgen_futures::spawn_local(async move {
+                match read_file(file).await {
+                    Ok(b) => start(name, b),
+                    Err(e) => status.set(Status::Error(e)),
+                }
+            });
+        })
+    };
+    let on_dragover = Callback::from(|e: DragEvent| e.prevent_default());
+
+    let on_demo = {
+        let (status, reference, start, demos) = (status.clone(), reference.clone(), start.clone(), demos.clone());
+        Callback::from(move |e: Event_| {
+            let Some(v) = select_value(&e) else { return };
+            let Some(d) = demos.iter().find(|d| d.file == v).cloned() else { return };
+            let (status, reference, start) = (status.clone(), reference.clone(), start.clone());
+            wasm_bindgen_futures::spawn_local(async move {
+                let labels_text = fetch_bytes(&format!("./demo/{}", d.labels)).await;
+                let rows = labels_text.ok().and_then(|b| labels::parse(&String::from_utf8_lossy(&b)).ok());
+                reference.set(rows.map(Rc::new));
+                match fetch_bytes(&format!("./demo/{}", d.file)).await {
+                    Ok(b) => start(d.file.clone(), b),
+                    Err(e) => status.set(Status::Error(format!("the demo clip could not be loaded: {e}"))),
+                }
+            });
+        })
+    };
+
+    let on_backend = {
+        let (choice, note) = (backend_choice.clone(), backend_note.clone());
+        Callback::from(move |e: Event_| {
+            let Some(v) = select_value(&e) else { return };
+            note.set(match v.as_str() {
+                "webgpu" => "WebGPU inference is not in this build yet: the model runs on the CPU (burn flex, wasm) in a worker.".into(),
+                _ => String::new(),
+            });
+            choice.set(v);
+        })
+    };
+
+    let busy = matches!(*status, Status::Running { .. } | Status::LoadingModel);
     let msg = match &*status {
-        Status::Idle => "Choose a binaural (two-channel) recording: WAV, FLAC or OGG.".to_string(),
-        Status::Running(n) => format!("Analysing {n} …"),
-        Status::Done { name, seconds, ms } => format!("{name}: {seconds:.2} s of audio, BTFF in {ms:.0} ms"),
+        Status::LoadingModel => "Loading the model …".to_string(),
+        Status::Idle => "Choose a binaural (two-channel) recording — WAV, FLAC or OGG — or a demo clip.".to_string(),
+        Status::Running { name, stage, fraction } => {
+            format!("Analysing {name}: {stage} {:.0} %", 100.0 * fraction.clamp(0.0, 1.0))
+        }
+        Status::Done { name } => match &*shown {
+            Some(s) => format!(
+                "{name}: {:.2} s of audio, {} events; decode {:.0} ms, BTFF {:.0} ms, model {:.0} ms",
+                s.analysis.duration_s,
+                s.analysis.events.len(),
+                s.analysis.timings.decode_ms,
+                s.analysis.timings.btff_ms,
+                s.analysis.timings.model_ms
+            ),
+            None => name.clone(),
+        },
         Status::Error(_) => "Analysis failed.".to_string(),
     };
-    let timing = match &*status {
-        Status::Done { seconds, ms, .. } if *seconds > 0.0 => format!("{:.2}", ms / seconds),
+    let timing = match (&*status, &*shown) {
+        (Status::Done { .. }, Some(s)) if s.analysis.duration_s > 0.0 => {
+            format!("{:.2}", s.analysis.timings.total_ms() / s.analysis.duration_s)
+        }
         _ => String::new(),
     };
+    let feats = (*shown).as_ref().map(|s| s.features.clone());
+    let analysis = (*shown).as_ref().map(|s| s.analysis.clone());
+    let reference_rows = (*reference).clone();
     html! {
-        <main>
+        <main ondrop={on_drop} ondragover={on_dragover}>
             <header>
                 <h1>{"BiSELD web"}</h1>
-                <p class="tagline">{"Binaural sound event localization and detection — the BTFF feature front end, computed in your browser. Audio never leaves this page."}</p>
+                <p class="tagline">{"Binaural sound event localization and detection: which of 12 sounds happen, when, and from where — front/back and up/down included — from two ears' worth of audio. Everything runs in this page; audio never leaves it."}</p>
             </header>
-            <section class="controls">
-                <label for="upload">{"Binaural recording: "}</label>
-                <input id="upload" type="file" data-testid="upload" accept=".wav,.flac,.ogg,audio/*" onchange={on_file} />
-                <span data-testid="backend">{"cpu"}</span>
+            <section class="controls" aria-label="input">
+                <label for="upload">{"Recording: "}</label>
+                <input id="upload" type="file" data-testid="upload" accept=".wav,.flac,.ogg,audio/*" onchange={on_file} disabled={busy} />
+                <label for="demo">{"Demo clip: "}</label>
+                <select id="demo" data-testid="demo" onchange={on_demo} disabled={busy}>
+                    <option value="" selected=true>{"— choose —"}</option>
+                    { for demos.iter().map(|d| html! { <option value={d.file.clone()}>{d.title.clone()}</option> }) }
+                </select>
+                <label for="backend-select">{"Backend: "}</label>
+                <select id="backend-select" data-testid="backend-select" onchange={on_backend}>
+                    <option value="auto" selected={*backend_choice == "auto"}>{"auto"}</option>
+                    <option value="webgpu" selected={*backend_choice == "webgpu"}>{"webgpu"}</option>
+                    <option value="cpu" selected={*backend_choice == "cpu"}>{"cpu"}</option>
+                </select>
+                <span>{"running on "}<b data-testid="backend">{"cpu"}</b></span>
             </section>
+            if !backend_note.is_empty() { <p class="note" role="status">{(*backend_note).clone()}</p> }
             <p data-testid="analysis-status" data-state={status.state()} aria-live="polite">{msg}</p>
-            <p data-testid="timing" data-ms-per-second={timing}></p>
+            if let Status::Running { fraction, .. } = &*status {
+                <progress max="1" value={fraction.to_string()} aria-label="analysis progress"></progress>
+            }
+            <p data-testid="timing" data-ms-per-second={timing.clone()}>
+                if !timing.is_empty() { {format!("{timing} ms of processing per second of audio")} }
+            </p>
             if let Status::Error(e) = &*status {
                 <p class="error" role="alert" data-testid="error">{e.clone()}</p>
             }
-            <section class="maps">
-                { for (0..btff::N_CHANNELS).map(|c| html! { <SubMap channel={c} feats={(*feats).clone()} /> }) }
+            <section class="results">
+                <Sphere events={analysis.clone()} />
+                <EventList analysis={analysis.clone()} reference={reference_rows.clone()} />
             </section>
+            <Timeline analysis={analysis.clone()} reference={reference_rows.clone()} />
+            <h2>{"BTFF: the eight feature maps"}</h2>
+            <section class="maps">
+                { for (0..btff::N_CHANNELS).map(|c| html! { <SubMap channel={c} feats={feats.clone()} /> }) }
+            </section>
+            <About model={(*model).clone()} />
         </main>
+    }
+}
+
+#[derive(Debug, Properties, PartialEq)]
+pub struct AnalysisProps {
+    pub analysis: Option<Rc<Analysis>>,
+    #[prop_or_default]
+    pub reference: Option<Rc<Vec<LabelRow>>>,
+}
+
+#[derive(Debug, Properties, PartialEq)]
+pub struct SphereProps {
+    pub events: Option<Rc<Analysis>>,
+}
+
+/// The rotatable DOA sphere: drag with the pointer or use the arrow keys; a time slider
+/// shows the events active at that moment with a one-second trail.
+#[component]
+pub fn Sphere(props: &SphereProps) -> Html {
+    let canvas = use_node_ref();
+    let cam = use_state(Camera::default);
+    let time = use_state(|| None::<f64>);
+    let drag = use_mut_ref(|| None::<(i32, i32)>);
+    {
+        let (canvas, cam, time) = (canvas.clone(), *cam, *time);
+        let a = props.events.clone();
+        use_effect_with((a, cam.yaw.to_bits(), cam.pitch.to_bits(), time.map(f64::to_bits)), move |(a, _, _, _)| {
+            if let Some((el, ctx)) = ctx2d(&canvas) {
+                let events: &[Event] = a.as_ref().map_or(&[], |a| &a.events);
+                views::draw_sphere(&ctx, f64::from(el.width()), f64::from(el.height()), &cam, events, time);
+            }
+        });
+    }
+    let on_down = {
+        let drag = drag.clone();
+        Callback::from(move |e: PointerEvent| *drag.borrow_mut() = Some((e.client_x(), e.client_y())))
+    };
+    let on_up = {
+        let drag = drag.clone();
+        Callback::from(move |_: PointerEvent| *drag.borrow_mut() = None)
+    };
+    let on_move = {
+        let (drag, cam) = (drag.clone(), cam.clone());
+        Callback::from(move |e: PointerEvent| {
+            let mut d = drag.borrow_mut();
+            if let Some((x, y)) = *d {
+                let mut c = *cam;
+                c.turn(f64::from(e.client_x() - x) * 0.5, f64::from(e.client_y() - y) * 0.5);
+                cam.set(c);
+                *d = Some((e.client_x(), e.client_y()));
+            }
+        })
+    };
+    let on_key = {
+        let cam = cam.clone();
+        Callback::from(move |e: KeyboardEvent| {
+            let (dy, dp) = match e.key().as_str() {
+                "ArrowLeft" => (-10.0, 0.0),
+                "ArrowRight" => (10.0, 0.0),
+                "ArrowUp" => (0.0, -10.0),
+                "ArrowDown" => (0.0, 10.0),
+                _ => return,
+            };
+            e.prevent_default();
+            let mut c = *cam;
+            c.turn(dy, dp);
+            cam.set(c);
+        })
+    };
+    let duration = props.events.as_ref().map_or(0.0, |a| a.duration_s);
+    let on_time = {
+        let time = time.clone();
+        Callback::from(move |e: InputEvent| {
+            let Some(input) = e.target().and_then(|t| t.dyn_into::<HtmlInputElement>().ok()) else { return };
+            let v: f64 = input.value().parse().unwrap_or(-1.0);
+            time.set(if v < 0.0 { None } else { Some(v) });
+        })
+    };
+    html! {
+        <figure class="sphere">
+            <figcaption>{"Directions (drag or arrow keys to turn; front = nose)"}</figcaption>
+            <canvas ref={canvas} data-testid="doa-sphere" width="420" height="420" tabindex="0" role="img"
+                aria-label="3-D sphere of the detected events' directions around the listener's head"
+                onpointerdown={on_down} onpointerup={on_up.clone()} onpointerleave={on_up} onpointermove={on_move} onkeydown={on_key}></canvas>
+            <label class="slider">{"time: "}
+                <input type="range" min="-0.1" max={format!("{duration:.1}")} step="0.1" value={time.map_or("-0.1".to_string(), |t| format!("{t:.1}"))}
+                    oninput={on_time} aria-label="time shown on the sphere (leftmost: all events)" />
+                {time.map_or("all events".to_string(), |t| format!("{t:.1} s"))}
+            </label>
+        </figure>
+    }
+}
+
+fn ctx2d(canvas: &NodeRef) -> Option<(HtmlCanvasElement, CanvasRenderingContext2d)> {
+    let el = canvas.cast::<HtmlCanvasElement>()?;
+    let ctx = el.get_context("2d").ok()??.dyn_into::<CanvasRenderingContext2d>().ok()?;
+    Some((el, ctx))
+}
+
+/// The list of detected events (the test hooks of issue 5 live here).
+#[component]
+pub fn EventList(props: &AnalysisProps) -> Html {
+    let Some(a) = &props.analysis else {
+        return html! { <div class="events"><h2>{"Events"}</h2><p class="muted">{"No analysis yet."}</p></div> };
+    };
+    html! {
+        <div class="events">
+            <h2>{format!("Events ({})", a.events.len())}</h2>
+            if a.events.is_empty() { <p class="muted">{"No event passed the activity threshold."}</p> }
+            <table>
+                <thead><tr><th>{"class"}</th><th>{"start"}</th><th>{"end"}</th><th>{"azimuth"}</th><th>{"elevation"}</th><th>{"activity"}</th></tr></thead>
+                <tbody>
+                { for a.events.iter().map(|e| {
+                    let c = usize::from(e.class).min(11);
+                    let (s, end) = e.span_s();
+                    html! {
+                        <tr data-testid="event" data-class={c.to_string()} data-label={biseld::CLASS_NAMES[c]}
+                            data-start={format!("{s:.1}")} data-end={format!("{end:.1}")}
+                            data-azimuth={format!("{:.1}", e.direction.azimuth)} data-elevation={format!("{:.1}", e.direction.elevation)}>
+                            <td><span class="swatch" style={format!("background:{}", CLASS_COLORS[c])}></span>{format!("{} ({})", biseld::CLASS_NAMES[c], CLASS_SHORT[c])}</td>
+                            <td>{format!("{s:.1} s")}</td><td>{format!("{end:.1} s")}</td>
+                            <td>{format!("{:.0}°", e.direction.azimuth)}</td><td>{format!("{:.0}°", e.direction.elevation)}</td>
+                            <td>{format!("{:.2}", e.confidence)}</td>
+                        </tr>
+                    }
+                }) }
+                </tbody>
+            </table>
+            if props.reference.is_some() { <p class="muted">{"Reference labels of this demo clip are drawn in grey on the timeline and tracks."}</p> }
+        </div>
+    }
+}
+
+/// The event timeline and the azimuth/elevation tracks (thesis Fig. 6.7).
+#[component]
+pub fn Timeline(props: &AnalysisProps) -> Html {
+    let (tl, az, el) = (use_node_ref(), use_node_ref(), use_node_ref());
+    {
+        let (tl, az, el) = (tl.clone(), az.clone(), el.clone());
+        use_effect_with((props.analysis.clone(), props.reference.clone()), move |(a, r)| {
+            let events: &[Event] = a.as_ref().map_or(&[], |a| &a.events);
+            let dur = a.as_ref().map_or(0.0, |a| a.duration_s);
+            let rows = r.as_ref().map(|r| r.as_slice());
+            if let Some((c, ctx)) = ctx2d(&tl) {
+                views::draw_timeline(&ctx, f64::from(c.width()), f64::from(c.height()), dur, events, rows);
+            }
+            if let Some((c, ctx)) = ctx2d(&az) {
+                views::draw_track(&ctx, f64::from(c.width()), f64::from(c.height()), dur, events, rows, false);
+            }
+            if let Some((c, ctx)) = ctx2d(&el) {
+                views::draw_track(&ctx, f64::from(c.width()), f64::from(c.height()), dur, events, rows, true);
+            }
+        });
+    }
+    html! {
+        <section class="timeline">
+            <h2>{"Timeline and direction tracks"}</h2>
+            <canvas ref={tl} data-testid="timeline" width="1200" height="232" role="img" aria-label="event timeline per class: reference grey above, detections coloured below"></canvas>
+            <canvas ref={az} data-testid="azimuth-track" width="1200" height="160" role="img" aria-label="azimuth over time"></canvas>
+            <canvas ref={el} data-testid="elevation-track" width="1200" height="130" role="img" aria-label="elevation over time"></canvas>
+        </section>
+    }
+}
+
+#[derive(Debug, Properties, PartialEq)]
+pub struct AboutProps {
+    pub model: Option<ModelInfo>,
+}
+
+/// Licences and attribution of what the page bundles, and the model in use.
+#[component]
+pub fn About(props: &AboutProps) -> Html {
+    html! {
+        <details class="about">
+            <summary>{"About, licences and attribution"}</summary>
+            <p>{"BiSELD web follows the 2024 KAIST thesis on binaural sound event localization and detection (BTFF features and the Trinity BiSELDnet). Code: MIT OR Apache-2.0."}</p>
+            if let Some(m) = &props.model {
+                <p>{format!("Model: {} — {} parameters, trained in this project (see models/README.md for the data, command and scores).", m.name, m.parameters)}</p>
+            }
+            <p>{"HRTF: MIT KEMAR (normal pinna), Gardner & Martin, MIT Media Lab, 1994 — free, no restrictions, cite the authors (from Debian's libmysofa1)."}</p>
+            <p>{"Demo clips: binaural renders of sounds from Debian packages under free licences (CC-BY-SA-3.0, GPL-2+, CC0, …); every source with its package, version, licence and authors is listed in "}<a href="./ATTRIBUTION.md">{"ATTRIBUTION.md"}</a>{"."}</p>
+        </details>
     }
 }
 
 #[derive(Debug, Properties, PartialEq)]
 pub struct SubMapProps {
     pub channel: usize,
-    pub feats: Option<std::rc::Rc<Features>>,
+    pub feats: Option<Rc<Features>>,
 }
 
 /// One BTFF sub-map: a canvas heatmap with its frequency range, time span and colour scale.
@@ -133,7 +518,7 @@ pub fn SubMap(props: &SubMapProps) -> Html {
             <figcaption>{format!("{name} — {:.0}–{:.0} Hz, {}", lo, hi, BtffConfig::channel_unit(c))}</figcaption>
             <canvas ref={canvas} data-testid={format!("btff-{name}")} width="600" height={N_BANDS.to_string()}
                 role="img" aria-label={format!("{name} heatmap")}></canvas>
-            <div class="axis">{format!("0 s … {dur:.2} s")}
+            <div class="axis">{format!("0 s … {dur:.2} s (frequency up)")}
                 if let Some((a, b)) = range {
                     <span class="scale"><span>{format!("{a:.2}")}</span><span class="bar"></span><span>{format!("{b:.2}")}</span></span>
                 }

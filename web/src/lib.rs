@@ -1,12 +1,15 @@
 //! BiSELD web: the browser app. This crate is the only one that knows about the browser
 //! (wasm-bindgen, web-sys, yew); all analysis is the core crate's.
 //!
-//! Current scope (foundation issue): upload a binaural file → decode and resample in wasm
-//! (the same Rust code as the CLI, never the browser's resampler) → BTFF → the eight
-//! sub-maps drawn with the shared viridis colour map.
+//! Two wasm binaries, both built by trunk from the root `index.html`: `app` (the Yew UI,
+//! UI thread) and `worker` (a Web Worker holding the model: decode + resample + BTFF +
+//! BiSELDnet on burn's flex CPU backend). They talk through [`protocol`] messages.
 
-pub mod analysis;
+pub mod client;
 pub mod components;
+pub mod engine;
+pub mod protocol;
+pub mod views;
 
 /// Mounts the app on `<body>`.
 pub fn start() {

@@ -10,7 +10,9 @@ use biseld::model::Predictor;
 use burn::tensor::Device;
 
 use super::io::write_atomic;
-use super::train::{features_cached, list_split};
+use biseld::model::train::SplitMix;
+
+use super::train::{features_cached, list_split, noise_files, noisy_features};
 
 #[derive(Debug, clap::Args)]
 pub struct Args {
@@ -39,6 +41,17 @@ pub struct Args {
     /// Use at most this many files.
     #[arg(long)]
     pub max_files: Option<usize>,
+    /// Score under noise: mix a random segment of a background from --noise-dir into every
+    /// file at this SNR (dB over the frames where events are active, both channels — the
+    /// definition of `biseld synth --snr`). Seeded by --seed and the file's position.
+    #[arg(long, allow_hyphen_values = true, requires = "noise_dir")]
+    pub snr: Option<f64>,
+    /// Folder of two-channel background WAVs for --snr (e.g. CORPUS/background/test).
+    #[arg(long)]
+    pub noise_dir: Option<PathBuf>,
+    /// Seed of the noise segments chosen with --snr.
+    #[arg(long, default_value_t = 7)]
+    pub seed: u64,
 }
 
 pub fn run(a: Args) -> anyhow::Result<()> {
@@ -52,8 +65,18 @@ pub fn run(a: Args) -> anyhow::Result<()> {
     let mut acc = SeldAccumulator::new(MetricsConfig { averaging, ..Default::default() });
     let btff = pred.btff_config();
     let t0 = Instant::now();
-    for it in &items {
-        let f = features_cached(it, &btff, None)?;
+    let noise = match &a.noise_dir {
+        Some(d) => noise_files(d)?,
+        None => Vec::new(),
+    };
+    for (i, it) in items.iter().enumerate() {
+        let f = match a.snr {
+            Some(snr) => {
+                let mut rng = SplitMix(a.seed ^ (i as u64).wrapping_mul(0x9E37_79B9_7F4A_7C15));
+                noisy_features(it, &btff, &noise, (snr, snr), &mut rng, true)?
+            }
+            None => features_cached(it, &btff, None)?,
+        };
         let rows = pred
             .predict(&f, &chunk, a.threshold)
             .with_context(|| format!("inference on {} failed", it.wav.display()))?;
@@ -69,6 +92,10 @@ pub fn run(a: Args) -> anyhow::Result<()> {
         items.len(),
         t0.elapsed().as_secs_f64()
     );
+    if let Some(snr) = a.snr {
+        let dir = a.noise_dir.as_ref().map_or(String::new(), |d| d.display().to_string());
+        println!("noise: backgrounds of {dir} at {snr} dB SNR over the active frames");
+    }
     println!("| ER20 | F20 (%) | SED err | LE_CD (°) | LR_CD (%) | DOA err | SELD err |");
     println!("|---|---|---|---|---|---|---|");
     println!(
@@ -105,6 +132,7 @@ pub fn run(a: Args) -> anyhow::Result<()> {
             "segment_sed": s.sed, "framewise_doa": s.doa, "counts": s.counts,
             "split": a.split, "files": items.len(), "averaging": averaging,
             "model": a.model.display().to_string(), "threshold": a.threshold, "hop": a.hop,
+            "snr_db": a.snr, "noise_dir": a.noise_dir.as_ref().map(|d| d.display().to_string()), "seed": a.seed,
         });
         write_atomic(&path, &serde_json::to_vec_pretty(&v)?)?;
         eprintln!("wrote {}", path.display());

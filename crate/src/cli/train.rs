@@ -157,12 +157,17 @@ fn cache_dir(run: &Path, split: &str, btff: &BtffConfig) -> anyhow::Result<PathB
 
 /// Mixes a random segment of a random noise file into `item`'s audio at a random SNR and
 /// returns its BTFF.
-fn noisy_features(
+/// The BTFF of `item` with a random segment of a random background from `noise` mixed in
+/// at an SNR drawn from `snr` (dB). The SNR is measured over the whole file (training
+/// augmentation), or with `active_only` over the 100-ms label frames where an event is
+/// active, both channels — the definition `biseld synth` uses (evaluation).
+pub fn noisy_features(
     item: &Item,
     btff: &BtffConfig,
     noise: &[PathBuf],
     snr: (f64, f64),
     rng: &mut SplitMix,
+    active_only: bool,
 ) -> anyhow::Result<Features> {
     let audio = read_audio_32k(&item.wav, None)?;
     let npath = &noise[(rng.next() % noise.len() as u64) as usize];
@@ -170,18 +175,48 @@ fn noisy_features(
     let len = audio.left.len();
     let off = if n.left.len() > len { (rng.next() % (n.left.len() - len) as u64) as usize } else { 0 };
     let pick = |v: &[f32], i: usize| v[(off + i) % v.len().max(1)];
-    let rms = |a: &[f32], b: &[f32]| {
-        ((a.iter().chain(b).map(|x| f64::from(*x).powi(2)).sum::<f64>()) / (2 * a.len().max(1)) as f64).sqrt()
+    let frame = (biseld::SAMPLE_RATE / 10) as usize;
+    let mut active = vec![!active_only; len.div_ceil(frame)];
+    if active_only {
+        for r in &item.labels {
+            if let Some(a) = active.get_mut(r.frame as usize) {
+                *a = true;
+            }
+        }
+    }
+    let power = |a: &[f32], b: &[f32]| {
+        let (mut sum, mut cnt) = (0.0f64, 0usize);
+        for (i, (x, y)) in a.iter().zip(b).enumerate() {
+            if active[i / frame] {
+                sum += f64::from(*x).powi(2) + f64::from(*y).powi(2);
+                cnt += 2;
+            }
+        }
+        sum / cnt.max(1) as f64
     };
-    let s_rms = rms(&audio.left, &audio.right);
+    let s_pow = power(&audio.left, &audio.right);
     let nl: Vec<f32> = (0..len).map(|i| pick(&n.left, i)).collect();
     let nr: Vec<f32> = (0..len).map(|i| pick(&n.right, i)).collect();
-    let n_rms = rms(&nl, &nr).max(1e-12);
+    let n_pow = power(&nl, &nr).max(1e-24);
     let snr_db = snr.0 + (snr.1 - snr.0) * rng.uniform();
-    let g = (s_rms / n_rms / 10f64.powf(snr_db / 20.0)) as f32;
+    let g = (s_pow / n_pow / 10f64.powf(snr_db / 10.0)).sqrt() as f32;
     let left: Vec<f32> = audio.left.iter().zip(&nl).map(|(s, x)| s + g * x).collect();
     let right: Vec<f32> = audio.right.iter().zip(&nr).map(|(s, x)| s + g * x).collect();
     Ok(btff.init().compute(&left, &right)?)
+}
+
+/// The two-channel WAVs of a noise folder, sorted.
+pub fn noise_files(dir: &Path) -> anyhow::Result<Vec<PathBuf>> {
+    let mut noise: Vec<PathBuf> = std::fs::read_dir(dir)
+        .with_context(|| format!("cannot read the noise folder {}", dir.display()))?
+        .filter_map(|e| e.ok().map(|e| e.path()))
+        .filter(|p| p.extension().is_some_and(|e| e.eq_ignore_ascii_case("wav")))
+        .collect();
+    noise.sort();
+    if noise.is_empty() {
+        bail!("{} holds no WAV files to use as background noise", dir.display());
+    }
+    Ok(noise)
 }
 
 fn write_checkpoint(run: &Path, ck: &Checkpoint) -> anyhow::Result<()> {
@@ -276,15 +311,7 @@ pub fn run(a: Args) -> anyhow::Result<()> {
     let mut noisy = Vec::new();
     if let Some(nd) = &a.noise_dir {
         let snr = parse_range(&a.snr_range)?;
-        let mut noise: Vec<PathBuf> = std::fs::read_dir(nd)
-            .with_context(|| format!("cannot read the noise folder {}", nd.display()))?
-            .filter_map(|e| e.ok().map(|e| e.path()))
-            .filter(|p| p.extension().is_some_and(|e| e.eq_ignore_ascii_case("wav")))
-            .collect();
-        noise.sort();
-        if noise.is_empty() {
-            bail!("{} holds no WAV files to use as background noise", nd.display());
-        }
+        let noise = noise_files(nd)?;
         let mut rng = SplitMix(config.seed ^ 0x5EED);
         let ncache = run_dir.join("cache").join("noisy");
         std::fs::create_dir_all(&ncache)?;
@@ -300,7 +327,7 @@ pub fn run(a: Args) -> anyhow::Result<()> {
                 let _ = rng.uniform();
                 f
             } else {
-                let f = noisy_features(it, &btff, &noise, snr, &mut rng)?;
+                let f = noisy_features(it, &btff, &noise, snr, &mut rng, false)?;
                 write_atomic(&p, &biseld::npy::write_f32(&f.shape(), f.as_slice()))?;
                 f
             };
@@ -356,6 +383,7 @@ pub fn run(a: Args) -> anyhow::Result<()> {
             "model": config.model.name(), "epochs": tr.state.epoch, "best_epoch": tr.state.best_epoch,
             "best_val_seld_error": tr.state.best_seld, "train_sequences": data.len(),
             "lr": config.lr, "batch": config.batch, "seed": config.seed, "training_s": tr.state.elapsed_s,
+            "command": std::env::args().collect::<Vec<_>>().join(" "),
         });
         h
     };

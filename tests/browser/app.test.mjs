@@ -1,0 +1,136 @@
+// The app in real Chromium with the shipped model: a demo clip → events with the right
+// classes at the right directions; the backend switch; nothing requested from another
+// origin; the CSP holds; a model that fails to load is reported in the page.
+import { test, before, after } from "node:test";
+import assert from "node:assert/strict";
+import { readFile } from "node:fs/promises";
+import { join } from "node:path";
+import { serve, launch, ROOT, ARTIFACTS } from "./harness.mjs";
+
+let server, context, page;
+const csp = [];
+const foreign = [];
+
+before(async () => {
+  server = await serve();
+  context = await launch();
+  page = await context.newPage();
+  page.on("pageerror", (e) => console.error("page error:", e.message));
+  page.on("console", (m) => { if (/Content.Security.Policy|Refused to/i.test(m.text())) csp.push(m.text()); });
+  context.on("request", (r) => { if (!r.url().startsWith(server.url) && !r.url().startsWith("data:") && !r.url().startsWith("blob:")) foreign.push(r.url()); });
+  await page.goto(server.url);
+  await page.waitForSelector('[data-testid="analysis-status"][data-state="idle"]', { timeout: 60000 });
+});
+
+after(async () => {
+  await context?.close();
+  await server?.close();
+});
+
+const toVec = (az, el) => {
+  const t = (az * Math.PI) / 180, p = (el * Math.PI) / 180;
+  return [Math.cos(p) * Math.sin(t), Math.cos(p) * Math.cos(t), Math.sin(p)];
+};
+const angle = (a, b) => {
+  const u = toVec(...a), v = toVec(...b);
+  const d = Math.min(1, Math.max(-1, u[0] * v[0] + u[1] * v[1] + u[2] * v[2]));
+  return (Math.acos(d) * 180) / Math.PI;
+};
+
+/** Reference events of a label CSV: runs of frames of one class at one direction. */
+function referenceEvents(csv) {
+  const rows = csv.trim().split("\n").map((l) => l.split(",").map(Number));
+  rows.sort((a, b) => a[1] - b[1] || a[2] - b[2] || a[3] - b[3] || a[0] - b[0]);
+  const out = [];
+  for (const [f, c, az, el] of rows) {
+    const last = out[out.length - 1];
+    if (last && last.cls === c && last.az === az && last.el === el && last.end === f) last.end = f + 1;
+    else out.push({ cls: c, az, el, start: f, end: f + 1 });
+  }
+  return out;
+}
+
+async function detectedEvents() {
+  return page.$$eval('[data-testid="event"]', (rows) => rows.map((r) => ({
+    cls: Number(r.dataset.class), label: r.dataset.label, start: Number(r.dataset.start),
+    end: Number(r.dataset.end), az: Number(r.dataset.azimuth), el: Number(r.dataset.elevation),
+  })));
+}
+
+/** For each reference event: the smallest angle to an overlapping detection of its class. */
+function matchAll(refs, dets) {
+  return refs.map((r) => {
+    const cands = dets.filter((d) => d.cls === r.cls && d.start < r.end / 10 && r.start / 10 < d.end);
+    return cands.length ? Math.min(...cands.map((d) => angle([d.az, d.el], [r.az, r.el]))) : null;
+  });
+}
+
+test("each demo clip: its events appear with the right classes, within 20° of the reference", async () => {
+  const index = JSON.parse(await readFile(join(ROOT, "public/demo/index.json"), "utf8"));
+  let total = 0, found = 0;
+  for (const demo of index) {
+    await page.selectOption('[data-testid="demo"]', demo.file);
+    await page.waitForSelector('[data-testid="analysis-status"][data-state="done"]', { timeout: 120000 });
+    await page.waitForFunction((f) => document.querySelector('[data-testid="analysis-status"]').textContent.includes(f), demo.file);
+    const dets = await detectedEvents();
+    const refs = referenceEvents(await readFile(join(ROOT, "public/demo", demo.labels), "utf8"));
+    const m = matchAll(refs, dets);
+    console.log(`${demo.file}: ${dets.length} detected; reference → angle`, refs.map((r, i) => `${r.cls}@${r.az},${r.el}:${m[i] === null ? "missed" : m[i].toFixed(1)}`).join(" "));
+    for (const d of dets) {
+      assert.ok(d.cls >= 0 && d.cls < 12 && d.label.length > 0 && d.end > d.start, JSON.stringify(d));
+      assert.ok(d.az > -180.0001 && d.az <= 180 && d.el >= -90 && d.el <= 90, JSON.stringify(d));
+    }
+    total += refs.length;
+    found += m.filter((a) => a !== null && a <= 20).length;
+    await page.screenshot({ path: join(ARTIFACTS, `app_${demo.file.replace(/\.wav$/, "")}.png`), fullPage: true });
+  }
+  // The same bar as the native test of the shipped model (tests/tests/shipped_model.rs).
+  assert.ok(found * 4 >= total * 3, `only ${found} of ${total} demo events found within 20°`);
+  const ms = Number(await page.getAttribute('[data-testid="timing"]', "data-ms-per-second"));
+  assert.ok(ms > 0 && Number.isFinite(ms), `timing: ${ms}`);
+});
+
+test("the sphere and timeline are drawn, and the sphere turns from the keyboard", async () => {
+  const pixels = (id) => page.$eval(`canvas[data-testid="${id}"]`, (c) => {
+    const d = c.getContext("2d").getImageData(0, 0, c.width, c.height).data;
+    let h = 0;
+    for (let i = 0; i < d.length; i += 97) h = (h * 31 + d[i]) >>> 0;
+    return h;
+  });
+  const before = await pixels("doa-sphere");
+  await page.focus('canvas[data-testid="doa-sphere"]');
+  await page.keyboard.press("ArrowRight");
+  await page.keyboard.press("ArrowDown");
+  assert.notEqual(await pixels("doa-sphere"), before, "the view turned");
+  for (const id of ["timeline", "azimuth-track", "elevation-track"]) assert.ok(await pixels(id) !== 0, id);
+  await page.locator('canvas[data-testid="doa-sphere"]').screenshot({ path: join(ARTIFACTS, "app_sphere.png") });
+});
+
+test("the backend switch: cpu is forced and shown; webgpu says what runs", async () => {
+  await page.selectOption('[data-testid="backend-select"]', "cpu");
+  assert.equal((await page.textContent('[data-testid="backend"]')).trim(), "cpu");
+  await page.selectOption('[data-testid="backend-select"]', "webgpu");
+  assert.equal((await page.textContent('[data-testid="backend"]')).trim(), "cpu");
+  assert.match(await page.textContent(".note"), /WebGPU/);
+  await page.selectOption('[data-testid="backend-select"]', "auto");
+});
+
+test("no request leaves the page's origin and the CSP is not violated", async () => {
+  assert.deepEqual(foreign, []);
+  assert.deepEqual(csp, []);
+  const meta = await page.getAttribute('meta[http-equiv="Content-Security-Policy"]', "content");
+  assert.match(meta, /default-src 'self'/);
+  assert.match(meta, /'wasm-unsafe-eval'/);
+});
+
+test("a missing or broken model is reported in the page, never a blank page", async () => {
+  for (const [url, pattern] of [["./models/missing.biseld", /404/], ["./demo/index.json", /model file cannot be used/]]) {
+    const p = await context.newPage();
+    await p.goto(`${server.url}?model=${encodeURIComponent(url)}`);
+    await p.waitForSelector('[data-testid="analysis-status"][data-state="error"]', { timeout: 60000 });
+    const msg = await p.textContent('[data-testid="error"]');
+    assert.match(msg, /model/);
+    assert.match(msg, pattern);
+    await p.close();
+  }
+});

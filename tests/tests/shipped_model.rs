@@ -1,0 +1,91 @@
+//! The shipped model (`models/biseld.biseld`): it loads from bytes, matches the BTFF
+//! configuration and class list of this build, is rejected with a clear error when damaged,
+//! reproduces its committed golden outputs (the same file the wasm test compares against),
+//! and finds the reference events of the bundled demo clips at the right directions.
+#![cfg(feature = "model")]
+
+use biseld::accdoa;
+use biseld::btff::BtffConfig;
+use biseld::chunk::ChunkConfig;
+use biseld::model::{ModelFile, Predictor};
+use biseld_tests::{match_reference, reference_events};
+use burn::tensor::Device;
+
+const MODEL: &[u8] = include_bytes!("../../models/biseld.biseld");
+const GOLDEN_WAV: &[u8] = include_bytes!("../data/golden.wav");
+const GOLDEN_OUT: &str = concat!(env!("CARGO_MANIFEST_DIR"), "/data/golden_model_out.npy");
+/// native flex vs the committed outputs (and, in web/tests, wasm flex vs the same file).
+pub const TOL: f32 = 1e-4;
+
+fn features(wav: &[u8]) -> biseld::btff::Features {
+    let a = biseld::audio::decode_32k(wav, biseld::audio::ChannelPick::Stereo).expect("decodes");
+    BtffConfig::default().init().compute(&a.left, &a.right).expect("BTFF")
+}
+
+#[test]
+fn the_shipped_model_loads_and_matches_this_build() {
+    let f = ModelFile::from_bytes(MODEL).expect("the shipped model parses");
+    assert_eq!(f.header.class_names, biseld::CLASS_NAMES.map(String::from).to_vec());
+    f.check_btff(&BtffConfig::default()).expect("same BTFF as the app extracts");
+    assert!(f.header.training.get("epochs").is_some_and(|e| e.as_u64() > Some(0)), "the file records its training");
+    let p = Predictor::from_bytes(MODEL, Device::flex()).expect("builds");
+    assert!(burn::module::Module::num_params(&p.net) > 100_000);
+}
+
+#[test]
+fn a_damaged_model_file_is_a_clear_error() {
+    let cut = &MODEL[..MODEL.len() / 2];
+    let e = ModelFile::from_bytes(cut).and_then(|f| f.build(&Device::flex()).map(|_| ())).unwrap_err().to_string();
+    assert!(!e.is_empty() && !e.contains("panicked"), "{e}");
+    let mut wrong = MODEL.to_vec();
+    wrong[0] = b'X';
+    let e = ModelFile::from_bytes(&wrong).unwrap_err().to_string();
+    assert!(e.to_lowercase().contains("biseld") || e.contains("signature"), "{e}");
+}
+
+/// `BISELD_BLESS=1 cargo test … golden_outputs` rewrites the golden file after a new model
+/// is shipped (then look at the diff of models/README.md, not at these numbers).
+#[test]
+fn golden_outputs_of_the_shipped_model() {
+    let p = Predictor::from_bytes(MODEL, Device::flex()).expect("builds");
+    let out = p.outputs(&features(GOLDEN_WAV), &ChunkConfig::default()).expect("runs");
+    if std::env::var_os("BISELD_BLESS").is_some() {
+        std::fs::write(GOLDEN_OUT, biseld::npy::write_f32(&[out.len() / 36, 36], &out)).expect("write golden");
+    }
+    let (shape, want) =
+        biseld::npy::read_f32(&std::fs::read(GOLDEN_OUT).expect("golden outputs committed")).expect("golden NPY");
+    assert_eq!(shape, vec![out.len() / 36, 36]);
+    let worst = out.iter().zip(&want).map(|(a, b)| (a - b).abs()).fold(0.0f32, f32::max);
+    assert!(worst < TOL, "max |native − golden| = {worst}");
+}
+
+/// The demo clips of the app: every reference event is found (same class, overlapping in
+/// time) at the right direction (≤ 20°), in at least MIN_FOUND of the clips' events.
+#[test]
+fn the_shipped_model_finds_the_demo_events() {
+    let p = Predictor::from_bytes(MODEL, Device::flex()).expect("builds");
+    let dir = concat!(env!("CARGO_MANIFEST_DIR"), "/../public/demo");
+    let (mut total, mut found) = (0usize, 0usize);
+    for stem in ["demo_test_00000", "demo_test_h_00000", "demo_test_v_00000"] {
+        let wav = std::fs::read(format!("{dir}/{stem}.wav")).expect("demo clip");
+        let csv = std::fs::read_to_string(format!("{dir}/{stem}.csv")).expect("demo labels");
+        let rows = biseld::labels::parse(&csv).expect("labels parse");
+        let out = p.outputs(&features(&wav), &ChunkConfig::default()).expect("runs");
+        let events = accdoa::events(&accdoa::detections(&out, 0, accdoa::DEFAULT_THRESHOLD), 1);
+        let refs = reference_events(&rows);
+        let m = match_reference(&refs, &events);
+        for (r, a) in refs.iter().zip(&m) {
+            println!(
+                "{stem}: {} {:?} frames {}–{} → {a:?}",
+                biseld::CLASS_NAMES[r.class as usize],
+                r.direction,
+                r.start,
+                r.end
+            );
+        }
+        total += refs.len();
+        found += m.iter().filter(|a| a.is_some_and(|a| a <= 20.0)).count();
+    }
+    println!("found {found} of {total} reference events within 20°");
+    assert!(found * 4 >= total * 3, "only {found} of {total} demo events found within 20°");
+}

@@ -1,0 +1,162 @@
+//! The page's side of the analysis worker: spawns `worker_loader.js` (trunk's loader shim of
+//! the `worker` binary), sends it files, turns its messages into [`FromWorker`] values.
+//! A worker that dies (a wasm trap, a failed script load) is reported as an error, and a
+//! request that gets no answer within [`ANALYSIS_TIMEOUT_MS`] too — never a silent hang.
+
+use std::cell::{Cell, RefCell};
+use std::rc::Rc;
+
+use biseld::btff::Features;
+use wasm_bindgen::prelude::*;
+use wasm_bindgen::JsCast;
+use web_sys::{MessageEvent, Worker};
+
+use crate::engine::{Analysis, ModelInfo};
+use crate::protocol::{get, get_f64, get_str, object};
+
+/// The worker script (trunk's loader shim for the `worker` binary).
+pub const WORKER_URL: &str = "./worker_loader.js";
+/// Longest wait for the model to load or one file to be analysed before the page reports it.
+pub const ANALYSIS_TIMEOUT_MS: i32 = 180_000;
+
+/// A message from the worker, parsed.
+#[derive(Debug)]
+pub enum FromWorker {
+    Ready(ModelInfo),
+    Progress { stage: String, fraction: f64 },
+    Result { name: String, analysis: Analysis, features: Features },
+    Error { during: String, message: String },
+}
+
+/// Parses one worker message.
+pub fn parse(msg: &JsValue) -> Option<FromWorker> {
+    let bad = |m: String| Some(FromWorker::Error { during: "message".into(), message: m });
+    match get_str(msg, "kind").as_str() {
+        "started" => None,
+        "ready" => match serde_json::from_str(&get_str(msg, "info")) {
+            Ok(info) => Some(FromWorker::Ready(info)),
+            Err(e) => bad(format!("the worker sent unreadable model information: {e}")),
+        },
+        "progress" => Some(FromWorker::Progress { stage: get_str(msg, "stage"), fraction: get_f64(msg, "fraction") }),
+        "result" => {
+            let analysis: Analysis = match serde_json::from_str(&get_str(msg, "analysis")) {
+                Ok(a) => a,
+                Err(e) => return bad(format!("the worker sent an unreadable result: {e}")),
+            };
+            let data = js_sys::Float32Array::new(&get(msg, "features")).to_vec();
+            match Features::from_raw(data) {
+                Some(features) => Some(FromWorker::Result { name: get_str(msg, "name"), analysis, features }),
+                None => bad("the worker sent features of the wrong shape".into()),
+            }
+        }
+        "error" => Some(FromWorker::Error { during: get_str(msg, "during"), message: get_str(msg, "message") }),
+        other => bad(format!("unknown message from the worker: {other:?}")),
+    }
+}
+
+/// The running worker and its callbacks (kept alive as long as the client).
+pub struct Client {
+    worker: Worker,
+    /// Messages sent before the worker's wasm is running (it would drop them), with their
+    /// transfer lists; flushed when it says `started`.
+    queue: Rc<RefCell<Option<Vec<(JsValue, js_sys::Array)>>>>,
+    /// Increments with every request; a timeout fires only if no answer came since.
+    pending: Rc<Cell<u64>>,
+    on_msg: Rc<dyn Fn(FromWorker)>,
+    _on_message: Closure<dyn FnMut(MessageEvent)>,
+    _on_error: Closure<dyn FnMut(web_sys::Event)>,
+}
+
+impl std::fmt::Debug for Client {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("Client").finish_non_exhaustive()
+    }
+}
+
+impl Client {
+    /// Starts the worker; `on_msg` receives every message (on the UI thread).
+    pub fn spawn(on_msg: impl Fn(FromWorker) + 'static) -> Result<Self, String> {
+        let worker = Worker::new(WORKER_URL).map_err(|e| format!("{e:?}"))?;
+        let on_msg: Rc<dyn Fn(FromWorker)> = Rc::new(on_msg);
+        let pending = Rc::new(Cell::new(0u64));
+        let (cb, p) = (on_msg.clone(), pending.clone());
+        let queue: Rc<RefCell<Option<Vec<(JsValue, js_sys::Array)>>>> = Rc::new(RefCell::new(Some(Vec::new())));
+        let (q, w) = (queue.clone(), worker.clone());
+        let on_message = Closure::<dyn FnMut(MessageEvent)>::new(move |ev: MessageEvent| {
+            let data = ev.data();
+            if get_str(&data, "kind") == "started" {
+                for (msg, transfer) in q.borrow_mut().take().unwrap_or_default() {
+                    let _ = w.post_message_with_transfer(&msg, &transfer);
+                }
+                return;
+            }
+            if let Some(m) = parse(&data) {
+                if !matches!(m, FromWorker::Progress { .. }) {
+                    p.set(p.get() + 1);
+                }
+                cb(m);
+            }
+        });
+        worker.set_onmessage(Some(on_message.as_ref().unchecked_ref()));
+        let cb = on_msg.clone();
+        let on_error = Closure::<dyn FnMut(web_sys::Event)>::new(move |ev: web_sys::Event| {
+            let detail = ev
+                .dyn_ref::<web_sys::ErrorEvent>()
+                .map(|e| e.message())
+                .filter(|m| !m.is_empty())
+                .unwrap_or_else(|| "the worker script failed".into());
+            cb(FromWorker::Error {
+                during: "worker".into(),
+                message: format!("the analysis worker stopped: {detail}. Reload the page."),
+            });
+        });
+        worker.set_onerror(Some(on_error.as_ref().unchecked_ref()));
+        Ok(Self { worker, queue, pending, on_msg, _on_message: on_message, _on_error: on_error })
+    }
+
+    /// Reports an error if no answer arrives within the timeout.
+    fn watch(&self, what: &'static str) {
+        let ticket = self.pending.get();
+        let (p, cb) = (self.pending.clone(), self.on_msg.clone());
+        let f = Closure::once_into_js(move || {
+            if p.get() == ticket {
+                p.set(p.get() + 1);
+                cb(FromWorker::Error {
+                    during: what.into(),
+                    message: format!(
+                        "no answer from the analysis worker after {} s ({what}). Reload the page and try a shorter file.",
+                        ANALYSIS_TIMEOUT_MS / 1000
+                    ),
+                });
+            }
+        });
+        if let Some(w) = web_sys::window() {
+            let _ = w.set_timeout_with_callback_and_timeout_and_arguments_0(f.unchecked_ref(), ANALYSIS_TIMEOUT_MS);
+        }
+    }
+
+    /// Posts now, or queues until the worker runs.
+    fn send(&self, msg: JsValue, transfer: js_sys::Array) {
+        match self.queue.borrow_mut().as_mut() {
+            Some(q) => q.push((msg, transfer)),
+            None => {
+                let _ = self.worker.post_message_with_transfer(&msg, &transfer);
+            }
+        }
+    }
+
+    /// Asks the worker to fetch and load the model at `url`.
+    pub fn load(&self, url: &str) {
+        self.send(object(&[("kind", "load".into()), ("url", url.into())]), js_sys::Array::new());
+        self.watch("loading the model");
+    }
+
+    /// Sends a file's bytes for analysis (transferred, not copied).
+    pub fn analyze(&self, name: &str, bytes: Vec<u8>) {
+        let arr = js_sys::Uint8Array::from(bytes.as_slice());
+        let buf = arr.buffer();
+        let msg = object(&[("kind", "analyze".into()), ("name", name.into()), ("bytes", buf.clone().into())]);
+        self.send(msg, js_sys::Array::of1(&buf));
+        self.watch("analysing a file");
+    }
+}

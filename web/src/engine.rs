@@ -1,0 +1,152 @@
+//! The analysis engine that runs inside the Web Worker (and natively in tests): bytes of a
+//! file → decode + resample (core crate) → BTFF → BiSELDnet (burn flex) → ACCDOA → events.
+//! No browser API here, so the same code is tested natively and in wasm.
+
+use biseld::accdoa::{self, Event, DEFAULT_THRESHOLD};
+use biseld::audio::{self, ChannelPick};
+use biseld::btff::{BtffConfig, Features};
+use biseld::chunk::{ChunkConfig, ChunkError};
+use biseld::model::Predictor;
+use burn::tensor::Device;
+use serde::{Deserialize, Serialize};
+
+/// Output frames between the events' gaps that are bridged (SPEC §8 / issue 5: one).
+pub const MAX_GAP_FRAMES: u32 = 1;
+
+/// What the page shows about the loaded model.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct ModelInfo {
+    /// `trinity` or `crnn`, with its preset-like description.
+    pub name: String,
+    pub parameters: usize,
+    /// Training notes stored in the file (data, epochs, validation scores), as JSON.
+    pub training: serde_json::Value,
+}
+
+/// Timings of one analysis, milliseconds.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Serialize, Deserialize)]
+pub struct Timings {
+    pub decode_ms: f64,
+    pub btff_ms: f64,
+    pub model_ms: f64,
+}
+
+impl Timings {
+    pub fn total_ms(&self) -> f64 {
+        self.decode_ms + self.btff_ms + self.model_ms
+    }
+}
+
+/// The result of analysing one recording (everything but the features, which travel
+/// separately as a transferable `Float32Array`).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Analysis {
+    pub duration_s: f64,
+    /// Feature frames T (features are `[8, T, 64]`).
+    pub frames: usize,
+    /// ACCDOA outputs, `[ceil(T/5), 36]` row-major.
+    pub outputs: Vec<f32>,
+    pub events: Vec<Event>,
+    pub timings: Timings,
+}
+
+/// A loaded model plus the BTFF extractor it needs.
+#[derive(Debug)]
+pub struct Engine {
+    predictor: Predictor,
+    pub threshold: f32,
+}
+
+/// Runs `f` and returns its result and the milliseconds it took (`clock` is the caller's
+/// monotonic clock: `performance.now()` in the browser, `Instant` natively).
+fn timed<T>(clock: &dyn Fn() -> f64, f: impl FnOnce() -> T) -> (T, f64) {
+    let t0 = clock();
+    let v = f();
+    (v, clock() - t0)
+}
+
+impl Engine {
+    /// Loads a model file's bytes (`.biseld`). The error names what is wrong with the file.
+    pub fn from_bytes(bytes: &[u8]) -> Result<Self, String> {
+        let predictor = Predictor::from_bytes(bytes, Device::flex()).map_err(|e| {
+            format!("the model file cannot be used: {e}. Rebuild the app with a model from `biseld train`.")
+        })?;
+        Ok(Self { predictor, threshold: DEFAULT_THRESHOLD })
+    }
+
+    pub fn info(&self) -> ModelInfo {
+        let h = &self.predictor.file.header;
+        let name = match &h.model {
+            biseld::model::ModelConfig::Trinity(c) => {
+                format!("Trinity BiSELDnet (stem {}, {} modules)", c.stem, c.channels.len())
+            }
+            biseld::model::ModelConfig::Crnn(_) => "CRNN BiSELDnet v1".to_string(),
+        };
+        ModelInfo {
+            name,
+            parameters: burn::module::Module::num_params(&self.predictor.net),
+            training: h.training.clone(),
+        }
+    }
+
+    pub fn btff_config(&self) -> BtffConfig {
+        self.predictor.btff_config()
+    }
+
+    /// Decodes and resamples a file held in memory (two channels = left, right).
+    pub fn decode(bytes: &[u8]) -> Result<(Vec<f32>, Vec<f32>), String> {
+        let a = audio::decode_32k(bytes, ChannelPick::Stereo).map_err(|e| e.to_string())?;
+        Ok((a.left, a.right))
+    }
+
+    /// The whole pipeline on a file. `progress(stage, fraction)` is called as it goes
+    /// (stages `decode`, `features`, `model`); `clock` gives milliseconds.
+    pub fn analyze(
+        &self,
+        bytes: &[u8],
+        clock: &dyn Fn() -> f64,
+        progress: &mut dyn FnMut(&str, f64),
+    ) -> Result<(Features, Analysis), String> {
+        progress("decode", 0.0);
+        let (decoded, decode_ms) = timed(clock, || Self::decode(bytes));
+        let (left, right) = decoded?;
+        progress("features", 0.0);
+        let (feats, btff_ms) = timed(clock, || self.btff_config().init().compute(&left, &right));
+        let feats = feats.map_err(|e| e.to_string())?;
+        let duration_s = left.len() as f64 / f64::from(biseld::SAMPLE_RATE);
+        let (inferred, model_ms) = timed(clock, || self.infer(&feats, progress));
+        let (outputs, events) = inferred?;
+        let analysis = Analysis {
+            duration_s,
+            frames: feats.frames(),
+            outputs,
+            events,
+            timings: Timings { decode_ms, btff_ms, model_ms },
+        };
+        progress("done", 1.0);
+        Ok((feats, analysis))
+    }
+
+    /// Network outputs `[ceil(T/5), 36]` and events of a recording's raw BTFF, reporting
+    /// the fraction of windows done.
+    pub fn infer(
+        &self,
+        feats: &Features,
+        progress: &mut dyn FnMut(&str, f64),
+    ) -> Result<(Vec<f32>, Vec<Event>), String> {
+        let chunk = ChunkConfig::default();
+        let total = chunk.window_starts(feats.frames()).len().max(1);
+        let mut done = 0usize;
+        let mut x = feats.as_slice().to_vec();
+        self.predictor.file.header.standardization.apply(&mut x);
+        let outputs = biseld::chunk::run_chunked(&x, feats.frames(), &chunk, |b, n| {
+            progress("model", done as f64 / total as f64);
+            let y = self.predictor.forward_windows(b, n);
+            done += n;
+            y
+        })
+        .map_err(|e: ChunkError| e.to_string())?;
+        let dets = accdoa::detections(&outputs, 0, self.threshold);
+        Ok((outputs, accdoa::events(&dets, MAX_GAP_FRAMES)))
+    }
+}

@@ -1,0 +1,33 @@
+//! Native equals wasm for the model: the shipped model run by burn's flex backend compiled
+//! to wasm (simd128, single thread; under Node.js via wasm-bindgen-test-runner) gives the
+//! outputs the native build committed in tests/data/golden_model_out.npy
+//! (tests/tests/shipped_model.rs checks native against the same file).
+//! Run: `cargo test -p biseld-web --target wasm32-unknown-unknown --test model_wasm`.
+#![cfg(target_arch = "wasm32")]
+
+use biseld_web::engine::Engine;
+use wasm_bindgen_test::wasm_bindgen_test;
+
+const MODEL: &[u8] = include_bytes!("../../models/biseld.biseld");
+const WAV: &[u8] = include_bytes!("../../tests/data/golden.wav");
+const NPY: &[u8] = include_bytes!("../../tests/data/golden_model_out.npy");
+/// Same tolerance as the native test.
+const TOL: f32 = 1e-4;
+
+#[wasm_bindgen_test]
+fn wasm_model_outputs_equal_the_native_ones() {
+    let engine = Engine::from_bytes(MODEL).expect("the shipped model loads in wasm");
+    let (left, right) = Engine::decode(WAV).expect("golden clip decodes");
+    let feats = engine.btff_config().init().compute(&left, &right).expect("BTFF");
+    let (out, _events) = engine.infer(&feats, &mut |_, _| {}).expect("inference");
+    let (shape, want) = biseld::npy::read_f32(NPY).expect("golden NPY");
+    assert_eq!(shape, vec![out.len() / 36, 36]);
+    let worst = out.iter().zip(&want).map(|(a, b)| (a - b).abs()).fold(0.0f32, f32::max);
+    assert!(worst < TOL, "max |wasm − native| = {worst}");
+}
+
+#[wasm_bindgen_test]
+fn a_damaged_model_is_a_clear_error_in_wasm() {
+    let e = Engine::from_bytes(&MODEL[..1000]).unwrap_err();
+    assert!(e.contains("model file"), "{e}");
+}
