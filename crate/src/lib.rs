@@ -18,6 +18,7 @@ pub mod error;
 pub mod geometry;
 pub mod hrtf;
 pub mod labels;
+pub mod live;
 pub mod metrics;
 #[cfg(feature = "model")]
 pub mod model;

@@ -23,9 +23,26 @@ pub const ANALYSIS_TIMEOUT_MS: i32 = 180_000;
 #[derive(Debug)]
 pub enum FromWorker {
     Ready(ModelInfo),
-    Progress { stage: String, fraction: f64 },
-    Result { name: String, analysis: Analysis, features: Features },
-    Error { during: String, message: String },
+    Progress {
+        stage: String,
+        fraction: f64,
+    },
+    Result {
+        name: String,
+        analysis: Analysis,
+        features: Features,
+    },
+    Error {
+        during: String,
+        message: String,
+    },
+    /// Live results: new output frames and feature frames (frame-major `[n][8][64]`), and
+    /// when (page clock, ms) the block that produced them arrived from the microphone.
+    Live {
+        step: crate::engine::LiveStep,
+        frames: Vec<f32>,
+        arrived: f64,
+    },
 }
 
 /// Parses one worker message.
@@ -49,6 +66,14 @@ pub fn parse(msg: &JsValue) -> Option<FromWorker> {
                 None => bad("the worker sent features of the wrong shape".into()),
             }
         }
+        "live" => match serde_json::from_str(&get_str(msg, "step")) {
+            Ok(step) => Some(FromWorker::Live {
+                step,
+                frames: js_sys::Float32Array::new(&get(msg, "frames")).to_vec(),
+                arrived: get_f64(msg, "arrived"),
+            }),
+            Err(e) => bad(format!("the worker sent an unreadable live result: {e}")),
+        },
         "error" => Some(FromWorker::Error { during: get_str(msg, "during"), message: get_str(msg, "message") }),
         other => bad(format!("unknown message from the worker: {other:?}")),
     }
@@ -91,7 +116,7 @@ impl Client {
                 return;
             }
             if let Some(m) = parse(&data) {
-                if !matches!(m, FromWorker::Progress { .. }) {
+                if !matches!(m, FromWorker::Progress { .. } | FromWorker::Live { .. }) {
                     p.set(p.get() + 1);
                 }
                 cb(m);
@@ -149,6 +174,27 @@ impl Client {
     pub fn load(&self, url: &str) {
         self.send(object(&[("kind", "load".into()), ("url", url.into())]), js_sys::Array::new());
         self.watch("loading the model");
+    }
+
+    /// Starts live analysis of a `rate`-Hz stream.
+    pub fn live_start(&self, rate: f64) {
+        self.send(object(&[("kind", "live-start".into()), ("rate", rate.into())]), js_sys::Array::new());
+    }
+
+    /// One block of microphone samples (transferred), with its arrival time.
+    pub fn live_chunk(&self, left: js_sys::Float32Array, right: js_sys::Float32Array, arrived: f64) {
+        let transfer = js_sys::Array::of2(&left.buffer(), &right.buffer());
+        let msg = object(&[
+            ("kind", "live-chunk".into()),
+            ("left", left.into()),
+            ("right", right.into()),
+            ("t", arrived.into()),
+        ]);
+        self.send(msg, transfer);
+    }
+
+    pub fn live_stop(&self) {
+        self.send(object(&[("kind", "live-stop".into())]), js_sys::Array::new());
     }
 
     /// Sends a file's bytes for analysis (transferred, not copied).

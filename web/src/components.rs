@@ -15,6 +15,7 @@ use yew::prelude::*;
 
 use crate::client::{Client, FromWorker};
 use crate::engine::{Analysis, ModelInfo};
+use crate::live_view::{LiveBuf, MicState};
 use crate::views::{self, Camera};
 
 /// Where the app finds its model and demo clips (copied into the site by trunk).
@@ -101,6 +102,9 @@ pub fn App() -> Html {
     let backend_choice = use_state(|| "auto".to_string());
     let backend_note = use_state(String::new);
     let client = use_mut_ref(|| None::<Client>);
+    let mic = use_state(|| MicState::Off);
+    let live = use_mut_ref(LiveBuf::default);
+    let latency = use_state(|| None::<f64>);
     // The name of the file in analysis (the worker's progress messages do not repeat it).
     let current = use_mut_ref(String::new);
 
@@ -108,6 +112,7 @@ pub fn App() -> Html {
     {
         let (status, shown, model, client) = (status.clone(), shown.clone(), model.clone(), client.clone());
         let current = current.clone();
+        let (live, latency, mic) = (live.clone(), latency.clone(), mic.clone());
         use_effect_with((), move |_| {
             let status_err = status.clone();
             let on_msg = move |m: FromWorker| match m {
@@ -123,7 +128,20 @@ pub fn App() -> Html {
                     shown.set(Some(Shown { analysis: Rc::new(analysis), features: Rc::new(features) }));
                     status.set(Status::Done { name });
                 }
+                FromWorker::Live { step, frames, arrived } => {
+                    let mut buf = live.borrow_mut();
+                    let got_outputs = !step.updates.is_empty();
+                    buf.add(&step, &frames);
+                    if got_outputs {
+                        latency.set(Some(crate::now_ms() - arrived));
+                        let (analysis, features) = buf.snapshot();
+                        shown.set(Some(Shown { analysis: Rc::new(analysis), features: Rc::new(features) }));
+                    }
+                }
                 FromWorker::Error { during, message } => {
+                    if during == "live" {
+                        mic.set(MicState::Error);
+                    }
                     let msg =
                         if during == "load" { format!("The model could not be loaded: {message}") } else { message };
                     status.set(Status::Error(msg));
@@ -230,7 +248,63 @@ pub fn App() -> Html {
         })
     };
 
-    let busy = matches!(*status, Status::Running { .. } | Status::LoadingModel);
+    let on_mic = {
+        let (mic, client, live, status, reference, latency) =
+            (mic.clone(), client.clone(), live.clone(), status.clone(), reference.clone(), latency.clone());
+        let stop = use_mut_ref(|| None::<crate::live_view::MicHandle>);
+        Callback::from(move |_: MouseEvent| {
+            if let Some(h) = stop.borrow_mut().take() {
+                h.stop();
+                if let Some(c) = client.borrow().as_ref() {
+                    c.live_stop();
+                }
+                mic.set(MicState::Off);
+                status.set(Status::Idle);
+                return;
+            }
+            if *mic == MicState::Starting {
+                return;
+            }
+            mic.set(MicState::Starting);
+            reference.set(None);
+            latency.set(None);
+            *live.borrow_mut() = LiveBuf::default();
+            let (mic, client, status, stop) = (mic.clone(), client.clone(), status.clone(), stop.clone());
+            wasm_bindgen_futures::spawn_local(async move {
+                let c2 = client.clone();
+                let on_chunk = move |l: js_sys::Float32Array, r: js_sys::Float32Array, t: f64| {
+                    if let Some(c) = c2.borrow().as_ref() {
+                        c.live_chunk(l, r, t);
+                    }
+                };
+                let (mic2, status2) = (mic.clone(), status.clone());
+                let on_error = move |m: String| {
+                    mic2.set(MicState::Error);
+                    status2.set(Status::Error(format!("Microphone: {m}")));
+                };
+                match crate::live_view::start(on_chunk, on_error).await {
+                    Ok(h) => {
+                        if let Some(c) = client.borrow().as_ref() {
+                            c.live_start(h.rate);
+                        }
+                        status.set(Status::Running {
+                            name: format!("live input ({})", h.label),
+                            stage: "listening".into(),
+                            fraction: 0.0,
+                        });
+                        *stop.borrow_mut() = Some(h);
+                        mic.set(MicState::On);
+                    }
+                    Err(e) => {
+                        mic.set(MicState::Error);
+                        status.set(Status::Error(format!("Microphone: {e}")));
+                    }
+                }
+            });
+        })
+    };
+
+    let busy = matches!(*status, Status::Running { .. } | Status::LoadingModel) || *mic == MicState::On;
     let msg = match &*status {
         Status::LoadingModel => "Loading the model …".to_string(),
         Status::Idle => "Choose a binaural (two-channel) recording — WAV, FLAC or OGG — or a demo clip.".to_string(),
@@ -273,6 +347,11 @@ pub fn App() -> Html {
                     <option value="" selected=true>{"— choose —"}</option>
                     { for demos.iter().map(|d| html! { <option value={d.file.clone()}>{d.title.clone()}</option> }) }
                 </select>
+                <button data-testid="mic" data-state={mic.state()} onclick={on_mic}
+                    disabled={matches!(*status, Status::LoadingModel) || (*mic != MicState::On && busy)}
+                    aria-pressed={(*mic == MicState::On).to_string()}>
+                    {match *mic { MicState::On => "Stop microphone", MicState::Starting => "Starting microphone …", _ => "Live microphone" }}
+                </button>
                 <label for="backend-select">{"Backend: "}</label>
                 <select id="backend-select" data-testid="backend-select" onchange={on_backend}>
                     <option value="auto" selected={*backend_choice == "auto"}>{"auto"}</option>
@@ -289,6 +368,14 @@ pub fn App() -> Html {
             <p data-testid="timing" data-ms-per-second={timing.clone()}>
                 if !timing.is_empty() { {format!("{timing} ms of processing per second of audio")} }
             </p>
+            if *mic == MicState::On {
+                <p class="live" data-testid="live-latency" data-ms={latency.map_or(String::new(), |l| format!("{l:.1}"))}>
+                    {match *latency {
+                        Some(l) => format!("live: newest 100 ms every 100 ms from a 2-s window; {l:.0} ms from a block's arrival to its result, plus 60 ms of BTFF look-ahead"),
+                        None => "live: waiting for the first 100 ms of results …".to_string(),
+                    }}
+                </p>
+            }
             if let Status::Error(e) = &*status {
                 <p class="error" role="alert" data-testid="error">{e.clone()}</p>
             }

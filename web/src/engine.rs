@@ -150,3 +150,110 @@ impl Engine {
         Ok((outputs, accdoa::events(&dets, MAX_GAP_FRAMES)))
     }
 }
+
+/// A live session: resampler (device rate → 32 kHz), streaming BTFF, sliding window.
+#[derive(Debug)]
+pub struct LiveSession {
+    resampler: Option<biseld::audio::Resampler>,
+    stream: biseld::btff::BtffStream,
+    window: biseld::live::LiveWindow,
+}
+
+/// What one block of live audio produced.
+#[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
+pub struct LiveStep {
+    /// New output frames (each `first` + its 36 values).
+    pub updates: Vec<biseld::live::LiveUpdate>,
+    /// New feature frames, frame-major `[n][8][64]` (for the maps).
+    #[serde(skip)]
+    pub frames: Vec<f32>,
+    pub n_frames: usize,
+    /// Feature frames seen so far.
+    pub frames_seen: u64,
+    /// Milliseconds spent in the network for this block.
+    pub model_ms: f64,
+}
+
+impl Engine {
+    /// Starts live analysis of a `rate`-Hz two-channel stream.
+    pub fn live_start(&self, rate: u32, config: biseld::live::LiveConfig) -> Result<LiveSession, String> {
+        let resampler = if rate == biseld::SAMPLE_RATE {
+            None
+        } else {
+            Some(biseld::audio::Resampler::new(rate, biseld::SAMPLE_RATE).map_err(|e| e.to_string())?)
+        };
+        Ok(LiveSession {
+            resampler,
+            stream: biseld::btff::BtffStream::new(self.btff_config()),
+            window: biseld::live::LiveWindow::new(config)?,
+        })
+    }
+
+    /// Feeds one block of both ears' samples at the session's rate.
+    pub fn live_push(
+        &self,
+        s: &mut LiveSession,
+        left: &[f32],
+        right: &[f32],
+        clock: &dyn Fn() -> f64,
+    ) -> Result<LiveStep, String> {
+        let (l, r) = match &mut s.resampler {
+            Some(rs) => rs.push(left, right).map_err(|e| e.to_string())?,
+            None => (left.to_vec(), right.to_vec()),
+        };
+        let frames = s.stream.push(&l, &r).map_err(|e| e.to_string())?;
+        let mut step = LiveStep { n_frames: frames.len(), ..Default::default() };
+        for f in &frames {
+            for c in f.0.iter() {
+                step.frames.extend_from_slice(c);
+            }
+            let t0 = clock();
+            if let Some(u) = s.window.push(f, |w, len| self.predictor.forward_raw_window(w, len))? {
+                step.updates.push(u);
+            }
+            step.model_ms += clock() - t0;
+        }
+        step.frames_seen = s.window.frames_seen();
+        Ok(step)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    const MODEL: &[u8] = include_bytes!("../../models/biseld.biseld");
+
+    /// Live analysis of a 48-kHz stream in 20-ms blocks gives output frames at their own
+    /// times, one hop after another, and feature frames at 50 per second.
+    #[test]
+    fn live_session_reports_every_hop_in_order() {
+        let e = Engine::from_bytes(MODEL).expect("model");
+        let mut s = e.live_start(48_000, biseld::live::LiveConfig::default()).expect("start");
+        let clock = || 0.0;
+        let mut next = 0u32;
+        let mut features = 0usize;
+        for k in 0..100 {
+            let block: Vec<f32> = (0..960).map(|i| ((k * 960 + i) as f32 * 0.05).sin() * 0.1).collect();
+            let step = e.live_push(&mut s, &block, &block, &clock).expect("push");
+            features += step.n_frames;
+            assert_eq!(step.frames.len(), step.n_frames * 8 * 64);
+            for u in step.updates {
+                assert_eq!(u.first, next, "updates arrive in order, without gaps");
+                assert_eq!(u.outputs.len(), 36);
+                assert!(u.outputs.iter().all(|v| v.is_finite() && v.abs() <= 1.0));
+                next += 1;
+            }
+        }
+        // 2 s of audio: ≈ 100 feature frames (the streaming BTFF lags by two frames and the
+        // resampler by its delay), one output frame per 5.
+        assert!((95..=100).contains(&features), "{features} feature frames");
+        assert_eq!(u64::from(next), (features / 5) as u64);
+    }
+
+    #[test]
+    fn a_bad_model_file_is_a_clear_error() {
+        let e = Engine::from_bytes(b"BISELDM\0 not really").unwrap_err();
+        assert!(e.contains("model file cannot be used"), "{e}");
+    }
+}

@@ -8,6 +8,7 @@
 pub mod client;
 pub mod components;
 pub mod engine;
+pub mod live_view;
 pub mod protocol;
 pub mod views;
 

@@ -49,6 +49,11 @@ pub struct Args {
     /// Folder of two-channel background WAVs for --snr (e.g. CORPUS/background/test).
     #[arg(long)]
     pub noise_dir: Option<PathBuf>,
+    /// Score live inference instead of offline: a sliding window of WINDOW feature frames,
+    /// run every HOP frames, keeping only the newest HOP/5 output frames (what the
+    /// microphone view reports; no future context). E.g. `--live 100,5`.
+    #[arg(long, value_name = "WINDOW,HOP")]
+    pub live: Option<String>,
     /// Seed of the noise segments chosen with --snr.
     #[arg(long, default_value_t = 7)]
     pub seed: u64,
@@ -65,6 +70,20 @@ pub fn run(a: Args) -> anyhow::Result<()> {
     let mut acc = SeldAccumulator::new(MetricsConfig { averaging, ..Default::default() });
     let btff = pred.btff_config();
     let t0 = Instant::now();
+    let live = match &a.live {
+        Some(s) => {
+            let v: Vec<usize> = s
+                .split(',')
+                .map(|x| x.trim().parse())
+                .collect::<Result<_, _>>()
+                .with_context(|| format!("--live {s}: give WINDOW,HOP in feature frames, e.g. 100,5"))?;
+            let [window, hop] = v[..] else { anyhow::bail!("--live {s}: give exactly WINDOW,HOP") };
+            let c = biseld::live::LiveConfig { window, hop };
+            c.validate().map_err(anyhow::Error::msg)?;
+            Some(c)
+        }
+        None => None,
+    };
     let noise = match &a.noise_dir {
         Some(d) => noise_files(d)?,
         None => Vec::new(),
@@ -77,9 +96,17 @@ pub fn run(a: Args) -> anyhow::Result<()> {
             }
             None => features_cached(it, &btff, None)?,
         };
-        let rows = pred
-            .predict(&f, &chunk, a.threshold)
-            .with_context(|| format!("inference on {} failed", it.wav.display()))?;
+        let rows = match live {
+            Some(c) => {
+                let out = biseld::live::simulate(&f, c, |w, len| pred.forward_raw_window(w, len))
+                    .map_err(anyhow::Error::msg)
+                    .with_context(|| format!("live inference on {} failed", it.wav.display()))?;
+                biseld::accdoa::decode(&out, 0, a.threshold)
+            }
+            None => pred
+                .predict(&f, &chunk, a.threshold)
+                .with_context(|| format!("inference on {} failed", it.wav.display()))?,
+        };
         acc.add(&it.labels, &rows, Some(f.frames().div_ceil(5) as u32));
     }
     let s = acc.scores();
@@ -92,6 +119,9 @@ pub fn run(a: Args) -> anyhow::Result<()> {
         items.len(),
         t0.elapsed().as_secs_f64()
     );
+    if let Some(c) = live {
+        println!("live: window {} frames, hop {} frames, newest outputs only", c.window, c.hop);
+    }
     if let Some(snr) = a.snr {
         let dir = a.noise_dir.as_ref().map_or(String::new(), |d| d.display().to_string());
         println!("noise: backgrounds of {dir} at {snr} dB SNR over the active frames");
@@ -132,7 +162,7 @@ pub fn run(a: Args) -> anyhow::Result<()> {
             "segment_sed": s.sed, "framewise_doa": s.doa, "counts": s.counts,
             "split": a.split, "files": items.len(), "averaging": averaging,
             "model": a.model.display().to_string(), "threshold": a.threshold, "hop": a.hop,
-            "snr_db": a.snr, "noise_dir": a.noise_dir.as_ref().map(|d| d.display().to_string()), "seed": a.seed,
+            "snr_db": a.snr, "live": live, "noise_dir": a.noise_dir.as_ref().map(|d| d.display().to_string()), "seed": a.seed,
         });
         write_atomic(&path, &serde_json::to_vec_pretty(&v)?)?;
         eprintln!("wrote {}", path.display());

@@ -39,6 +39,14 @@ impl Predictor {
         run_net(&self.net, &self.device, batch, n)
     }
 
+    /// One raw (unstandardized) window `[8, L, 64]` → `[L/5, 36]`: the model closure of
+    /// [`crate::live`].
+    pub fn forward_raw_window(&self, window: &[f32], _len: usize) -> Result<Vec<f32>, String> {
+        let mut x = window.to_vec();
+        self.file.header.standardization.apply(&mut x);
+        self.forward_windows(&x, 1)
+    }
+
     /// ACCDOA outputs `[ceil(T/5), 36]` of a whole recording's raw BTFF.
     pub fn outputs(&self, features: &Features, chunk: &ChunkConfig) -> Result<Vec<f32>, ChunkError> {
         let mut x = features.as_slice().to_vec();

@@ -6,8 +6,9 @@ mod wasm {
     use std::cell::RefCell;
     use std::rc::Rc;
 
-    use biseld_web::engine::Engine;
-    use biseld_web::protocol::{get, get_str, object};
+    use biseld::live::LiveConfig;
+    use biseld_web::engine::{Engine, LiveSession};
+    use biseld_web::protocol::{get, get_f64, get_str, object};
     use wasm_bindgen::prelude::*;
     use wasm_bindgen::JsCast;
     use wasm_bindgen_futures::JsFuture;
@@ -50,10 +51,56 @@ mod wasm {
         // A panic (a bug) must reach the page as a message, not leave it waiting.
         std::panic::set_hook(Box::new(|info| post_error("panic", &format!("the analysis crashed: {info}"))));
         let engine: Rc<RefCell<Option<Engine>>> = Rc::new(RefCell::new(None));
+        let live: Rc<RefCell<Option<LiveSession>>> = Rc::new(RefCell::new(None));
         let on_message = Closure::<dyn FnMut(MessageEvent)>::new(move |ev: MessageEvent| {
             let msg = ev.data();
             let engine = engine.clone();
+            let live = live.clone();
             match get_str(&msg, "kind").as_str() {
+                "live-start" => {
+                    let rate = get_f64(&msg, "rate");
+                    let guard = engine.borrow();
+                    let Some(e) = guard.as_ref() else {
+                        return post_error("live", "the model is not loaded yet");
+                    };
+                    if !(rate.is_finite() && rate >= 8000.0 && rate <= 384_000.0) {
+                        return post_error("live", &format!("the microphone's sample rate {rate} Hz is not usable"));
+                    }
+                    match e.live_start(rate as u32, LiveConfig::default()) {
+                        Ok(s) => *live.borrow_mut() = Some(s),
+                        Err(err) => post_error("live", &err),
+                    }
+                }
+                "live-stop" => *live.borrow_mut() = None,
+                "live-chunk" => {
+                    let guard = engine.borrow();
+                    let Some(e) = guard.as_ref() else { return };
+                    let mut ls = live.borrow_mut();
+                    let Some(s) = ls.as_mut() else { return };
+                    let left = js_sys::Float32Array::new(&get(&msg, "left")).to_vec();
+                    let right = js_sys::Float32Array::new(&get(&msg, "right")).to_vec();
+                    let arrived = get_f64(&msg, "t");
+                    match e.live_push(s, &left, &right, &now) {
+                        Ok(step) => {
+                            if step.n_frames == 0 && step.updates.is_empty() {
+                                return;
+                            }
+                            let frames = js_sys::Float32Array::from(step.frames.as_slice());
+                            let json = serde_json::to_string(&step).unwrap_or_default();
+                            let msg = object(&[
+                                ("kind", "live".into()),
+                                ("step", json.into()),
+                                ("frames", frames.clone().into()),
+                                ("arrived", arrived.into()),
+                            ]);
+                            let _ = scope().post_message_with_transfer(&msg, &js_sys::Array::of1(&frames.buffer()));
+                        }
+                        Err(err) => {
+                            *ls = None;
+                            post_error("live", &err);
+                        }
+                    }
+                }
                 "load" => {
                     let url = get_str(&msg, "url");
                     wasm_bindgen_futures::spawn_local(async move {
