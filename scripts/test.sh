@@ -17,14 +17,15 @@ phase "native tests (cargo test --workspace)"
 cargo test --workspace --all-features --no-fail-fast 2>&1 | tee /tmp/biseld-native-tests.log
 grep -q "test result:" /tmp/biseld-native-tests.log
 
-phase "core library builds for wasm32 (no I/O, no CLI)"
+phase "core library builds for wasm32 (no I/O, no CLI; with and without the model)"
 cargo check -p biseld --no-default-features --target wasm32-unknown-unknown
+cargo check -p biseld --no-default-features --features model --target wasm32-unknown-unknown
 
 phase "wasm tests under Node.js (native equals wasm)"
 cargo test -p biseld-web --target wasm32-unknown-unknown
 
-phase "browser app build (trunk)"
-trunk build --release
+phase "browser app build (trunk; dev profile, whose dependencies are optimized and shared with the wasm tests)"
+trunk build
 
 phase "browser end-to-end tests (headless Chromium)"
 (cd tests/browser && node --test --test-reporter=spec)

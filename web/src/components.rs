@@ -117,6 +117,7 @@ pub fn App() -> Html {
             let status_err = status.clone();
             let on_msg = move |m: FromWorker| match m {
                 FromWorker::Ready(info) => {
+                    live.borrow_mut().set_threshold(info.threshold);
                     model.set(Some(info));
                     status.set(Status::Idle);
                 }
@@ -268,7 +269,9 @@ pub fn App() -> Html {
             mic.set(MicState::Starting);
             reference.set(None);
             latency.set(None);
+            let t = live.borrow().threshold();
             *live.borrow_mut() = LiveBuf::default();
+            live.borrow_mut().set_threshold(t);
             let (mic, client, status, stop) = (mic.clone(), client.clone(), status.clone(), stop.clone());
             wasm_bindgen_futures::spawn_local(async move {
                 let c2 = client.clone();

@@ -2,7 +2,7 @@
 //! file → decode + resample (core crate) → BTFF → BiSELDnet (burn flex) → ACCDOA → events.
 //! No browser API here, so the same code is tested natively and in wasm.
 
-use biseld::accdoa::{self, Event, DEFAULT_THRESHOLD};
+use biseld::accdoa::{self, Event};
 use biseld::audio::{self, ChannelPick};
 use biseld::btff::{BtffConfig, Features};
 use biseld::chunk::{ChunkConfig, ChunkError};
@@ -19,6 +19,8 @@ pub struct ModelInfo {
     /// `trinity` or `crnn`, with its preset-like description.
     pub name: String,
     pub parameters: usize,
+    /// The activity threshold the page applies (stored with the model).
+    pub threshold: f32,
     /// Training notes stored in the file (data, epochs, validation scores), as JSON.
     pub training: serde_json::Value,
 }
@@ -71,7 +73,8 @@ impl Engine {
         let predictor = Predictor::from_bytes(bytes, Device::flex()).map_err(|e| {
             format!("the model file cannot be used: {e}. Rebuild the app with a model from `biseld train`.")
         })?;
-        Ok(Self { predictor, threshold: DEFAULT_THRESHOLD })
+        let threshold = predictor.threshold();
+        Ok(Self { predictor, threshold })
     }
 
     pub fn info(&self) -> ModelInfo {
@@ -85,6 +88,7 @@ impl Engine {
         ModelInfo {
             name,
             parameters: burn::module::Module::num_params(&self.predictor.net),
+            threshold: self.threshold,
             training: h.training.clone(),
         }
     }

@@ -46,9 +46,19 @@ pub struct LiveBuf {
     features: VecDeque<Vec<f32>>,
     frames_seen: u64,
     model_ms: f64,
+    threshold: Option<f32>,
 }
 
 impl LiveBuf {
+    /// The activity threshold of the loaded model (set by the page when the model is ready).
+    pub fn set_threshold(&mut self, t: f32) {
+        self.threshold = Some(t);
+    }
+
+    pub fn threshold(&self) -> f32 {
+        self.threshold.unwrap_or(accdoa::DEFAULT_THRESHOLD)
+    }
+
     /// Adds one worker step (its updates arrive in order).
     pub fn add(&mut self, step: &LiveStep, frames: &[f32]) {
         for u in &step.updates {
@@ -83,7 +93,7 @@ impl LiveBuf {
     /// start of the live session) and the newest feature frames.
     pub fn snapshot(&self) -> (Analysis, Features) {
         let flat: Vec<f32> = self.outputs.iter().flatten().copied().collect();
-        let dets = accdoa::detections(&flat, self.first_output, accdoa::DEFAULT_THRESHOLD);
+        let dets = accdoa::detections(&flat, self.first_output, self.threshold());
         let events = accdoa::events(&dets, MAX_GAP_FRAMES);
         let t = self.features.len();
         let mut data = vec![0.0f32; N_CHANNELS * t * N_BANDS];

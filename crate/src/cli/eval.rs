@@ -29,9 +29,9 @@ pub struct Args {
     /// DOA_error, SELD_error, front_back_confusion).
     #[arg(long)]
     pub json: Option<PathBuf>,
-    /// Activity threshold on the ACCDOA vector norm.
-    #[arg(long, default_value_t = 0.5)]
-    pub threshold: f32,
+    /// Activity threshold on the ACCDOA vector norm (default: the model's own, else 0.5).
+    #[arg(long)]
+    pub threshold: Option<f32>,
     /// Window hop in feature frames (250 = no overlap; smaller overlaps and averages).
     #[arg(long, default_value_t = 250)]
     pub hop: usize,
@@ -64,6 +64,7 @@ pub fn run(a: Args) -> anyhow::Result<()> {
     let pred =
         Predictor::from_bytes(&bytes, Device::flex()).with_context(|| format!("cannot use {}", a.model.display()))?;
     let items = list_split(&a.data, &a.split, a.max_files)?;
+    let threshold = a.threshold.unwrap_or_else(|| pred.threshold());
     let chunk = ChunkConfig::default().with_hop(a.hop);
     chunk.validate()?;
     let averaging = if a.macro_average { Averaging::Macro } else { Averaging::Micro };
@@ -101,10 +102,10 @@ pub fn run(a: Args) -> anyhow::Result<()> {
                 let out = biseld::live::simulate(&f, c, |w, len| pred.forward_raw_window(w, len))
                     .map_err(anyhow::Error::msg)
                     .with_context(|| format!("live inference on {} failed", it.wav.display()))?;
-                biseld::accdoa::decode(&out, 0, a.threshold)
+                biseld::accdoa::decode(&out, 0, threshold)
             }
             None => pred
-                .predict(&f, &chunk, a.threshold)
+                .predict(&f, &chunk, threshold)
                 .with_context(|| format!("inference on {} failed", it.wav.display()))?,
         };
         acc.add(&it.labels, &rows, Some(f.frames().div_ceil(5) as u32));
@@ -161,7 +162,7 @@ pub fn run(a: Args) -> anyhow::Result<()> {
             "front_back_pairs": s.front_back_pairs,
             "segment_sed": s.sed, "framewise_doa": s.doa, "counts": s.counts,
             "split": a.split, "files": items.len(), "averaging": averaging,
-            "model": a.model.display().to_string(), "threshold": a.threshold, "hop": a.hop,
+            "model": a.model.display().to_string(), "threshold": threshold, "hop": a.hop,
             "snr_db": a.snr, "live": live, "noise_dir": a.noise_dir.as_ref().map(|d| d.display().to_string()), "seed": a.seed,
         });
         write_atomic(&path, &serde_json::to_vec_pretty(&v)?)?;

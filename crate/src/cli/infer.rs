@@ -20,9 +20,9 @@ pub struct Args {
     /// Output CSV: `frame,class,azimuth,elevation` per active class and 100-ms frame.
     #[arg(long)]
     pub out: PathBuf,
-    /// Activity threshold on the ACCDOA vector norm.
-    #[arg(long, default_value_t = 0.5)]
-    pub threshold: f32,
+    /// Activity threshold on the ACCDOA vector norm (default: the model's own, else 0.5).
+    #[arg(long)]
+    pub threshold: Option<f32>,
     /// Window hop in feature frames (250 = no overlap; smaller overlaps and averages).
     #[arg(long, default_value_t = 250)]
     pub hop: usize,
@@ -36,11 +36,12 @@ pub fn run(a: Args) -> anyhow::Result<()> {
     let pred =
         Predictor::from_bytes(&bytes, Device::flex()).with_context(|| format!("cannot use {}", a.model.display()))?;
     let audio = read_audio_32k(&a.input, a.channels)?;
+    let threshold = a.threshold.unwrap_or_else(|| pred.threshold());
     let chunk = ChunkConfig::default().with_hop(a.hop);
     let t0 = Instant::now();
     let feats = pred.btff_config().init().compute(&audio.left, &audio.right).context("BTFF extraction failed")?;
     let t1 = Instant::now();
-    let rows = pred.predict(&feats, &chunk, a.threshold).context("inference failed")?;
+    let rows = pred.predict(&feats, &chunk, threshold).context("inference failed")?;
     let events = biseld::accdoa::events(
         &rows
             .iter()

@@ -14,6 +14,8 @@ mod render;
 mod synth;
 #[cfg(feature = "model")]
 mod train;
+#[cfg(feature = "model")]
+mod tune;
 
 use clap::{Parser, Subcommand};
 
@@ -61,6 +63,9 @@ pub enum Command {
     /// Run a model on one recording and write its predictions as label CSV.
     #[cfg(feature = "model")]
     Infer(infer::Args),
+    /// Choose the activity threshold on the validation split and store it in the model file.
+    #[cfg(feature = "model")]
+    TuneThreshold(tune::Args),
 }
 
 pub fn run(cli: Cli) -> anyhow::Result<()> {
@@ -76,5 +81,7 @@ pub fn run(cli: Cli) -> anyhow::Result<()> {
         Command::Eval(a) => eval::run(a),
         #[cfg(feature = "model")]
         Command::Infer(a) => infer::run(a),
+        #[cfg(feature = "model")]
+        Command::TuneThreshold(a) => tune::run(a),
     }
 }

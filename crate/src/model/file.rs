@@ -143,6 +143,17 @@ impl ModelHeader {
     }
 }
 
+impl ModelHeader {
+    /// `training.threshold` when present and in (0, √3), else [`crate::accdoa::DEFAULT_THRESHOLD`].
+    pub fn threshold(&self) -> f32 {
+        self.training
+            .get("threshold")
+            .and_then(serde_json::Value::as_f64)
+            .filter(|t| *t > 0.0 && *t < 1.732)
+            .map_or(crate::accdoa::DEFAULT_THRESHOLD, |t| t as f32)
+    }
+}
+
 /// A parsed model file: header plus the weight bytes (not yet a network).
 #[derive(Debug, Clone, PartialEq)]
 pub struct ModelFile {

@@ -28,6 +28,12 @@ impl Predictor {
         Ok(Self { file, net, device })
     }
 
+    /// The activity threshold stored with the model (`training.threshold`, chosen on the
+    /// validation split by `biseld tune-threshold`), or the ACCDOA default 0.5.
+    pub fn threshold(&self) -> f32 {
+        self.file.header.threshold()
+    }
+
     /// The BTFF configuration features must be extracted with.
     pub fn btff_config(&self) -> BtffConfig {
         self.file.header.btff

@@ -1,0 +1,86 @@
+//! `biseld tune-threshold`: chooses the ACCDOA activity threshold on a validation split
+//! (lowest SELD error over a grid) and stores it in a copy of the model file, where
+//! `biseld eval`, `biseld infer` and the browser read it.
+
+use std::path::PathBuf;
+
+use anyhow::Context as _;
+use biseld::chunk::ChunkConfig;
+use biseld::metrics::{MetricsConfig, SeldAccumulator};
+use biseld::model::{ModelFile, Predictor};
+use burn::tensor::Device;
+
+use super::io::write_atomic;
+use super::train::{features_cached, list_split};
+
+#[derive(Debug, clap::Args)]
+pub struct Args {
+    /// Model file.
+    #[arg(long)]
+    pub model: PathBuf,
+    /// Data folder; the split below is scored for every threshold.
+    #[arg(long)]
+    pub data: PathBuf,
+    /// The split to choose on (never a test split).
+    #[arg(long, default_value = "valid")]
+    pub split: String,
+    /// Thresholds to try, comma-separated.
+    #[arg(long, default_value = "0.2,0.25,0.3,0.35,0.4,0.45,0.5,0.55,0.6")]
+    pub grid: String,
+    /// Where to write the model with the chosen threshold (may equal --model).
+    #[arg(long)]
+    pub out: PathBuf,
+}
+
+pub fn run(a: Args) -> anyhow::Result<()> {
+    if a.split.starts_with("test") {
+        anyhow::bail!("--split {}: choose the threshold on a validation split, not on a test split", a.split);
+    }
+    let bytes = std::fs::read(&a.model).with_context(|| format!("cannot read {}", a.model.display()))?;
+    let pred =
+        Predictor::from_bytes(&bytes, Device::flex()).with_context(|| format!("cannot use {}", a.model.display()))?;
+    let grid: Vec<f32> = a
+        .grid
+        .split(',')
+        .map(|x| x.trim().parse::<f32>())
+        .collect::<Result<_, _>>()
+        .with_context(|| format!("--grid {}: give numbers like 0.3,0.4,0.5", a.grid))?;
+    let items = list_split(&a.data, &a.split, None)?;
+    let chunk = ChunkConfig::default();
+    let mut outputs = Vec::new();
+    for it in &items {
+        let f = features_cached(it, &pred.btff_config(), None)?;
+        outputs.push((pred.outputs(&f, &chunk)?, f.frames().div_ceil(5) as u32));
+    }
+    let mut best = (f64::INFINITY, biseld::accdoa::DEFAULT_THRESHOLD);
+    println!("| threshold | ER20 | F20 (%) | LE_CD (°) | LR_CD (%) | SELD err |");
+    println!("|---|---|---|---|---|---|");
+    for &t in &grid {
+        let mut acc = SeldAccumulator::new(MetricsConfig::default());
+        for (it, (out, n)) in items.iter().zip(&outputs) {
+            acc.add(&it.labels, &biseld::accdoa::decode(out, 0, t), Some(*n));
+        }
+        let j = acc.scores().joint;
+        println!(
+            "| {t:.2} | {:.3} | {:.1} | {:.1} | {:.1} | {:.4} |",
+            j.er,
+            100.0 * j.f,
+            j.le,
+            100.0 * j.lr,
+            j.seld_error
+        );
+        if f64::from(j.seld_error) < best.0 {
+            best = (f64::from(j.seld_error), t);
+        }
+    }
+    let mut file = ModelFile::from_bytes(&bytes)?;
+    if !file.header.training.is_object() {
+        file.header.training = serde_json::json!({});
+    }
+    file.header.training["threshold"] = serde_json::json!(best.1);
+    file.header.training["threshold_chosen_on"] =
+        serde_json::json!(format!("{} split of {}, lowest SELD error over {:?}", a.split, a.data.display(), grid));
+    write_atomic(&a.out, &file.to_bytes())?;
+    println!("chosen threshold {:.2} (validation SELD error {:.4}); wrote {}", best.1, best.0, a.out.display());
+    Ok(())
+}
