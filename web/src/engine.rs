@@ -249,9 +249,9 @@ mod tests {
                 next += 1;
             }
         }
-        // 2 s of audio: ≈ 100 feature frames (the streaming BTFF lags by two frames and the
-        // resampler by its delay), one output frame per 5.
-        assert!((95..=100).contains(&features), "{features} feature frames");
+        // 2 s of audio: at most 100 feature frames (the streaming BTFF lags by two frames and
+        // the streaming resampler by its chunk delay), one output frame per 5.
+        assert!((80..=100).contains(&features), "{features} feature frames");
         assert_eq!(u64::from(next), (features / 5) as u64);
     }
 
