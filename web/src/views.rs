@@ -337,7 +337,8 @@ mod tests {
         for v in [[1.0, 0.0, 0.0], [0.3, -0.4, 0.866], [0.0, 0.0, -1.0]] {
             let r = cam.view(v);
             let n: f64 = r.iter().map(|x| x * x).sum::<f64>().sqrt();
-            assert!((n - 1.0).abs() < 1e-9);
+            let n0: f64 = v.iter().map(|x| x * x).sum::<f64>().sqrt();
+            assert!((n - n0).abs() < 1e-9, "a rotation keeps lengths");
         }
         let mut c = Camera::default();
         c.turn(400.0, 200.0);
