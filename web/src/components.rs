@@ -184,11 +184,10 @@ pub fn App() -> Html {
         })
     };
 
-    let on_file = {
+    // Upload and drag-and-drop share this: read the file, then analyse it.
+    let open_file = {
         let (status, reference, start) = (status.clone(), reference.clone(), start.clone());
-        Callback::from(move |e: Event_| {
-            let Some(input) = e.target().and_then(|t| t.dyn_into::<HtmlInputElement>().ok()) else { return };
-            let Some(file) = input.files().and_then(|f| f.get(0)) else { return };
+        Rc::new(move |file: web_sys::File| {
             let name = file.name();
             reference.set(None);
             let (status, start) = (status.clone(), start.clone());
@@ -201,20 +200,23 @@ pub fn App() -> Html {
         })
     };
 
+    let on_file = {
+        let open_file = open_file.clone();
+        Callback::from(move |e: Event_| {
+            let Some(input) = e.target().and_then(|t| t.dyn_into::<HtmlInputElement>().ok()) else { return };
+            if let Some(file) = input.files().and_then(|f| f.get(0)) {
+                open_file(file);
+            }
+        })
+    };
+
     let on_drop = {
-        let (status, reference, start) = (status.clone(), reference.clone(), start.clone());
+        let open_file = open_file.clone();
         Callback::from(move |e: DragEvent| {
             e.prevent_default();
-            let Some(file) = e.data_transfer().and_then(|d| d.files()).and_then(|f| f.get(0)) else { return };
-            let name = file.name();
-            reference.set(None);
-            let (status, start) = (status.clone(), start.clone());
-            wasm_bindgen_futures::spawn_local(async move {
-                match read_file(file).await {
-                    Ok(b) => start(name, b),
-                    Err(e) => status.set(Status::Error(e)),
-                }
-            });
+            if let Some(file) = e.data_transfer().and_then(|d| d.files()).and_then(|f| f.get(0)) {
+                open_file(file);
+            }
         })
     };
     let on_dragover = Callback::from(|e: DragEvent| e.prevent_default());
