@@ -1,10 +1,11 @@
 // Offline support: the app's files are cached on install; requests are answered from the
 // cache first, then from the network (and cached). Same origin only — nothing else is
 // ever fetched. Bump VERSION when the file list changes.
-const VERSION = 'biseld-v1';
+const VERSION = 'biseld-v2';
 const FILES = [
   './', './index.html', './boot.js', './style.css', './app.js', './app_bg.wasm', './worker.js',
   './worker_bg.wasm', './worker_loader.js', './models/biseld.biseld', './demo/index.json', './ATTRIBUTION.md',
+  './mic-worklet.js', './hrtf/mit_kemar.hrir',
 ];
 
 self.addEventListener('install', (event) => {

@@ -83,6 +83,47 @@ pub fn heatmap_rgba(
     out
 }
 
+/// Rasterizes a heat map over a base map (both `[frames, bands]`, same grid): the base in
+/// grey levels over `base_range`, the heat in viridis with opacity rising from 0 at heat 0 to
+/// 0.8 at `heat_max` — the VAM overlay of the CLI's PNG and the browser's canvas.
+#[allow(clippy::too_many_arguments)]
+pub fn overlay_rgba(
+    base: &[f32],
+    heat: &[f32],
+    frames: usize,
+    bands: usize,
+    width: usize,
+    height: usize,
+    base_range: (f32, f32),
+    heat_max: f32,
+) -> Vec<u8> {
+    let mut out = vec![0u8; width * height * 4];
+    if frames == 0 || bands == 0 || width == 0 || height == 0 || heat.len() != base.len() {
+        return out;
+    }
+    let span = base_range.1 - base_range.0;
+    let hmax = if heat_max > 0.0 && heat_max.is_finite() { heat_max } else { 1.0 };
+    for y in 0..height {
+        let b = ((height - 1 - y) * bands) / height;
+        for x in 0..width {
+            let i = ((x * frames) / width) * bands + b;
+            let g = {
+                let t = (base[i] - base_range.0) / span;
+                (if t.is_nan() { 0.0 } else { t.clamp(0.0, 1.0) } * 200.0 + 30.0)
+            };
+            let h = if heat[i].is_finite() { (heat[i] / hmax).clamp(0.0, 1.0) } else { 0.0 };
+            let a = 0.8 * h;
+            let c = viridis(h);
+            let o = (y * width + x) * 4;
+            for k in 0..3 {
+                out[o + k] = (g * (1.0 - a) + f32::from(c[k]) * a).round() as u8;
+            }
+            out[o + 3] = 255;
+        }
+    }
+    out
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -117,6 +158,22 @@ mod tests {
         let img = heatmap_rgba(&v, 2, 2, 2, 2, (0.0, 1.0));
         assert_eq!(&img[4..8], &[253, 231, 37, 255]);
         assert_eq!(&img[8..12], &[68, 1, 84, 255]);
+    }
+
+    #[test]
+    fn overlay_is_grey_where_cold_and_coloured_where_hot() {
+        // 2 frames × 1 band: the base is the same, the heat is 0 then maximal.
+        let img = overlay_rgba(&[0.5, 0.5], &[0.0, 2.0], 2, 1, 2, 1, (0.0, 1.0), 2.0);
+        assert_eq!(&img[0..4], &[130, 130, 130, 255]);
+        let hot = &img[4..8];
+        let want = viridis(1.0);
+        for k in 0..3 {
+            let mix = (130.0 * 0.2 + f32::from(want[k]) * 0.8).round() as u8;
+            assert_eq!(hot[k], mix);
+        }
+        // NaN heat or a zero maximum never produce garbage.
+        let img = overlay_rgba(&[0.5], &[f32::NAN], 1, 1, 1, 1, (0.0, 1.0), 0.0);
+        assert_eq!(&img[0..4], &[130, 130, 130, 255]);
     }
 }
 

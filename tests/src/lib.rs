@@ -1,5 +1,7 @@
 //! Shared helpers for the integration tests: seeded signals, fractional delays, WAV bytes.
 
+pub mod fuzz;
+
 use rand::{rngs::StdRng, SeedableRng};
 use rand_distr::{Distribution, StandardNormal};
 

@@ -43,6 +43,11 @@ pub enum FromWorker {
         frames: Vec<f32>,
         arrived: f64,
     },
+    /// A VAM of the last analysed file: what it is, and the map `[T, 64]`.
+    Vam {
+        info: crate::engine::VamInfo,
+        map: Vec<f32>,
+    },
 }
 
 /// Parses one worker message.
@@ -73,6 +78,10 @@ pub fn parse(msg: &JsValue) -> Option<FromWorker> {
                 arrived: get_f64(msg, "arrived"),
             }),
             Err(e) => bad(format!("the worker sent an unreadable live result: {e}")),
+        },
+        "vam" => match serde_json::from_str(&get_str(msg, "info")) {
+            Ok(info) => Some(FromWorker::Vam { info, map: js_sys::Float32Array::new(&get(msg, "map")).to_vec() }),
+            Err(e) => bad(format!("the worker sent an unreadable VAM: {e}")),
         },
         "error" => Some(FromWorker::Error { during: get_str(msg, "during"), message: get_str(msg, "message") }),
         other => bad(format!("unknown message from the worker: {other:?}")),
@@ -195,6 +204,18 @@ impl Client {
 
     pub fn live_stop(&self) {
         self.send(object(&[("kind", "live-stop".into())]), js_sys::Array::new());
+    }
+
+    /// Asks for the VAM of `class` over output frames `start..end` of the last analysed file.
+    pub fn vam(&self, class: usize, start: usize, end: usize) {
+        let msg = object(&[
+            ("kind", "vam".into()),
+            ("class", (class as f64).into()),
+            ("start", (start as f64).into()),
+            ("end", (end as f64).into()),
+        ]);
+        self.send(msg, js_sys::Array::new());
+        self.watch("explaining an event");
     }
 
     /// Sends a file's bytes for analysis (transferred, not copied).

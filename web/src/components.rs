@@ -16,6 +16,8 @@ use yew::prelude::*;
 use crate::client::{Client, FromWorker};
 use crate::engine::{Analysis, ModelInfo};
 use crate::live_view::{LiveBuf, MicState};
+use crate::operator::Operator;
+use crate::vam_view::{VamPanel, VamState};
 use crate::views::{self, Camera};
 
 /// Where the app finds its model and demo clips (copied into the site by trunk).
@@ -87,6 +89,10 @@ async fn fetch_bytes(url: &str) -> Result<Vec<u8>, String> {
     Ok(js_sys::Uint8Array::new(&buf).to_vec())
 }
 
+fn analysis_of(shown: &UseStateHandle<Option<Shown>>) -> Option<Rc<Analysis>> {
+    (**shown).as_ref().map(|s| s.analysis.clone())
+}
+
 fn select_value(e: &Event_) -> Option<String> {
     e.target().and_then(|t| t.dyn_into::<HtmlSelectElement>().ok()).map(|s| s.value())
 }
@@ -105,6 +111,9 @@ pub fn App() -> Html {
     let mic = use_state(|| MicState::Off);
     let live = use_mut_ref(LiveBuf::default);
     let latency = use_state(|| None::<f64>);
+    let vam = use_state(|| VamState::None);
+    let operator = use_state(|| false);
+    let explorer = use_state(|| false);
     // The name of the file in analysis (the worker's progress messages do not repeat it).
     let current = use_mut_ref(String::new);
 
@@ -112,7 +121,7 @@ pub fn App() -> Html {
     {
         let (status, shown, model, client) = (status.clone(), shown.clone(), model.clone(), client.clone());
         let current = current.clone();
-        let (live, latency, mic) = (live.clone(), latency.clone(), mic.clone());
+        let (live, latency, mic, vam) = (live.clone(), latency.clone(), mic.clone(), vam.clone());
         use_effect_with((), move |_| {
             let status_err = status.clone();
             let on_msg = move |m: FromWorker| match m {
@@ -126,6 +135,7 @@ pub fn App() -> Html {
                     status.set(Status::Running { name, stage, fraction });
                 }
                 FromWorker::Result { name, analysis, features } => {
+                    vam.set(VamState::None);
                     shown.set(Some(Shown { analysis: Rc::new(analysis), features: Rc::new(features) }));
                     status.set(Status::Done { name });
                 }
@@ -138,6 +148,10 @@ pub fn App() -> Html {
                         let (analysis, features) = buf.snapshot();
                         shown.set(Some(Shown { analysis: Rc::new(analysis), features: Rc::new(features) }));
                     }
+                }
+                FromWorker::Vam { info, map } => vam.set(VamState::Done(Rc::new((info, map)))),
+                FromWorker::Error { during, message } if during == "vam" || during == "explaining an event" => {
+                    vam.set(VamState::Error(message))
                 }
                 FromWorker::Error { during, message } => {
                     if during == "live" {
@@ -310,6 +324,37 @@ pub fn App() -> Html {
     };
 
     let busy = matches!(*status, Status::Running { .. } | Status::LoadingModel) || *mic == MicState::On;
+    // VAM explains a file's analysis (the worker keeps that file's features), not live input.
+    let on_explain = {
+        let (vam, client) = (vam.clone(), client.clone());
+        Callback::from(move |(class, start, end): (usize, usize, usize)| {
+            if matches!(*vam, VamState::Running { .. }) {
+                return;
+            }
+            if let Some(c) = client.borrow().as_ref() {
+                vam.set(VamState::Running { class, start, end });
+                c.vam(class, start, end);
+            }
+        })
+    };
+    let can_explain = matches!(*status, Status::Done { .. }) && *mic == MicState::Off;
+    let set_operator = |on: bool| {
+        let operator = operator.clone();
+        Callback::from(move |_: MouseEvent| operator.set(on))
+    };
+    if *operator {
+        // Only the live input feeds this view; a file's analysis is not shown in it.
+        let live_analysis = if *mic == MicState::On { analysis_of(&shown) } else { None };
+        return html! {
+            <main class="operator-page">
+                <Operator analysis={live_analysis} mic={*mic} on_mic={on_mic.clone()} on_close={set_operator(false)}
+                    worker_bytes={live.borrow().worker_bytes()} />
+                if let Status::Error(e) = &*status {
+                    <p class="error" role="alert" data-testid="error">{e.clone()}</p>
+                }
+            </main>
+        };
+    }
     let msg = match &*status {
         Status::LoadingModel => "Loading the model …".to_string(),
         Status::Idle => "Choose a binaural (two-channel) recording — WAV, FLAC or OGG — or a demo clip.".to_string(),
@@ -336,7 +381,7 @@ pub fn App() -> Html {
         _ => String::new(),
     };
     let feats = (*shown).as_ref().map(|s| s.features.clone());
-    let analysis = (*shown).as_ref().map(|s| s.analysis.clone());
+    let analysis = analysis_of(&shown);
     let reference_rows = (*reference).clone();
     html! {
         <main ondrop={on_drop} ondragover={on_dragover}>
@@ -364,7 +409,13 @@ pub fn App() -> Html {
                     <option value="cpu" selected={*backend_choice == "cpu"}>{"cpu"}</option>
                 </select>
                 <span>{"running on "}<b data-testid="backend">{"cpu"}</b></span>
+                <button data-testid="operator-open" onclick={set_operator(true)}>{"Operator view"}</button>
+                <button data-testid="explorer-open" aria-pressed={explorer.to_string()} onclick={
+                    let explorer = explorer.clone();
+                    Callback::from(move |_: MouseEvent| explorer.set(!*explorer))
+                }>{"HRTF cue explorer"}</button>
             </section>
+            if *explorer { <crate::explorer::Explorer /> }
             if !backend_note.is_empty() { <p class="note" role="status">{(*backend_note).clone()}</p> }
             <p data-testid="analysis-status" data-state={status.state()} aria-live="polite">{msg}</p>
             if let Status::Running { fraction, .. } = &*status {
@@ -386,8 +437,12 @@ pub fn App() -> Html {
             }
             <section class="results">
                 <Sphere events={analysis.clone()} />
-                <EventList analysis={analysis.clone()} reference={reference_rows.clone()} />
+                <EventList analysis={analysis.clone()} reference={reference_rows.clone()}
+                    on_explain={can_explain.then(|| on_explain.clone())} />
             </section>
+            if can_explain || !matches!(*vam, VamState::None) {
+                <VamPanel vam={(*vam).clone()} feats={feats.clone()} />
+            }
             <Timeline analysis={analysis.clone()} reference={reference_rows.clone()} />
             <h2>{"BTFF: the eight feature maps"}</h2>
             <section class="maps">
@@ -403,6 +458,9 @@ pub struct AnalysisProps {
     pub analysis: Option<Rc<Analysis>>,
     #[prop_or_default]
     pub reference: Option<Rc<Vec<LabelRow>>>,
+    /// "explain" on an event: (class, first output frame, end frame) for the VAM.
+    #[prop_or_default]
+    pub on_explain: Option<Callback<(usize, usize, usize)>>,
 }
 
 #[derive(Debug, Properties, PartialEq)]
@@ -505,7 +563,8 @@ pub fn EventList(props: &AnalysisProps) -> Html {
             <h2>{format!("Events ({})", a.events.len())}</h2>
             if a.events.is_empty() { <p class="muted">{"No event passed the activity threshold."}</p> }
             <table>
-                <thead><tr><th>{"class"}</th><th>{"start"}</th><th>{"end"}</th><th>{"azimuth"}</th><th>{"elevation"}</th><th>{"activity"}</th></tr></thead>
+                <thead><tr><th>{"class"}</th><th>{"start"}</th><th>{"end"}</th><th>{"azimuth"}</th><th>{"elevation"}</th><th>{"activity"}</th>
+                    if props.on_explain.is_some() { <th>{"VAM"}</th> }</tr></thead>
                 <tbody>
                 { for a.events.iter().map(|e| {
                     let c = usize::from(e.class).min(11);
@@ -518,6 +577,12 @@ pub fn EventList(props: &AnalysisProps) -> Html {
                             <td>{format!("{s:.1} s")}</td><td>{format!("{end:.1} s")}</td>
                             <td>{format!("{:.0}°", e.direction.azimuth)}</td><td>{format!("{:.0}°", e.direction.elevation)}</td>
                             <td>{format!("{:.2}", e.confidence)}</td>
+                            if let Some(cb) = &props.on_explain {
+                                <td><button data-testid="explain" onclick={
+                                    let (cb, span) = (cb.clone(), (c, e.start as usize, e.end as usize));
+                                    Callback::from(move |_: MouseEvent| cb.emit(span))
+                                } aria-label={format!("explain {} at {s:.1} s", biseld::CLASS_NAMES[c])}>{"explain"}</button></td>
+                            }
                         </tr>
                     }
                 }) }

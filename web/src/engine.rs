@@ -155,6 +155,48 @@ impl Engine {
     }
 }
 
+/// A VAM computed in the worker (SPEC §7), for the page's `canvas[data-testid="vam"]`.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct VamInfo {
+    pub class: usize,
+    /// Output frames, end exclusive.
+    pub start: usize,
+    pub end: usize,
+    pub pivot: usize,
+    /// Feature frames T of the map `[T, 64]` (which travels as a `Float32Array`).
+    pub frames: usize,
+    pub ms: f64,
+    /// Where the gradient was computed (always the CPU for now: burn flex + autodiff).
+    pub backend: String,
+}
+
+impl Engine {
+    /// The VAM of `class` over output frames `start..end` of a recording's raw BTFF
+    /// (default pivot), and the map `[T, 64]`.
+    pub fn vam(
+        &self,
+        feats: &Features,
+        class: usize,
+        start: usize,
+        end: usize,
+        clock: &dyn Fn() -> f64,
+    ) -> Result<(VamInfo, Vec<f32>), String> {
+        let req = biseld::model::VamRequest { class, span: Some((start, end)), pivot: None };
+        let (vam, ms) = timed(clock, || self.predictor.vam(feats, &req));
+        let vam = vam.map_err(|e| e.to_string())?;
+        let info = VamInfo {
+            class,
+            start,
+            end,
+            pivot: vam.pivot,
+            frames: vam.frames,
+            ms,
+            backend: "cpu (flex autodiff)".into(),
+        };
+        Ok((info, vam.map))
+    }
+}
+
 /// A live session: resampler (device rate → 32 kHz), streaming BTFF, sliding window.
 #[derive(Debug)]
 pub struct LiveSession {
@@ -176,6 +218,9 @@ pub struct LiveStep {
     pub frames_seen: u64,
     /// Milliseconds spent in the network for this block.
     pub model_ms: f64,
+    /// The worker's wasm memory after this block, bytes (set by the worker; 0 natively).
+    #[serde(default)]
+    pub memory_bytes: f64,
 }
 
 impl Engine {
@@ -253,6 +298,22 @@ mod tests {
         // the streaming resampler by its chunk delay), one output frame per 5.
         assert!((80..=100).contains(&features), "{features} feature frames");
         assert_eq!(u64::from(next), (features / 5) as u64);
+    }
+
+    #[test]
+    fn vam_of_a_detected_event() {
+        let e = Engine::from_bytes(MODEL).expect("model");
+        let clock = || 0.0;
+        let bytes = include_bytes!("../../public/demo/demo_test_00000.wav");
+        let (feats, a) = e.analyze(bytes, &clock, &mut |_, _| {}).unwrap();
+        let ev = a.events.first().expect("the demo clip has detections");
+        let (start, end) = (ev.start as usize, ev.end as usize);
+        let (info, map) = e.vam(&feats, usize::from(ev.class), start, end, &clock).unwrap();
+        assert_eq!((info.start, info.end, info.pivot, info.frames), (start, end, 8, feats.frames()));
+        assert_eq!(map.len(), feats.frames() * 64);
+        assert!(map.iter().all(|v| v.is_finite() && *v >= 0.0));
+        let err = e.vam(&feats, 12, 0, 5, &clock).unwrap_err();
+        assert!(err.contains("0–11"), "{err}");
     }
 
     #[test]

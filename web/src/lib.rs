@@ -8,8 +8,11 @@
 pub mod client;
 pub mod components;
 pub mod engine;
+pub mod explorer;
 pub mod live_view;
+pub mod operator;
 pub mod protocol;
+pub mod vam_view;
 pub mod views;
 
 /// Mounts the app on `<body>`.

@@ -47,6 +47,7 @@ pub struct LiveBuf {
     frames_seen: u64,
     model_ms: f64,
     threshold: Option<f32>,
+    worker_bytes: f64,
 }
 
 impl LiveBuf {
@@ -87,6 +88,14 @@ impl LiveBuf {
         }
         self.frames_seen = step.frames_seen;
         self.model_ms += step.model_ms;
+        if step.memory_bytes > 0.0 {
+            self.worker_bytes = step.memory_bytes;
+        }
+    }
+
+    /// The worker's wasm memory as last reported, bytes (0 before the first report).
+    pub fn worker_bytes(&self) -> f64 {
+        self.worker_bytes
     }
 
     /// The results as an analysis of the kept span (events over the last 60 s; times from the
@@ -113,6 +122,101 @@ impl LiveBuf {
             timings: Timings { model_ms: self.model_ms, ..Default::default() },
         };
         (analysis, features)
+    }
+}
+
+/// Entries kept in the operator view's event log (older ones scroll out).
+pub const LOG_ENTRIES: usize = 200;
+
+/// The classes that raise an alert by default in the operator view: alarm, baby, crash and
+/// the two screams (issue 6).
+pub const DEFAULT_ALERT_CLASSES: [usize; 5] = [0, 1, 3, 5, 9];
+
+/// One line of the operator view's log: an event as it was last seen.
+#[derive(Debug, Clone, PartialEq)]
+pub struct LogEntry {
+    /// Increments per new entry (a stable key for the list).
+    pub id: u64,
+    pub class: usize,
+    /// Output frames since the live session started (100 ms), end exclusive.
+    pub start: u32,
+    pub end: u32,
+    pub azimuth: f32,
+    pub elevation: f32,
+    pub alert: bool,
+}
+
+/// The operator view's event log: bounded ([`LOG_ENTRIES`]), fed with the live snapshot's
+/// events (the last 60 s, re-decoded every hop), so an event that grows is updated in place
+/// and an event is logged once. Memory stays flat however long it runs.
+#[derive(Debug, Default)]
+pub struct OperatorLog {
+    entries: VecDeque<LogEntry>,
+    next_id: u64,
+    alerts_raised: u64,
+}
+
+impl OperatorLog {
+    /// Newest first.
+    pub fn entries(&self) -> impl Iterator<Item = &LogEntry> {
+        self.entries.iter().rev()
+    }
+
+    pub fn len(&self) -> usize {
+        self.entries.len()
+    }
+
+    pub fn is_empty(&self) -> bool {
+        self.entries.is_empty()
+    }
+
+    /// Alerts raised since the log started.
+    pub fn alerts_raised(&self) -> u64 {
+        self.alerts_raised
+    }
+
+    /// Merges a snapshot's events; returns the entries that are new and of an alert class.
+    /// An event continues an entry of its class when it starts inside (or right after) it.
+    pub fn update(&mut self, events: &[accdoa::Event], alert_classes: &[usize]) -> Vec<LogEntry> {
+        let mut raised = Vec::new();
+        for e in events {
+            let class = usize::from(e.class);
+            let known = self
+                .entries
+                .iter_mut()
+                .rev()
+                .take(64)
+                .find(|x| x.class == class && e.start <= x.end + MAX_GAP_FRAMES && x.start <= e.end);
+            match known {
+                Some(x) => {
+                    x.start = x.start.min(e.start);
+                    x.end = x.end.max(e.end);
+                    x.azimuth = e.direction.azimuth;
+                    x.elevation = e.direction.elevation;
+                }
+                None => {
+                    let entry = LogEntry {
+                        id: self.next_id,
+                        class,
+                        start: e.start,
+                        end: e.end,
+                        azimuth: e.direction.azimuth,
+                        elevation: e.direction.elevation,
+                        alert: alert_classes.contains(&class),
+                    };
+                    self.next_id += 1;
+                    if entry.alert {
+                        self.alerts_raised += 1;
+                        raised.push(entry.clone());
+                    }
+                    self.entries.push_back(entry);
+                    while self.entries.len() > LOG_ENTRIES {
+                        self.entries.pop_front();
+                    }
+                }
+            }
+        }
+        raised
     }
 }
 
@@ -164,4 +268,45 @@ pub async fn start(
     let label = get("label").as_string().unwrap_or_default();
     let stop: js_sys::Function = get("stop").dyn_into().map_err(|_| "the microphone glue returned no stop function")?;
     Ok(MicHandle { rate, label, stop, _closures: (chunk, err) })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use biseld::accdoa::Event;
+    use biseld::geometry::Direction;
+
+    fn ev(class: u8, start: u32, end: u32, az: f32) -> Event {
+        Event { class, start, end, direction: Direction::new(az, 0.0), confidence: 0.9, track: vec![] }
+    }
+
+    #[test]
+    fn an_event_is_logged_once_and_grows_in_place() {
+        let mut log = OperatorLog::default();
+        let alerts = log.update(&[ev(0, 10, 12, 30.0)], &DEFAULT_ALERT_CLASSES);
+        assert_eq!(alerts.len(), 1, "alarm is an alert class");
+        // The next snapshot sees the same alarm, longer, and a new speech event.
+        let alerts = log.update(&[ev(0, 10, 15, 32.0), ev(10, 14, 16, -40.0)], &DEFAULT_ALERT_CLASSES);
+        assert!(alerts.is_empty(), "the alarm continues; male speech is not an alert class");
+        let e: Vec<&LogEntry> = log.entries().collect();
+        assert_eq!(e.len(), 2);
+        assert_eq!((e[1].class, e[1].start, e[1].end, e[1].azimuth), (0, 10, 15, 32.0));
+        assert!(!e[0].alert && e[1].alert);
+        // After a gap of more than one frame, the same class is a new event (a new alert).
+        assert_eq!(log.update(&[ev(0, 18, 20, 0.0)], &DEFAULT_ALERT_CLASSES).len(), 1);
+        assert_eq!(log.alerts_raised(), 2);
+        // With no alert classes chosen, nothing alerts.
+        assert!(log.update(&[ev(3, 40, 41, 0.0)], &[]).is_empty());
+    }
+
+    #[test]
+    fn the_log_is_bounded() {
+        let mut log = OperatorLog::default();
+        for k in 0..(LOG_ENTRIES as u32 * 3) {
+            log.update(&[ev((k % 12) as u8, 10 * k, 10 * k + 2, 0.0)], &DEFAULT_ALERT_CLASSES);
+        }
+        assert_eq!(log.len(), LOG_ENTRIES);
+        let newest = log.entries().next().unwrap();
+        assert_eq!(newest.id, LOG_ENTRIES as u64 * 3 - 1);
+    }
 }

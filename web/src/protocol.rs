@@ -3,11 +3,14 @@
 //! typed arrays.
 //!
 //! page → worker: `{kind: "load", url}` (fetch and load the model), `{kind: "analyze", name,
-//! bytes: ArrayBuffer}`.
+//! bytes: ArrayBuffer}`, `{kind: "vam", class, start, end}` (VAM of the last analysed file),
+//! `{kind: "live-start", rate}`, `{kind: "live-chunk", left, right, t}`, `{kind: "live-stop"}`.
 //! worker → page: `{kind: "ready", info}` (info = JSON [`ModelInfo`](crate::engine::ModelInfo)),
 //! `{kind: "progress", stage, fraction}`, `{kind: "result", name, analysis, features}`
 //! (analysis = JSON [`Analysis`](crate::engine::Analysis), features = `Float32Array`
-//! `[8, T, 64]`), `{kind: "error", during, message}`.
+//! `[8, T, 64]`), `{kind: "vam", info, map}` (info = JSON
+//! [`VamInfo`](crate::engine::VamInfo), map = `Float32Array` `[T, 64]`), `{kind: "live", step,
+//! frames, arrived}`, `{kind: "error", during, message}`.
 
 use wasm_bindgen::JsValue;
 

@@ -6,10 +6,8 @@ use std::time::Instant;
 use anyhow::Context as _;
 use biseld::chunk::ChunkConfig;
 use biseld::metrics::{Averaging, MetricsConfig, SeldAccumulator};
-use biseld::model::Predictor;
-use burn::tensor::Device;
 
-use super::io::write_atomic;
+use super::io::{load_model, write_atomic};
 use biseld::model::train::SplitMix;
 
 use super::train::{features_cached, list_split, noise_files, noisy_features};
@@ -60,9 +58,7 @@ pub struct Args {
 }
 
 pub fn run(a: Args) -> anyhow::Result<()> {
-    let bytes = std::fs::read(&a.model).with_context(|| format!("cannot read the model file {}", a.model.display()))?;
-    let pred =
-        Predictor::from_bytes(&bytes, Device::flex()).with_context(|| format!("cannot use {}", a.model.display()))?;
+    let pred = load_model(&a.model)?;
     let items = list_split(&a.data, &a.split, a.max_files)?;
     let threshold = a.threshold.unwrap_or_else(|| pred.threshold());
     let chunk = ChunkConfig::default().with_hop(a.hop);

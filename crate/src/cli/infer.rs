@@ -5,10 +5,8 @@ use std::time::Instant;
 
 use anyhow::Context as _;
 use biseld::chunk::ChunkConfig;
-use biseld::model::Predictor;
-use burn::tensor::Device;
 
-use super::io::{read_audio_32k, write_atomic, ChannelArg};
+use super::io::{load_model, read_audio_32k, write_atomic, ChannelArg};
 
 #[derive(Debug, clap::Args)]
 pub struct Args {
@@ -32,9 +30,7 @@ pub struct Args {
 }
 
 pub fn run(a: Args) -> anyhow::Result<()> {
-    let bytes = std::fs::read(&a.model).with_context(|| format!("cannot read the model file {}", a.model.display()))?;
-    let pred =
-        Predictor::from_bytes(&bytes, Device::flex()).with_context(|| format!("cannot use {}", a.model.display()))?;
+    let pred = load_model(&a.model)?;
     let audio = read_audio_32k(&a.input, a.channels)?;
     let threshold = a.threshold.unwrap_or_else(|| pred.threshold());
     let chunk = ChunkConfig::default().with_hop(a.hop);

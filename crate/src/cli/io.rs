@@ -28,6 +28,14 @@ pub fn read_audio_32k(path: &Path, channels: Option<ChannelArg>) -> anyhow::Resu
     audio::decode_32k(&bytes, pick).with_context(|| format!("cannot use {} as binaural audio", path.display()))
 }
 
+/// Reads a model file (from `biseld train`) and builds its network on the CPU (flex).
+#[cfg(feature = "model")]
+pub fn load_model(path: &Path) -> anyhow::Result<biseld::model::Predictor> {
+    let bytes = std::fs::read(path).with_context(|| format!("cannot read the model file {}", path.display()))?;
+    biseld::model::Predictor::from_bytes(&bytes, burn::tensor::Device::flex())
+        .with_context(|| format!("cannot use {} as a BiSELD model", path.display()))
+}
+
 /// Writes `bytes` to `path` atomically: to `path.partial` first, then renamed.
 pub fn write_atomic(path: &Path, bytes: &[u8]) -> anyhow::Result<()> {
     if let Some(dir) = path.parent().filter(|d| !d.as_os_str().is_empty()) {

@@ -16,6 +16,8 @@ mod synth;
 mod train;
 #[cfg(feature = "model")]
 mod tune;
+#[cfg(feature = "model")]
+mod vam;
 
 use clap::{Parser, Subcommand};
 
@@ -66,6 +68,18 @@ pub enum Command {
     /// Choose the activity threshold on the validation split and store it in the model file.
     #[cfg(feature = "model")]
     TuneThreshold(tune::Args),
+    /// What the network looked at: the vector activation map (VAM, Grad-CAM for ACCDOA) of
+    /// one class over a span of output frames, on the input's [T, 64] grid.
+    ///
+    /// score = Σ over the span of sqrt(|v_class|² + 1e-6); its gradient with respect to the
+    /// pivot layer's maps, averaged per map, weighs the maps; ReLU; bilinear scaling to the
+    /// input grid. Writes float32 NPY [T, 64]; --png overlays it on a BTFF sub-map.
+    #[cfg(feature = "model")]
+    Vam(vam::VamArgs),
+    /// The first feature maps of every pivot layer (Trinity module concatenations, CRNN
+    /// blocks) for one recording, as one PNG per layer.
+    #[cfg(feature = "model")]
+    Layers(vam::LayersArgs),
 }
 
 pub fn run(cli: Cli) -> anyhow::Result<()> {
@@ -83,5 +97,9 @@ pub fn run(cli: Cli) -> anyhow::Result<()> {
         Command::Infer(a) => infer::run(a),
         #[cfg(feature = "model")]
         Command::TuneThreshold(a) => tune::run(a),
+        #[cfg(feature = "model")]
+        Command::Vam(a) => vam::run_vam(a),
+        #[cfg(feature = "model")]
+        Command::Layers(a) => vam::run_layers(a),
     }
 }

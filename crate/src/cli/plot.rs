@@ -13,7 +13,7 @@ use plotters::prelude::*;
 static FONT: Once = Once::new();
 
 /// Registers the bundled DejaVu Sans (see ATTRIBUTION.md) as plotters' "sans-serif".
-fn fonts() {
+pub fn fonts() {
     FONT.call_once(|| {
         // The font is compiled in and known to be valid; a failure here is a build defect.
         if plotters::style::register_font(
@@ -40,9 +40,14 @@ pub struct Panel<'a> {
     pub range: (f32, f32),
     /// Seconds per frame (0.02 for the BTFF).
     pub frame_s: f64,
+    /// The y axis's title ("frequency (Hz)" for BTFF sub-maps).
+    pub y_desc: &'a str,
+    /// A heat map `[frames, bands]` drawn over the values, and its maximum; the colour bar
+    /// then shows the heat (see `viz::overlay_rgba`).
+    pub overlay: Option<(&'a [f32], f32)>,
 }
 
-fn err<E: std::fmt::Debug>(e: E) -> anyhow::Error {
+pub fn err<E: std::fmt::Debug>(e: E) -> anyhow::Error {
     anyhow!("drawing failed: {e:?}")
 }
 
@@ -73,7 +78,7 @@ pub fn draw_panel(area: &DrawingArea<BitMapBackend<'_>, Shift>, p: &Panel<'_>) -
         .configure_mesh()
         .disable_mesh()
         .x_desc("time (s)")
-        .y_desc("frequency (Hz)")
+        .y_desc(p.y_desc)
         .y_labels(6)
         .y_label_formatter(&fmt_y)
         .label_style(("sans-serif", 12))
@@ -81,7 +86,10 @@ pub fn draw_panel(area: &DrawingArea<BitMapBackend<'_>, Shift>, p: &Panel<'_>) -
         .map_err(err)?;
     let plot = chart.plotting_area().strip_coord_spec();
     let (pw, ph) = plot.dim_in_pixel();
-    let img = viz::heatmap_rgba(p.values, p.frames, bands, pw as usize, ph as usize, p.range);
+    let img = match p.overlay {
+        Some((heat, max)) => viz::overlay_rgba(p.values, heat, p.frames, bands, pw as usize, ph as usize, p.range, max),
+        None => viz::heatmap_rgba(p.values, p.frames, bands, pw as usize, ph as usize, p.range),
+    };
     for y in 0..ph as usize {
         for x in 0..pw as usize {
             let o = (y * pw as usize + x) * 4;
@@ -89,7 +97,10 @@ pub fn draw_panel(area: &DrawingArea<BitMapBackend<'_>, Shift>, p: &Panel<'_>) -
         }
     }
     // Colour bar.
-    let (lo, hi) = (f64::from(p.range.0), f64::from(p.range.1));
+    let (lo, hi) = match p.overlay {
+        Some((_, max)) => (0.0, f64::from(if max > 0.0 { max } else { 1.0 })),
+        None => (f64::from(p.range.0), f64::from(p.range.1)),
+    };
     let mut bar = ChartBuilder::on(&bar_area)
         .margin_top(28)
         .margin_bottom(40)
@@ -147,6 +158,8 @@ pub fn btff_png(feats: &Features, btff: &Btff, title: &str) -> anyhow::Result<Ve
                 unit: BtffConfig::channel_unit(c),
                 range: viz::color_range(values, symmetric),
                 frame_s,
+                y_desc: "frequency (Hz)",
+                overlay: None,
             };
             debug_assert_eq!(panel.band_hz.len(), N_BANDS);
             draw_panel(area, &panel)?;

@@ -7,10 +7,9 @@ use std::path::PathBuf;
 use anyhow::Context as _;
 use biseld::chunk::ChunkConfig;
 use biseld::metrics::{MetricsConfig, SeldAccumulator};
-use biseld::model::{ModelFile, Predictor};
-use burn::tensor::Device;
+use biseld::model::ModelFile;
 
-use super::io::write_atomic;
+use super::io::{load_model, write_atomic};
 use super::train::{features_cached, list_split};
 
 #[derive(Debug, clap::Args)]
@@ -36,9 +35,7 @@ pub fn run(a: Args) -> anyhow::Result<()> {
     if a.split.starts_with("test") {
         anyhow::bail!("--split {}: choose the threshold on a validation split, not on a test split", a.split);
     }
-    let bytes = std::fs::read(&a.model).with_context(|| format!("cannot read {}", a.model.display()))?;
-    let pred =
-        Predictor::from_bytes(&bytes, Device::flex()).with_context(|| format!("cannot use {}", a.model.display()))?;
+    let pred = load_model(&a.model)?;
     let grid: Vec<f32> = a
         .grid
         .split(',')
@@ -73,7 +70,7 @@ pub fn run(a: Args) -> anyhow::Result<()> {
             best = (f64::from(j.seld_error), t);
         }
     }
-    let mut file = ModelFile::from_bytes(&bytes)?;
+    let mut file: ModelFile = pred.file.clone();
     if !file.header.training.is_object() {
         file.header.training = serde_json::json!({});
     }

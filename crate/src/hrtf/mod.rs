@@ -12,6 +12,7 @@
 //!
 //! No file I/O: importers take bytes or in-memory texts; the CLI reads the files.
 
+pub mod cues;
 pub mod format;
 pub mod kaist;
 #[cfg(feature = "sofa")]

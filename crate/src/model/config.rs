@@ -138,6 +138,66 @@ impl ModelConfig {
         Ok(())
     }
 
+    /// The network's parameter count, including each batch norm's running mean and variance
+    /// (as burn's `num_params` counts them): plain arithmetic on the configuration, so a model
+    /// file's header can be checked against its weights before anything is allocated.
+    /// Saturates instead of overflowing (a damaged header may hold absurd widths).
+    pub fn parameter_count(&self) -> u64 {
+        let m = |a: u64, b: u64| a.saturating_mul(b);
+        let dconv = |i: u64, o: u64| m(i, 9).saturating_add(m(i, o)).saturating_add(m(4, o));
+        let head = |input: u64, gru: &[usize], fc: &[usize]| {
+            let (mut d, mut n) = (input, 0u64);
+            for &h in gru {
+                let h = h as u64;
+                n = n.saturating_add(m(6, m(d, h).saturating_add(m(h, h)).saturating_add(m(2, h))));
+                d = m(2, h);
+            }
+            for &h in fc {
+                n = n.saturating_add(m(d, h as u64).saturating_add(h as u64));
+                d = h as u64;
+            }
+            n.saturating_add(m(d, N_OUTPUTS as u64)).saturating_add(N_OUTPUTS as u64)
+        };
+        match self {
+            Self::Trinity(c) => {
+                let mut n = dconv(N_CHANNELS as u64, c.stem as u64);
+                let mut prev = c.stem as u64;
+                for &w in &c.channels {
+                    let w64 = w as u64;
+                    let (n1, n2) = (w64 / 3, w64 / 3);
+                    let n3 = w64 - n1 - n2;
+                    let (b1, c1, c2) = (n2 / 2, n3 / 4, n3 / 2);
+                    n = [
+                        dconv(prev, n1),
+                        dconv(prev, b1),
+                        dconv(b1, n2),
+                        dconv(prev, c1),
+                        dconv(c1, c2),
+                        dconv(c2, n3),
+                    ]
+                    .into_iter()
+                    .fold(n, u64::saturating_add);
+                    if prev != w64 {
+                        n = n.saturating_add(m(prev, w64)).saturating_add(m(4, w64));
+                    }
+                    prev = w64;
+                }
+                n.saturating_add(head(m(prev, c.final_freq_bins() as u64), &c.gru, &c.fc))
+            }
+            Self::Crnn(c) => {
+                let f = c.filters as u64;
+                let conv = |i: u64| m(m(i, f), 9).saturating_add(f);
+                let mut n = 0u64;
+                for k in 0..c.modules {
+                    let i = if k == 0 { N_CHANNELS as u64 } else { f };
+                    n = n.saturating_add(conv(i)).saturating_add(conv(f)).saturating_add(m(4, f));
+                }
+                let bins = (N_BANDS >> c.modules.min(6)) as u64;
+                n.saturating_add(head(m(f, bins), &c.gru, &c.fc))
+            }
+        }
+    }
+
     /// A short name for logs.
     pub fn name(&self) -> String {
         match self {

@@ -46,9 +46,17 @@ impl CrnnConfig {
 impl Crnn {
     /// `[B, 8, T, 64]` (T a multiple of 5) → `[B, T/5, 36]`.
     pub fn forward(&self, x: Tensor<4>) -> Tensor<3> {
+        self.forward_hooked(x, &mut |_, p| p)
+    }
+
+    /// The forward pass with `hook(k, a)` (k 1-based) standing in for the activation of CNN
+    /// block k after its ReLU and before its max pool — the CRNN's VAM pivot (twice the
+    /// frequency resolution of the pooled output, which only selects among these values).
+    pub fn forward_hooked(&self, x: Tensor<4>, hook: &mut dyn FnMut(usize, Tensor<4>) -> Tensor<4>) -> Tensor<3> {
         let mut h = x;
-        for b in &self.blocks {
-            h = b.pool.forward(relu(b.norm.forward(b.conv2.forward(b.conv1.forward(h)))));
+        for (k, b) in self.blocks.iter().enumerate() {
+            let a = hook(k + 1, relu(b.norm.forward(b.conv2.forward(b.conv1.forward(h)))));
+            h = b.pool.forward(a);
         }
         let [bs, c, t, f] = h.dims();
         self.head.forward(h.swap_dims(1, 2).reshape([bs, t, c * f]))

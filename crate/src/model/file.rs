@@ -213,6 +213,16 @@ impl ModelFile {
         }
         header.model.validate().map_err(ModelFileError::Invalid)?;
         header.standardization.check()?;
+        // The weights are 4 bytes per parameter (plus their layout): a header that describes a
+        // much bigger network than the file carries is damaged — refuse it before building
+        // the network would allocate that much.
+        let params = header.model.parameter_count();
+        let carried = (bytes.len() - need) as u64;
+        if params.saturating_mul(4) > carried.saturating_mul(2).saturating_add(1 << 20) {
+            return Err(ModelFileError::Invalid(format!(
+                "its header describes a network of {params} parameters, but the file carries only {carried} bytes of weights"
+            )));
+        }
         Ok(Self { header, weights: bytes[need..].to_vec() })
     }
 
@@ -294,6 +304,12 @@ mod tests {
         let mut other = file.clone();
         other.header.model = ModelConfig::preset("crnn").unwrap();
         assert!(matches!(other.build(&dev), Err(ModelFileError::Weights(_))));
+        // A header that promises a far bigger network than the weights carry is refused
+        // before anything is allocated.
+        let mut huge = file.clone();
+        huge.header.model = ModelConfig::preset("trinity-paper").unwrap();
+        let e = ModelFile::from_bytes(&huge.to_bytes()).unwrap_err();
+        assert!(e.to_string().contains("parameters"), "{e}");
         // Damaged weights.
         let mut cut = file.clone();
         cut.weights.truncate(100);

@@ -14,6 +14,7 @@ pub mod file;
 pub mod predict;
 pub mod train;
 pub mod trinity;
+pub mod vam;
 
 use burn::module::Module;
 use burn::tensor::{Device, Tensor};
@@ -23,6 +24,7 @@ pub use crnn::Crnn;
 pub use file::{ModelFile, ModelFileError, ModelHeader, Standardization};
 pub use predict::Predictor;
 pub use trinity::{Trinity, TrinityConfig, TrinityNet};
+pub use vam::{LayerMap, LayerMaps, Vam, VamError, VamRequest};
 
 /// Either network, behind one type (the model file says which).
 #[derive(Module, Debug)]
@@ -51,13 +53,42 @@ impl BiseldNet {
         }
     }
 
-    /// Like [`forward`](Self::forward), also returning the pivot feature maps of Trinity
-    /// module `pivot` (1-based; SPEC §7 default 8) as `[B, C, T', F']`. `None` for the CRNN
-    /// or an out-of-range module.
+    /// Like [`forward`](Self::forward), also returning the pivot feature maps `[B, C, T', F']`
+    /// of pivot `pivot` (1-based; see [`forward_hooked`](Self::forward_hooked)). `None` for an
+    /// out-of-range pivot.
     pub fn forward_pivot(&self, x: Tensor<4>, pivot: usize) -> (Tensor<3>, Option<Tensor<4>>) {
+        let mut kept = None;
+        let y = self.forward_hooked(x, &mut |k, p| {
+            if k == pivot {
+                kept = Some(p.clone());
+            }
+            p
+        });
+        (y, kept)
+    }
+
+    /// The forward pass with `hook(k, maps)` standing in for every pivot k (1-based): the
+    /// concatenation of Trinity module k (SPEC §7), or the CRNN's CNN block k activation.
+    pub fn forward_hooked(&self, x: Tensor<4>, hook: &mut dyn FnMut(usize, Tensor<4>) -> Tensor<4>) -> Tensor<3> {
         match self {
-            BiseldNet::Trinity(m) => m.forward_pivot(x, Some(pivot)),
-            BiseldNet::Crnn(m) => (m.forward(x), None),
+            BiseldNet::Trinity(m) => m.forward_hooked(x, hook),
+            BiseldNet::Crnn(m) => m.forward_hooked(x, hook),
+        }
+    }
+
+    /// Number of pivots (Trinity modules or CNN blocks).
+    pub fn pivots(&self) -> usize {
+        match self {
+            BiseldNet::Trinity(m) => m.modules.len(),
+            BiseldNet::Crnn(m) => m.blocks.len(),
+        }
+    }
+
+    /// The SPEC §7 default pivot: Trinity module 8, or the CRNN's last CNN block.
+    pub fn default_pivot(&self) -> usize {
+        match self {
+            BiseldNet::Trinity(m) => 8.min(m.modules.len()),
+            BiseldNet::Crnn(m) => m.blocks.len(),
         }
     }
 }
@@ -145,6 +176,12 @@ mod tests {
 
         let lite = ModelConfig::preset("trinity-lite").unwrap().init(&dev).num_params();
         assert!(lite < paper / 10, "lite {lite} vs paper {paper}");
+        // The header check's arithmetic count is burn's own.
+        for (name, n) in [("trinity-paper", paper), ("crnn", crnn), ("trinity-lite", lite)] {
+            assert_eq!(ModelConfig::preset(name).unwrap().parameter_count(), n as u64, "{name}");
+        }
+        let odd = ModelConfig::Crnn(CrnnConfig { filters: 7, modules: 3, gru: vec![5], fc: vec![], dropout: 0.0 });
+        assert_eq!(odd.parameter_count(), odd.init(&dev).num_params() as u64);
     }
 
     #[test]

@@ -82,20 +82,32 @@ pub struct Trinity {
 impl Trinity {
     /// `[B, C_in, T, F]` → (output, pivot), both `[B, C_out, T, F]`.
     pub fn forward_pivot(&self, x: Tensor<4>) -> (Tensor<4>, Tensor<4>) {
+        let mut kept = None;
+        let out = self.forward_hooked(x, |p| {
+            kept = Some(p.clone());
+            p
+        });
+        // The hook runs exactly once per forward.
+        (out, kept.expect("the pivot hook ran"))
+    }
+
+    /// `[B, C_in, T, F]` → `[B, C_out, T, F]`, with the pivot replaced by `hook(pivot)` before
+    /// the skip path is added (VAM takes the gradient there; a test perturbs it).
+    pub fn forward_hooked(&self, x: Tensor<4>, hook: impl FnOnce(Tensor<4>) -> Tensor<4>) -> Tensor<4> {
         let b1 = self.branch1.forward(x.clone());
         let b2 = self.branch2.iter().fold(x.clone(), |h, m| m.forward(h));
         let b3 = self.branch3.iter().fold(x.clone(), |h, m| m.forward(h));
-        let pivot = Tensor::cat(vec![b1, b2, b3], 1);
+        let pivot = hook(Tensor::cat(vec![b1, b2, b3], 1));
         let skip = match &self.skip {
             Some(p) => p.norm.forward(p.conv.forward(x)),
             None => x,
         };
-        (pivot.clone() + skip, pivot)
+        pivot + skip
     }
 
     /// `[B, C_in, T, F]` → `[B, C_out, T, F]`.
     pub fn forward(&self, x: Tensor<4>) -> Tensor<4> {
-        self.forward_pivot(x).0
+        self.forward_hooked(x, |p| p)
     }
 }
 
@@ -177,13 +189,22 @@ impl TrinityNet {
     /// `pivot` (1-based) when asked: `[B, C_k, T_k, F_k]` (module 8 of `paper`:
     /// `[B, 512, T/5, 8]`).
     pub fn forward_pivot(&self, x: Tensor<4>, pivot: Option<usize>) -> (Tensor<3>, Option<Tensor<4>>) {
-        let mut h = self.stem.forward(x);
         let mut kept = None;
-        for (k, (m, pool)) in self.modules.iter().zip(&self.pools).enumerate() {
-            let (out, p) = m.forward_pivot(h);
-            if pivot == Some(k + 1) {
-                kept = Some(p);
+        let y = self.forward_hooked(x, &mut |k, p| {
+            if pivot == Some(k) {
+                kept = Some(p.clone());
             }
+            p
+        });
+        (y, kept)
+    }
+
+    /// The forward pass with `hook(k, pivot)` (k 1-based) standing in for the pivot of every
+    /// Trinity module: the identity hook gives [`forward`](Self::forward).
+    pub fn forward_hooked(&self, x: Tensor<4>, hook: &mut dyn FnMut(usize, Tensor<4>) -> Tensor<4>) -> Tensor<3> {
+        let mut h = self.stem.forward(x);
+        for (k, (m, pool)) in self.modules.iter().zip(&self.pools).enumerate() {
+            let out = m.forward_hooked(h, |p| hook(k + 1, p));
             h = match pool {
                 Some(pool) => pool.forward(out),
                 None => out,
@@ -192,10 +213,10 @@ impl TrinityNet {
         let [b, c, t, f] = h.dims();
         // [B, C, T', F] → [B, T', C·F]
         let seq = h.swap_dims(1, 2).reshape([b, t, c * f]);
-        (self.head.forward(seq), kept)
+        self.head.forward(seq)
     }
 
     pub fn forward(&self, x: Tensor<4>) -> Tensor<3> {
-        self.forward_pivot(x, None).0
+        self.forward_hooked(x, &mut |_, p| p)
     }
 }

@@ -6,6 +6,7 @@ mod wasm {
     use std::cell::RefCell;
     use std::rc::Rc;
 
+    use biseld::btff::Features;
     use biseld::live::LiveConfig;
     use biseld_web::engine::{Engine, LiveSession};
     use biseld_web::protocol::{get, get_f64, get_str, object};
@@ -52,11 +53,38 @@ mod wasm {
         std::panic::set_hook(Box::new(|info| post_error("panic", &format!("the analysis crashed: {info}"))));
         let engine: Rc<RefCell<Option<Engine>>> = Rc::new(RefCell::new(None));
         let live: Rc<RefCell<Option<LiveSession>>> = Rc::new(RefCell::new(None));
+        // The features of the last analysed file, for VAM requests about it.
+        let last: Rc<RefCell<Option<Features>>> = Rc::new(RefCell::new(None));
         let on_message = Closure::<dyn FnMut(MessageEvent)>::new(move |ev: MessageEvent| {
             let msg = ev.data();
             let engine = engine.clone();
             let live = live.clone();
             match get_str(&msg, "kind").as_str() {
+                "vam" => {
+                    let guard = engine.borrow();
+                    let Some(e) = guard.as_ref() else {
+                        return post_error("vam", "the model is not loaded yet");
+                    };
+                    let feats = last.borrow();
+                    let Some(f) = feats.as_ref() else {
+                        return post_error("vam", "analyse a file first: VAM explains a file's analysis");
+                    };
+                    let num = |k: &str| get_f64(&msg, k);
+                    let (class, start, end) = (num("class"), num("start"), num("end"));
+                    if ![class, start, end].iter().all(|v| v.is_finite() && *v >= 0.0) {
+                        return post_error("vam", "a VAM request needs a class and a span of output frames");
+                    }
+                    match e.vam(f, class as usize, start as usize, end as usize, &now) {
+                        Ok((info, map)) => {
+                            let map = js_sys::Float32Array::from(map.as_slice());
+                            let json = serde_json::to_string(&info).unwrap_or_default();
+                            let msg =
+                                object(&[("kind", "vam".into()), ("info", json.into()), ("map", map.clone().into())]);
+                            let _ = scope().post_message_with_transfer(&msg, &js_sys::Array::of1(&map.buffer()));
+                        }
+                        Err(err) => post_error("vam", &err),
+                    }
+                }
                 "live-start" => {
                     let rate = get_f64(&msg, "rate");
                     let guard = engine.borrow();
@@ -81,10 +109,11 @@ mod wasm {
                     let right = js_sys::Float32Array::new(&get(&msg, "right")).to_vec();
                     let arrived = get_f64(&msg, "t");
                     match e.live_push(s, &left, &right, &now) {
-                        Ok(step) => {
+                        Ok(mut step) => {
                             if step.n_frames == 0 && step.updates.is_empty() {
                                 return;
                             }
+                            step.memory_bytes = (core::arch::wasm32::memory_size(0) * 65536) as f64;
                             let frames = js_sys::Float32Array::from(step.frames.as_slice());
                             let json = serde_json::to_string(&step).unwrap_or_default();
                             let msg = object(&[
@@ -146,8 +175,12 @@ mod wasm {
                             ]);
                             let transfer = js_sys::Array::of1(&features.buffer());
                             let _ = scope().post_message_with_transfer(&msg, &transfer);
+                            *last.borrow_mut() = Some(feats);
                         }
-                        Err(err) => post_error("analyze", &format!("{name}: {err}")),
+                        Err(err) => {
+                            *last.borrow_mut() = None;
+                            post_error("analyze", &format!("{name}: {err}"))
+                        }
                     }
                 }
                 other => post_error("message", &format!("unknown message kind {other:?}")),
