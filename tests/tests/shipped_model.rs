@@ -46,7 +46,6 @@ fn a_damaged_model_file_is_a_clear_error() {
 /// `BISELD_BLESS=1 cargo test … golden_outputs` rewrites the golden file after a new model
 /// is shipped (then look at the diff of models/README.md, not at these numbers).
 #[test]
-#[ignore = "golden outputs not yet blessed for the shipped model (session ran out): BISELD_BLESS=1 cargo test --workspace --all-features --test shipped_model -- --ignored"]
 fn golden_outputs_of_the_shipped_model() {
     let p = Predictor::from_bytes(MODEL, Device::flex()).expect("builds");
     let out = p.outputs(&features(GOLDEN_WAV), &ChunkConfig::default()).expect("runs");

@@ -7,7 +7,7 @@ use std::rc::Rc;
 use biseld::accdoa::Event;
 use biseld::btff::{self, BtffConfig, Features, N_BANDS};
 use biseld::labels::{self, LabelRow};
-use biseld::viz::{self, CLASS_COLORS, CLASS_SHORT};
+use biseld::viz::{self, CLASS_SHORT};
 use wasm_bindgen::{Clamped, JsCast};
 use wasm_bindgen_futures::JsFuture;
 use web_sys::{CanvasRenderingContext2d, HtmlCanvasElement, HtmlInputElement, HtmlSelectElement, ImageData};
@@ -573,7 +573,7 @@ pub fn EventList(props: &AnalysisProps) -> Html {
                         <tr data-testid="event" data-class={c.to_string()} data-label={biseld::CLASS_NAMES[c]}
                             data-start={format!("{s:.1}")} data-end={format!("{end:.1}")}
                             data-azimuth={format!("{:.1}", e.direction.azimuth)} data-elevation={format!("{:.1}", e.direction.elevation)}>
-                            <td><span class="swatch" style={format!("background:{}", CLASS_COLORS[c])}></span>{format!("{} ({})", biseld::CLASS_NAMES[c], CLASS_SHORT[c])}</td>
+                            <td><span class={format!("swatch c{}", c)}></span>{format!("{} ({})", biseld::CLASS_NAMES[c], CLASS_SHORT[c])}</td>
                             <td>{format!("{s:.1} s")}</td><td>{format!("{end:.1} s")}</td>
                             <td>{format!("{:.0}°", e.direction.azimuth)}</td><td>{format!("{:.0}°", e.direction.elevation)}</td>
                             <td>{format!("{:.2}", e.confidence)}</td>

@@ -311,7 +311,10 @@ fn draw_notches(r: &NodeRef, cues: &SetCues, now: &Rendered) {
             p.dot(&ctx, f64::from(*phi), f64::from(n.hz), 3.0, color);
         }
     }
-    let _ = ctx.fill_text("● N1", w - 90.0, 24.0);
+    ctx.set_fill_style_str("#0072B2");
+    let _ = ctx.fill_text("● N1", w - 100.0, 24.0);
+    ctx.set_fill_style_str("#CC79A7");
+    let _ = ctx.fill_text("● N2", w - 55.0, 24.0);
     if let Some(phi) = polar_angle(now.used) {
         ctx.set_stroke_style_str("#D55E00");
         ctx.set_line_width(2.0);
@@ -469,7 +472,7 @@ pub fn Explorer() -> Html {
             <div class="cue-plots">
                 <figure><canvas ref={itd_ref} data-testid="explorer-itd-plot" width="380" height="220" role="img"
                     aria-label="ITD versus azimuth on the horizontal plane, current direction marked"></canvas>
-                    <figcaption>{"ITD vs azimuth (Fig. 4.2)"}</figcaption></figure>
+                    <figcaption>{"ITD vs azimuth on the horizontal plane (Fig. 4.2); the dot is this direction's HRIR pair"}</figcaption></figure>
                 <figure><canvas ref={ild_ref} data-testid="explorer-ild-plot" width="380" height="220" role="img"
                     aria-label="ILD versus frequency at the current direction"></canvas>
                     <figcaption>{"ILD vs frequency here (Fig. 4.4)"}</figcaption></figure>

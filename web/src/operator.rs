@@ -6,7 +6,7 @@
 
 use std::rc::Rc;
 
-use biseld::viz::{CLASS_COLORS, CLASS_SHORT};
+use biseld::viz::CLASS_SHORT;
 use biseld::CLASS_NAMES;
 use wasm_bindgen::JsCast;
 use web_sys::HtmlInputElement;
@@ -166,7 +166,7 @@ pub fn Operator(props: &OperatorProps) -> Html {
                     <ol data-testid="operator-log">
                         { for log_ref.entries().take(60).map(|e| html! {
                             <li key={e.id.to_string()} class={if e.alert { "alerting" } else { "" }} data-class={e.class.to_string()}>
-                                <span class="swatch" style={format!("background:{}", CLASS_COLORS[e.class.min(11)])}></span>
+                                <span class={format!("swatch c{}", e.class.min(11))}></span>
                                 {format!("{}  {} ({})  az {:.0}°  el {:.0}°  {:.1} s",
                                     clock(e.start), CLASS_NAMES[e.class.min(11)], CLASS_SHORT[e.class.min(11)], e.azimuth, e.elevation,
                                     f64::from(e.end - e.start) * 0.1)}

@@ -50,7 +50,7 @@ pub fn VamPanel(props: &VamProps) -> Html {
         let (vam, feats, c) = (props.vam.clone(), props.feats.clone(), *submap);
         use_effect_with((vam, feats, c), move |(vam, feats, c)| {
             if let (VamState::Done(v), Some(f), Some(el)) = (vam, feats, canvas.cast::<HtmlCanvasElement>()) {
-                draw(&el, f, *c, &v.1);
+                draw(&el, f, *c, &v.1, (v.0.start, v.0.end));
             }
         });
     }
@@ -73,7 +73,7 @@ pub fn VamPanel(props: &VamProps) -> Html {
             *end as f64 * 0.1
         ),
         VamState::Done(v) => format!(
-            "VAM of {} over {:.1}–{:.1} s, pivot: Trinity module {} — computed in {:.0} ms on the {}. Bright = where the gradient-weighted activations point; read it against the {} axis ({:.0}–{:.0} Hz).",
+            "VAM of {} over {:.1}–{:.1} s, pivot: Trinity module {} — computed in {:.0} ms on the {}. The white lines mark the explained span; the map covers the whole file (Grad-CAM weights, applied everywhere). Bright = where the gradient-weighted activations point; read it against the {} axis ({:.0}–{:.0} Hz).",
             biseld::CLASS_NAMES[v.0.class.min(11)],
             v.0.start as f64 * 0.1,
             v.0.end as f64 * 0.1,
@@ -108,7 +108,8 @@ pub fn VamPanel(props: &VamProps) -> Html {
     }
 }
 
-fn draw(el: &HtmlCanvasElement, f: &Features, c: usize, map: &[f32]) {
+/// Draws the overlay and marks the explained span (output frames) with two white lines.
+fn draw(el: &HtmlCanvasElement, f: &Features, c: usize, map: &[f32], span: (usize, usize)) {
     if map.len() != f.frames() * N_BANDS {
         return;
     }
@@ -124,5 +125,14 @@ fn draw(el: &HtmlCanvasElement, f: &Features, c: usize, map: &[f32]) {
     let Ok(ctx) = ctx.dyn_into::<CanvasRenderingContext2d>() else { return };
     if let Ok(img) = ImageData::new_with_u8_clamped_array_and_sh(Clamped(&rgba), w, h) {
         let _ = ctx.put_image_data(&img, 0.0, 0.0);
+    }
+    ctx.set_stroke_style_str("#ffffff");
+    ctx.set_line_width(2.0);
+    for frame in [span.0, span.1] {
+        let x = (frame * 5) as f64 / f.frames().max(1) as f64 * f64::from(w);
+        ctx.begin_path();
+        ctx.move_to(x, 0.0);
+        ctx.line_to(x, f64::from(h));
+        ctx.stroke();
     }
 }

@@ -316,6 +316,17 @@ pub fn draw_track(
 
 #[cfg(test)]
 mod tests {
+
+    /// The event list's swatches are CSS classes (the CSP forbids inline styles): their
+    /// colours in style.css are the class colours the canvases use.
+    #[test]
+    fn swatch_classes_match_the_class_colours() {
+        let css = include_str!("../style.css");
+        for (i, c) in CLASS_COLORS.iter().enumerate() {
+            assert!(css.contains(&format!(".swatch.c{i} {{ background: {c}; }}")), "class {i}");
+        }
+    }
+
     use super::*;
 
     #[test]

@@ -10,10 +10,11 @@ use wasm_bindgen_test::wasm_bindgen_test;
 
 const MODEL: &[u8] = include_bytes!("../../models/biseld.biseld");
 const WAV: &[u8] = include_bytes!("../../tests/data/golden.wav");
+const GOLDEN: &[u8] = include_bytes!("../../tests/data/golden_model_out.npy");
+/// The tolerance of tests/tests/shipped_model.rs (native against the same file).
+const TOL: f32 = 1e-4;
 
-/// The shipped model runs in wasm and gives finite outputs in (−1, 1) of the right shape.
-/// (The native-vs-wasm golden comparison waits for tests/data/golden_model_out.npy to be
-/// blessed: see tests/tests/shipped_model.rs.)
+/// The shipped model runs in wasm and gives the native build's committed outputs.
 #[wasm_bindgen_test]
 fn wasm_model_runs_the_golden_clip() {
     let engine = Engine::from_bytes(MODEL).expect("the shipped model loads in wasm");
@@ -22,6 +23,10 @@ fn wasm_model_runs_the_golden_clip() {
     let (out, _events) = engine.infer(&feats, &mut |_, _| {}).expect("inference");
     assert_eq!(out.len(), feats.frames().div_ceil(5) * 36);
     assert!(out.iter().all(|v| v.is_finite() && v.abs() <= 1.0));
+    let (shape, want) = biseld::npy::read_f32(GOLDEN).expect("golden NPY");
+    assert_eq!(shape, vec![out.len() / 36, 36]);
+    let worst = out.iter().zip(&want).map(|(a, b)| (a - b).abs()).fold(0.0f32, f32::max);
+    assert!(worst < TOL, "max |wasm − native golden| = {worst}");
 }
 
 #[wasm_bindgen_test]
