@@ -17,7 +17,15 @@ mkdir -p "$OUT"
 [ -x "$BIN" ] || { echo "build the CLI first: cargo build --release -p biseld --features model" >&2; exit 1; }
 [ -d "$CORPUS" ] || { echo "no corpus at $CORPUS: run biseld corpus build (docs/DATA.md)" >&2; exit 1; }
 for cls in $CLASSES; do
-  src=$(ls "$CORPUS/$cls"/*.wav | head -1)
+  # The test clip of this class with the widest bandwidth (corpus.json): many sources are
+  # band-limited below 5 kHz, and their SC-maps (5–16 kHz) hold only the -120 dB floor.
+  src=$(python3 -c "
+import json, sys
+d = json.load(open('$CORPUS/../../corpus.json'))
+c = [x for x in d['clips'] if x['split'] == 'test' and x['path'].split('/')[2] == '$cls']
+best = max(c, key=lambda x: x['bandwidth_hz'])
+print('$CORPUS/../../' + best['path'], best['bandwidth_hz'], file=sys.stderr)
+print('$CORPUS/../../' + best['path'])")
   for el in -30 0 30 60; do
     stem="$OUT/${cls}_el${el}"
     "$BIN" render --hrtf public/hrtf/mit_kemar.hrir --az 0 --el "$el" "$src" --out "$stem.wav" 2>/dev/null

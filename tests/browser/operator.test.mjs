@@ -63,8 +63,11 @@ test(`the operator view runs on the live input for ${SOAK_S} s with flat memory`
   if (Number.isFinite(first.heap)) assert.ok(last.heap <= first.heap * 1.5 + 8 * 2 ** 20, "JS heap is flat");
   assert.ok(last.log <= 200, "the log is bounded");
   if (last.log > 0) {
-    await page.waitForSelector('[data-testid="alert"]', { timeout: 10000 });
+    // The banner is re-mounted for every new alert (so its flash restarts): wait for it to
+    // be attached, not for a stable element.
+    await page.waitForSelector('[data-testid="alert"]', { state: "attached", timeout: 10000 });
     assert.ok(last.alerts > 0);
+    assert.match(await page.$eval('[data-testid="alert"]', (e) => e.dataset.class), /^\d+$/);
   }
   await page.screenshot({ path: join(ARTIFACTS, "app_operator.png") });
   await page.click('[data-testid="operator-mic"]');

@@ -397,6 +397,23 @@ pub fn run(a: Args) -> anyhow::Result<()> {
         valid.len()
     );
     let csv_path = run_dir.join("metrics.csv");
+    if resuming && csv_path.exists() {
+        // A run killed between appending an epoch's row and writing that epoch's checkpoint
+        // redoes the epoch: drop rows the checkpoint does not cover, so no epoch is listed twice.
+        let done = trainer.state.epoch;
+        let text = std::fs::read_to_string(&csv_path)?;
+        let kept: String = text
+            .lines()
+            .enumerate()
+            .filter(|(i, l)| {
+                *i == 0 || l.split(',').next().and_then(|e| e.parse::<usize>().ok()).is_some_and(|e| e <= done)
+            })
+            .map(|(_, l)| format!("{l}\n"))
+            .collect();
+        if kept != text {
+            write_atomic(&csv_path, kept.as_bytes())?;
+        }
+    }
     if !csv_path.exists() {
         std::fs::write(
             &csv_path,

@@ -101,6 +101,24 @@ pub struct EvalRecording {
     pub labels: Vec<LabelRow>,
 }
 
+/// serde for an f64 that may be infinite (JSON has no infinity): ±inf and NaN as `null`,
+/// `null` read back as +inf (the "no value yet" of a best score).
+mod infinite_as_null {
+    use serde::{Deserialize, Deserializer, Serializer};
+
+    pub fn serialize<S: Serializer>(v: &f64, s: S) -> Result<S::Ok, S::Error> {
+        if v.is_finite() {
+            s.serialize_f64(*v)
+        } else {
+            s.serialize_none()
+        }
+    }
+
+    pub fn deserialize<'de, D: Deserializer<'de>>(d: D) -> Result<f64, D::Error> {
+        Ok(Option::<f64>::deserialize(d)?.unwrap_or(f64::INFINITY))
+    }
+}
+
 /// Progress that a resumed run continues from.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct TrainState {
@@ -110,7 +128,9 @@ pub struct TrainState {
     pub batch_in_epoch: usize,
     /// Sum of the batch losses of the current epoch so far.
     pub loss_sum: f64,
-    /// Best validation SELD error and its epoch (1-based; 0 = none yet).
+    /// Best validation SELD error and its epoch (1-based; 0 = none yet). Infinite before the
+    /// first validation: JSON has no infinity, so it is stored as `null` and read back.
+    #[serde(with = "infinite_as_null")]
     pub best_seld: f64,
     pub best_epoch: usize,
     pub epochs_since_best: usize,
@@ -430,6 +450,29 @@ mod tests {
         // The second sequence holds 10 real frames then zeros.
         assert_eq!(s[1].features[9 * 64], 1.0);
         assert_eq!(s[1].features[10 * 64], 0.0);
+    }
+
+    #[test]
+    fn a_checkpoint_before_the_first_validation_round_trips() {
+        // Found by the kill -9 test: best_seld is +inf until the first validation, and a
+        // checkpoint written then must be readable.
+        let st = TrainState {
+            epoch: 0,
+            batch_in_epoch: 4,
+            loss_sum: 0.5,
+            best_seld: f64::INFINITY,
+            best_epoch: 0,
+            epochs_since_best: 0,
+            elapsed_s: 7.0,
+            steps: 4,
+        };
+        let json = serde_json::to_string(&st).unwrap();
+        assert!(json.contains("\"best_seld\":null"), "{json}");
+        let back: TrainState = serde_json::from_str(&json).unwrap();
+        assert_eq!(back.best_seld, f64::INFINITY);
+        let finite = TrainState { best_seld: 0.25, ..back };
+        let again: TrainState = serde_json::from_str(&serde_json::to_string(&finite).unwrap()).unwrap();
+        assert_eq!(again.best_seld, 0.25);
     }
 
     #[test]
