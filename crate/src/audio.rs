@@ -20,6 +20,11 @@ pub struct Stereo {
     pub sample_rate: u32,
 }
 
+/// The largest sample magnitude accepted (1000 × full scale, +60 dB). Float audio may exceed
+/// ±1 a little, but values like 1e38 are damage (the fuzzer found one), and their squares
+/// overflow the spectra to infinity.
+pub const MAX_ABS_SAMPLE: f32 = 1000.0;
+
 impl Stereo {
     /// Builds a stereo signal, checking equal lengths and finite samples.
     pub fn new(left: Vec<f32>, right: Vec<f32>, sample_rate: u32) -> Result<Self, AudioError> {
@@ -30,6 +35,9 @@ impl Stereo {
         for (channel, x) in [&left, &right].into_iter().enumerate() {
             if let Some((frame, &value)) = x.iter().enumerate().find(|(_, v)| !v.is_finite()) {
                 return Err(AudioError::NonFinite { channel, frame, value });
+            }
+            if let Some((frame, &value)) = x.iter().enumerate().find(|(_, v)| v.abs() > MAX_ABS_SAMPLE) {
+                return Err(AudioError::OutOfRange { channel, frame, value, limit: MAX_ABS_SAMPLE });
             }
         }
         Ok(Self { left, right, sample_rate })
@@ -94,6 +102,9 @@ impl Decoded {
         }
         Stereo::new(left, right, self.sample_rate).map_err(|e| match e {
             // Report the channel index of the file, not of the pair.
+            AudioError::OutOfRange { channel, frame, value, limit } => {
+                AudioError::OutOfRange { channel: if channel == 0 { l } else { r }, frame, value, limit }
+            }
             AudioError::NonFinite { channel, frame, value } => {
                 AudioError::NonFinite { channel: if channel == 0 { l } else { r }, frame, value }
             }
@@ -151,7 +162,11 @@ fn decode_wav(bytes: &[u8]) -> Result<Decoded, AudioError> {
         return Err(AudioError::NotAudio { detail: "WAV header declares 0 channels".into() });
     }
     let expected_frames = u64::from(reader.len()) / n_ch as u64;
-    let mut channels: Vec<Vec<f32>> = vec![Vec::with_capacity(expected_frames as usize); n_ch];
+    // Reserve only what the bytes can hold: a damaged header may declare gigabytes (the
+    // fuzzer found one that asked for 6.5 GB; fuzz/regressions/decode_btff).
+    let bytes_per_frame = n_ch as u64 * u64::from(spec.bits_per_sample.div_ceil(8).max(1));
+    let capacity = expected_frames.min(bytes.len() as u64 / bytes_per_frame);
+    let mut channels: Vec<Vec<f32>> = vec![Vec::with_capacity(capacity as usize); n_ch];
     let mut got: u64 = 0;
     let mut push = |i: u64, v: f32| {
         channels[(i % n_ch as u64) as usize].push(v);
@@ -508,6 +523,14 @@ mod tests {
         assert!(matches!(decode(&text, ChannelPick::Stereo), Err(AudioError::NotAudio { .. })));
         let nan = wav_bytes(spec(2, 32, true), 10, |i, ch| if i == 7 && ch == 1 { f64::NAN } else { 0.0 });
         assert!(matches!(decode(&nan, ChannelPick::Stereo), Err(AudioError::NonFinite { channel: 1, frame: 7, .. })));
+        // Found by fuzzing (fuzz/regressions/decode_btff): finite but absurd float samples
+        // overflowed the spectra; they are refused, while a few times full scale still works.
+        let huge = wav_bytes(spec(2, 32, true), 10, |i, _| if i == 3 { 1.27e38 } else { 0.0 });
+        let e = decode(&huge, ChannelPick::Stereo).unwrap_err();
+        assert!(matches!(e, AudioError::OutOfRange { channel: 0, frame: 3, .. }), "{e}");
+        assert!(e.to_string().contains("full scale"));
+        let hot = wav_bytes(spec(2, 32, true), 10, |_, _| 4.0);
+        assert!(decode(&hot, ChannelPick::Stereo).is_ok());
         let empty = wav_bytes(spec(2, 16, false), 0, |_, _| 0.0);
         assert_eq!(decode(&empty, ChannelPick::Stereo), Err(AudioError::NoSamples));
     }

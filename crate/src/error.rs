@@ -23,6 +23,8 @@ pub enum AudioError {
     NoSuchChannel { index: usize, channels: usize },
     #[error("the audio holds a non-finite sample ({value}) at sample frame {frame} of channel {channel}; NaN or infinite samples cannot be analysed: fix or re-export the file")]
     NonFinite { channel: usize, frame: usize, value: f32 },
+    #[error("the audio holds a sample of {value:e} at sample frame {frame} of channel {channel}, more than {limit} times full scale (±1): the file is damaged or its samples are not audio; re-export it normalized")]
+    OutOfRange { channel: usize, frame: usize, value: f32, limit: f32 },
     #[error("the audio contains no samples: give a recording at least one sample long")]
     NoSamples,
     #[error("unsupported audio format: {detail}")]

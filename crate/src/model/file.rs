@@ -243,10 +243,52 @@ impl ModelFile {
     /// Builds the network on `device` and loads the weights (strict: every tensor must be
     /// present with its shape).
     pub fn build(&self, device: &Device) -> Result<BiseldNet, ModelFileError> {
+        // Cast on load: a damaged record can declare another dtype (found by fuzzing: an
+        // integer tensor made burn panic inside the load); model files hold float32 only.
         let record = ModuleRecord::from_bytes(Bytes::from_bytes_vec(self.weights.clone()))
-            .map_err(|e| ModelFileError::Weights(e.to_string()))?;
+            .map_err(|e| ModelFileError::Weights(e.to_string()))?
+            .cast_to_module_dtype();
         let net = self.header.model.init(device);
-        net.try_load_record(record).map_err(|e| ModelFileError::Weights(e.to_string()))
+        let net = net.try_load_record(record).map_err(|e| ModelFileError::Weights(e.to_string()))?;
+        // Damaged weight values (found by fuzzing: fuzz/regressions/model_file) load fine but
+        // make every output NaN: refuse non-finite parameters, and check one forward pass on
+        // silence (which also covers the batch-norm statistics) before anyone uses the net.
+        let mut check = FiniteParams::default();
+        net.visit(&mut check);
+        if check.bad > 0 {
+            return Err(ModelFileError::Weights(format!(
+                "{} parameter values are NaN, infinite or not float32",
+                check.bad
+            )));
+        }
+        let probe = net
+            .valid()
+            .forward(burn::tensor::Tensor::<4>::zeros([1, crate::btff::N_CHANNELS, 5, crate::btff::N_BANDS], device));
+        let out: Vec<f32> = probe.into_data().try_into_vec().unwrap_or_default();
+        if out.is_empty() || out.iter().any(|v| !v.is_finite()) {
+            return Err(ModelFileError::Weights("the network gives non-finite outputs on silence".into()));
+        }
+        Ok(net)
+    }
+}
+
+/// Counts parameter values that are NaN or infinite.
+#[derive(Debug, Default)]
+struct FiniteParams {
+    bad: usize,
+}
+
+impl burn::module::ModuleVisitor for FiniteParams {
+    fn visit_float<const D: usize>(&mut self, param: &burn::module::Param<burn::tensor::Tensor<D>>) {
+        let t = param.val();
+        // A damaged record can declare an integer dtype for a float tensor (found by fuzzing:
+        // burn then panics in the first operation): count every such value as bad.
+        if t.dtype() != burn::tensor::DType::F32 {
+            self.bad += t.shape().num_elements().max(1);
+            return;
+        }
+        let v: Vec<f32> = t.into_data().try_into_vec().unwrap_or_default();
+        self.bad += v.iter().filter(|x| !x.is_finite()).count();
     }
 }
 
@@ -310,6 +352,15 @@ mod tests {
         huge.header.model = ModelConfig::preset("trinity-paper").unwrap();
         let e = ModelFile::from_bytes(&huge.to_bytes()).unwrap_err();
         assert!(e.to_string().contains("parameters"), "{e}");
+        // NaN weights (as the fuzzer made them) are refused at load.
+        let mut nan = net.clone();
+        if let BiseldNet::Trinity(t) = &mut nan {
+            let w = t.head.out.weight.val();
+            t.head.out.weight = burn::module::Param::from_tensor(w.clone() / w.zeros_like());
+        }
+        let nan_file = ModelFile::from_model(header(), &nan).unwrap();
+        let e = ModelFile::from_bytes(&nan_file.to_bytes()).unwrap().build(&dev).unwrap_err();
+        assert!(e.to_string().contains("NaN"), "{e}");
         // Damaged weights.
         let mut cut = file.clone();
         cut.weights.truncate(100);

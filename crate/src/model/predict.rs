@@ -83,5 +83,14 @@ pub fn run_net(net: &BiseldNet, device: &Device, batch: &[f32], n: usize) -> Res
         return Err(format!("window length {w} is not a multiple of 5 frames"));
     }
     let x = Tensor::<4>::from_data(TensorData::new(batch.to_vec(), [n, N_CHANNELS, w, N_BANDS]), device);
-    net.forward(x).into_data().try_into_vec::<f32>().map_err(|e| format!("cannot read the network output: {e:?}"))
+    let out = net
+        .forward(x)
+        .into_data()
+        .try_into_vec::<f32>()
+        .map_err(|e| format!("cannot read the network output: {e:?}"))?;
+    // The last guard against NaN escaping (the loader already refuses damaged weights).
+    if let Some(v) = out.iter().find(|v| !v.is_finite()) {
+        return Err(format!("the network produced a non-finite output ({v}): the model file or the input is damaged"));
+    }
+    Ok(out)
 }
