@@ -130,6 +130,10 @@ pub fn decode_all(bytes: &[u8]) -> Result<Decoded, AudioError> {
     }
     let decoded = match bytes.get(..4) {
         Some(b"RIFF") | Some(b"RIFX") | Some(b"RF64") => decode_wav(bytes)?,
+        Some(b"fLaC") => {
+            check_flac_metadata(bytes)?;
+            decode_symphonia(bytes)?
+        }
         _ => decode_symphonia(bytes)?,
     };
     check_rate(decoded.sample_rate)?;
@@ -137,6 +141,32 @@ pub fn decode_all(bytes: &[u8]) -> Result<Decoded, AudioError> {
         return Err(AudioError::NoSamples);
     }
     Ok(decoded)
+}
+
+/// Walks a FLAC file's metadata blocks (4-byte headers: last-block flag, type, 24-bit length)
+/// and refuses a block longer than the bytes that follow it. symphonia 0.5.5 allocates a
+/// PICTURE block's declared length before reading it (the fuzzer found a 2.2-GB request in a
+/// 60-byte file: fuzz/regressions/decode_btff).
+fn check_flac_metadata(bytes: &[u8]) -> Result<(), AudioError> {
+    let mut at = 4usize;
+    loop {
+        let Some(h) = bytes.get(at..at + 4) else {
+            return Err(AudioError::NotAudio { detail: "FLAC metadata is cut short".into() });
+        };
+        let len = (usize::from(h[1]) << 16) | (usize::from(h[2]) << 8) | usize::from(h[3]);
+        let left = bytes.len() - at - 4;
+        if len > left {
+            return Err(AudioError::NotAudio {
+                detail: format!(
+                    "a FLAC metadata block declares {len} bytes but only {left} follow: the file is truncated or damaged"
+                ),
+            });
+        }
+        at += 4 + len;
+        if h[0] & 0x80 != 0 {
+            return Ok(());
+        }
+    }
 }
 
 fn check_rate(rate: u32) -> Result<(), AudioError> {
@@ -529,6 +559,12 @@ mod tests {
         let e = decode(&huge, ChannelPick::Stereo).unwrap_err();
         assert!(matches!(e, AudioError::OutOfRange { channel: 0, frame: 3, .. }), "{e}");
         assert!(e.to_string().contains("full scale"));
+        // A FLAC metadata block longer than the file (symphonia would allocate it first).
+        let mut flac = b"fLaC".to_vec();
+        flac.extend_from_slice(&[0x86, 0x80, 0x00, 0x00]); // last block, PICTURE, 8 MiB
+        flac.extend_from_slice(&[0u8; 40]);
+        let e = decode(&flac, ChannelPick::Stereo).unwrap_err();
+        assert!(e.to_string().contains("declares 8388608 bytes"), "{e}");
         let hot = wav_bytes(spec(2, 32, true), 10, |_, _| 4.0);
         assert!(decode(&hot, ChannelPick::Stereo).is_ok());
         let empty = wav_bytes(spec(2, 16, false), 0, |_, _| 0.0);
