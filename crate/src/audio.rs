@@ -130,11 +130,15 @@ pub fn decode_all(bytes: &[u8]) -> Result<Decoded, AudioError> {
     }
     let decoded = match bytes.get(..4) {
         Some(b"RIFF") | Some(b"RIFX") | Some(b"RF64") => decode_wav(bytes)?,
-        Some(b"fLaC") => {
-            check_flac_metadata(bytes)?;
+        _ => {
+            // symphonia's probe finds a FLAC stream marker anywhere in the bytes (the fuzzer
+            // hid one behind a damaged RIFF header), so check the first one it would take.
+            let find = |m: &[u8]| bytes.windows(4).position(|w| w == m);
+            if let Some(at) = find(b"fLaC").filter(|at| find(b"OggS").is_none_or(|ogg| *at < ogg)) {
+                check_flac_metadata(&bytes[at..])?;
+            }
             decode_symphonia(bytes)?
         }
-        _ => decode_symphonia(bytes)?,
     };
     check_rate(decoded.sample_rate)?;
     if decoded.channels.iter().all(Vec::is_empty) {
@@ -565,6 +569,9 @@ mod tests {
         flac.extend_from_slice(&[0u8; 40]);
         let e = decode(&flac, ChannelPick::Stereo).unwrap_err();
         assert!(e.to_string().contains("declares 8388608 bytes"), "{e}");
+        let mut hidden = b"R\xc9FF(\0\0\0WAVEfmt ".to_vec();
+        hidden.extend_from_slice(&flac);
+        assert!(decode(&hidden, ChannelPick::Stereo).unwrap_err().to_string().contains("declares 8388608"));
         let hot = wav_bytes(spec(2, 32, true), 10, |_, _| 4.0);
         assert!(decode(&hot, ChannelPick::Stereo).is_ok());
         let empty = wav_bytes(spec(2, 16, false), 0, |_, _| 0.0);

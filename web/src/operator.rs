@@ -153,8 +153,10 @@ pub fn Operator(props: &OperatorProps) -> Html {
                 <button data-testid="operator-close" onclick={props.on_close.clone()}>{"Exit operator view"}</button>
             </header>
             if let Some(a) = &*alert {
-                <div class="alert" data-testid="alert" data-class={a.class.to_string()} data-count={flash.to_string()}
-                    key={flash.to_string()} role="alert">
+                // A new alert restarts the flash by switching between two identical animations
+                // (no `key` here: keyed and unkeyed siblings confuse the reconciler).
+                <div class={if *flash % 2 == 0 { "alert fa" } else { "alert fb" }} data-testid="alert"
+                    data-class={a.class.to_string()} data-count={flash.to_string()} role="alert">
                     {format!("⚠ {} at {} — azimuth {:.0}°, elevation {:.0}°", CLASS_NAMES[a.class.min(11)], clock(a.start), a.azimuth, a.elevation)}
                     <button onclick={dismiss}>{"dismiss"}</button>
                 </div>
