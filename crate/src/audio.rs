@@ -166,11 +166,65 @@ fn check_flac_metadata(bytes: &[u8]) -> Result<(), AudioError> {
                 ),
             });
         }
+        check_flac_block(h[0] & 0x7f, &bytes[at + 4..at + 4 + len])?;
         at += 4 + len;
         if h[0] & 0x80 != 0 {
             return Ok(());
         }
     }
+}
+
+/// The length fields inside VORBIS_COMMENT (4) and PICTURE (6) blocks must fit their block
+/// too: symphonia allocates each before reading it (the fuzzer's third OOM, 4.3 GB).
+fn check_flac_block(kind: u8, block: &[u8]) -> Result<(), AudioError> {
+    let bad = |what: &str| AudioError::NotAudio {
+        detail: format!("a FLAC {what} declares more bytes than its metadata block holds: the file is damaged"),
+    };
+    let read = |at: &mut usize, le: bool| -> Option<usize> {
+        let b = block.get(*at..*at + 4)?;
+        *at += 4;
+        let b = [b[0], b[1], b[2], b[3]];
+        Some(if le { u32::from_le_bytes(b) } else { u32::from_be_bytes(b) } as usize)
+    };
+    let skip = |at: &mut usize, n: usize| -> bool {
+        let ok = n <= block.len().saturating_sub(*at);
+        *at = at.saturating_add(n);
+        ok
+    };
+    let mut at = 0usize;
+    match kind {
+        4 => {
+            let vendor = read(&mut at, true).ok_or_else(|| bad("comment vendor string"))?;
+            if !skip(&mut at, vendor) {
+                return Err(bad("comment vendor string"));
+            }
+            let count = read(&mut at, true).ok_or_else(|| bad("comment count"))?;
+            for _ in 0..count.min(block.len()) {
+                let n = read(&mut at, true).ok_or_else(|| bad("comment"))?;
+                if !skip(&mut at, n) {
+                    return Err(bad("comment"));
+                }
+            }
+        }
+        6 => {
+            read(&mut at, false).ok_or_else(|| bad("picture"))?;
+            for what in ["picture MIME type", "picture description"] {
+                let n = read(&mut at, false).ok_or_else(|| bad(what))?;
+                if !skip(&mut at, n) {
+                    return Err(bad(what));
+                }
+            }
+            for _ in 0..4 {
+                read(&mut at, false).ok_or_else(|| bad("picture"))?; // width, height, depth, colours
+            }
+            let n = read(&mut at, false).ok_or_else(|| bad("picture data"))?;
+            if !skip(&mut at, n) {
+                return Err(bad("picture data"));
+            }
+        }
+        _ => {}
+    }
+    Ok(())
 }
 
 fn check_rate(rate: u32) -> Result<(), AudioError> {

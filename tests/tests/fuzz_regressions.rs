@@ -32,6 +32,12 @@ fn replay(target: &str, run: fn(&[u8]), min: usize) {
 #[test]
 fn decode_btff_inputs_stay_fixed() {
     replay("decode_btff", biseld_tests::fuzz::decode_btff, 8);
+    // Out-of-memory reproducers are refused outright (an allocation that happens to succeed
+    // here without libFuzzer's memory limit must not hide a regression).
+    for (name, bytes) in inputs("decode_btff").iter().filter(|(n, _)| n.contains("/oom-")) {
+        let r = biseld::audio::decode_32k(bytes, biseld::audio::ChannelPick::Stereo);
+        assert!(r.is_err(), "{name} decodes again: it asked libFuzzer for gigabytes");
+    }
 }
 
 #[cfg(feature = "model")]
