@@ -137,7 +137,14 @@ pub fn decode_all(bytes: &[u8]) -> Result<Decoded, AudioError> {
             if let Some(at) = find(b"fLaC").filter(|at| find(b"OggS").is_none_or(|ogg| *at < ogg)) {
                 check_flac_metadata(&bytes[at..])?;
             }
-            decode_symphonia(bytes)?
+            // symphonia 0.5.5 can panic on a damaged header (the fuzzer found "TimeBase cannot
+            // have 0 numerator or denominator"): a panic there is a refused file, not a crash.
+            // (In wasm a panic aborts; the worker's panic hook reports it to the page.)
+            std::panic::catch_unwind(|| decode_symphonia(bytes)).unwrap_or_else(|_| {
+                Err(AudioError::NotAudio {
+                    detail: "the decoder gave up on a damaged header (a zero sample rate or time base)".into(),
+                })
+            })?
         }
     };
     check_rate(decoded.sample_rate)?;
