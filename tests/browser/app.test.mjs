@@ -5,7 +5,7 @@ import { test, before, after } from "node:test";
 import assert from "node:assert/strict";
 import { readFile } from "node:fs/promises";
 import { join } from "node:path";
-import { serve, launch, ROOT, ARTIFACTS } from "./harness.mjs";
+import { serve, launch, openApp, ROOT, ARTIFACTS } from "./harness.mjs";
 
 let server, context, page;
 const csp = [];
@@ -14,12 +14,10 @@ const foreign = [];
 before(async () => {
   server = await serve();
   context = await launch();
-  page = await context.newPage();
-  page.on("pageerror", (e) => console.error("page error:", e.message));
-  page.on("console", (m) => { if (/Content.Security.Policy|Refused to/i.test(m.text())) csp.push(m.text()); });
   context.on("request", (r) => { if (!r.url().startsWith(server.url) && !r.url().startsWith("data:") && !r.url().startsWith("blob:")) foreign.push(r.url()); });
-  await page.goto(server.url);
-  await page.waitForSelector('[data-testid="analysis-status"][data-state="idle"]', { timeout: 60000 });
+  page = await openApp(context, server.url, {
+    setup: (p) => p.on("console", (m) => { if (/Content.Security.Policy|Refused to/i.test(m.text())) csp.push(m.text()); }),
+  });
 });
 
 after(async () => {

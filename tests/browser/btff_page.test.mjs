@@ -5,7 +5,7 @@ import assert from "node:assert/strict";
 import { writeFile } from "node:fs/promises";
 import { join } from "node:path";
 import { tmpdir } from "node:os";
-import { serve, launch, ROOT, ARTIFACTS } from "./harness.mjs";
+import { serve, launch, openApp, ROOT, ARTIFACTS } from "./harness.mjs";
 
 const CHANNELS = ["MS_L", "MS_R", "V_L", "V_R", "ITD", "ILD", "SC_L", "SC_R"];
 let server, context, page;
@@ -13,10 +13,7 @@ let server, context, page;
 before(async () => {
   server = await serve();
   context = await launch();
-  page = await context.newPage();
-  page.on("pageerror", (e) => console.error("page error:", e.message));
-  await page.goto(server.url);
-  await page.waitForSelector('[data-testid="analysis-status"][data-state="idle"]', { timeout: 30000 });
+  page = await openApp(context, server.url, { timeout: 30000 });
 });
 
 after(async () => {

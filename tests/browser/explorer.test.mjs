@@ -5,17 +5,14 @@
 import { test, before, after } from "node:test";
 import assert from "node:assert/strict";
 import { join } from "node:path";
-import { serve, launch, ARTIFACTS } from "./harness.mjs";
+import { serve, launch, openApp, ARTIFACTS } from "./harness.mjs";
 
 let server, context, page;
 
 before(async () => {
   server = await serve();
   context = await launch();
-  page = await context.newPage();
-  page.on("pageerror", (e) => console.error("page error:", e.message));
-  await page.goto(server.url);
-  await page.waitForSelector('[data-testid="analysis-status"][data-state="idle"]', { timeout: 60000 });
+  page = await openApp(context, server.url);
   await page.click('[data-testid="explorer-open"]');
   await page.waitForSelector('[data-testid="explorer-itd"]', { timeout: 60000 });
 });

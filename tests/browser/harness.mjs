@@ -53,3 +53,20 @@ export async function launch(extraArgs = []) {
   await mkdir(ARTIFACTS, { recursive: true });
   return context;
 }
+
+/** The app's idle status: the model is loaded and the page waits for input. */
+export const IDLE = '[data-testid="analysis-status"][data-state="idle"]';
+
+/**
+ * Opens the app in a new page of `context`: page errors are logged, `setup(page)` runs
+ * before navigation (for listeners that must see the load), and it resolves once the model
+ * is loaded (status idle).
+ */
+export async function openApp(context, url, { setup, timeout = 60000 } = {}) {
+  const page = await context.newPage();
+  page.on("pageerror", (e) => console.error("page error:", e.message));
+  if (setup) setup(page);
+  await page.goto(url);
+  await page.waitForSelector(IDLE, { timeout });
+  return page;
+}

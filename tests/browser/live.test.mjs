@@ -5,7 +5,7 @@ import { test, before, after } from "node:test";
 import assert from "node:assert/strict";
 import { readFile } from "node:fs/promises";
 import { join } from "node:path";
-import { serve, launch, ROOT, ARTIFACTS } from "./harness.mjs";
+import { serve, launch, openApp, ROOT, ARTIFACTS } from "./harness.mjs";
 
 const CLIP = join(ROOT, "public/demo/demo_test_h_00000.wav");
 let server, context, page;
@@ -16,10 +16,7 @@ before(async () => {
     "--use-fake-ui-for-media-stream", "--use-fake-device-for-media-stream", `--use-file-for-fake-audio-capture=${CLIP}`,
     "--autoplay-policy=no-user-gesture-required",
   ]);
-  page = await context.newPage();
-  page.on("pageerror", (e) => console.error("page error:", e.message));
-  await page.goto(server.url);
-  await page.waitForSelector('[data-testid="analysis-status"][data-state="idle"]', { timeout: 60000 });
+  page = await openApp(context, server.url);
 });
 
 after(async () => {

@@ -6,7 +6,7 @@ import { test, before, after } from "node:test";
 import assert from "node:assert/strict";
 import { writeFile } from "node:fs/promises";
 import { join } from "node:path";
-import { serve, launch, ROOT, ARTIFACTS } from "./harness.mjs";
+import { serve, launch, openApp, ROOT, ARTIFACTS } from "./harness.mjs";
 
 const CLIP = join(ROOT, "public/demo/demo_test_00000.wav");
 const SOAK_S = Number(process.env.BISELD_SOAK_S ?? 120);
@@ -18,10 +18,7 @@ before(async () => {
     "--use-fake-ui-for-media-stream", "--use-fake-device-for-media-stream", `--use-file-for-fake-audio-capture=${CLIP}`,
     "--autoplay-policy=no-user-gesture-required", "--enable-precise-memory-info", "--js-flags=--expose-gc",
   ]);
-  page = await context.newPage();
-  page.on("pageerror", (e) => console.error("page error:", e.message));
-  await page.goto(server.url);
-  await page.waitForSelector('[data-testid="analysis-status"][data-state="idle"]', { timeout: 60000 });
+  page = await openApp(context, server.url);
 });
 
 after(async () => {

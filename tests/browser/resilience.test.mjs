@@ -5,32 +5,29 @@ import { test, before, after } from "node:test";
 import assert from "node:assert/strict";
 import { readFile } from "node:fs/promises";
 import { join } from "node:path";
-import { serve, launch, ROOT } from "./harness.mjs";
+import { serve, launch, openApp, IDLE, ROOT } from "./harness.mjs";
 
 let server;
 before(async () => { server = await serve(); });
 after(async () => { await server?.close(); });
 
-const idle = '[data-testid="analysis-status"][data-state="idle"]';
 
 test("after the first load the app works offline: model, demo clips and analysis from the cache", async () => {
   const context = await launch();
   try {
-    const page = await context.newPage();
-    await page.goto(server.url);
-    await page.waitForSelector(idle, { timeout: 60000 });
+    const page = await openApp(context, server.url);
     // Wait until the service worker has cached the app and controls the page.
     await page.evaluate(async () => { await navigator.serviceWorker.ready; });
     await page.reload();
     await page.waitForFunction(() => navigator.serviceWorker.controller !== null, null, { timeout: 30000 });
-    await page.waitForSelector(idle, { timeout: 60000 });
+    await page.waitForSelector(IDLE, { timeout: 60000 });
     // The demo clip itself is cached when first fetched; fetch it once online.
     const index = JSON.parse(await readFile(join(ROOT, "public/demo/index.json"), "utf8"));
     await page.evaluate(async (f) => { await fetch(`./demo/${f.file}`); await fetch(`./demo/${f.labels}`); }, index[0]);
     const before = server.requests.length;
     await context.setOffline(true);
     await page.reload();
-    await page.waitForSelector(idle, { timeout: 60000 });
+    await page.waitForSelector(IDLE, { timeout: 60000 });
     await page.selectOption('[data-testid="demo"]', index[0].file);
     await page.waitForSelector('[data-testid="analysis-status"][data-state="done"]', { timeout: 120000 });
     assert.equal(server.requests.length, before, "nothing reached the server while offline");
@@ -42,9 +39,7 @@ test("after the first load the app works offline: model, demo clips and analysis
 test("a denied microphone is a clear message and the page stays usable", async () => {
   const context = await launch(["--deny-permission-prompts", "--use-fake-device-for-media-stream"]);
   try {
-    const page = await context.newPage();
-    await page.goto(server.url);
-    await page.waitForSelector(idle, { timeout: 60000 });
+    const page = await openApp(context, server.url);
     await page.click('[data-testid="mic"]');
     await page.waitForSelector('[data-testid="mic"][data-state="error"]', { timeout: 20000 });
     assert.match(await page.textContent('[data-testid="error"]'), /[Mm]icrophone.*(denied|permission|not allowed|no microphone)/);
@@ -59,9 +54,7 @@ test("a denied microphone is a clear message and the page stays usable", async (
 test("a hidden (backgrounded) tab finishes its analysis", async () => {
   const context = await launch();
   try {
-    const page = await context.newPage();
-    await page.goto(server.url);
-    await page.waitForSelector(idle, { timeout: 60000 });
+    const page = await openApp(context, server.url);
     // Another tab in front: this one is hidden while the worker analyses.
     await page.setInputFiles('[data-testid="upload"]', join(ROOT, "tests/data/golden.wav"));
     const front = await context.newPage();
