@@ -1,6 +1,8 @@
 //! BTFF extraction speed on a 60-s stereo clip (SPEC §3), single-threaded.
 //! `cargo bench -p biseld --bench btff`; numbers go to docs/BENCHMARKS.md.
-//! Also times the FFTs alone (2 × T real FFTs of 2048), the floor of what BTFF can cost.
+//! Also times the FFTs alone, the floor of what BTFF can cost: the textbook pair (2 × T real
+//! FFTs of 2048, realfft) and what the BTFF runs (T complex FFTs of 2048 holding both ears,
+//! rustfft; `dsp::StereoStft`).
 
 use biseld::btff::BtffConfig;
 use criterion::{criterion_group, criterion_main, Criterion, Throughput};
@@ -37,6 +39,21 @@ fn bench(c: &mut Criterion) {
                 input[..1280].copy_from_slice(&l[start..start + 1280]);
                 input[1280..].fill(0.0);
                 fft.process_with_scratch(&mut input, &mut out, &mut scratch).expect("sized by plan");
+            }
+        })
+    });
+    let cfft = rustfft::FftPlanner::<f32>::new().plan_fft_forward(2048);
+    let mut buf = vec![rustfft::num_complex::Complex32::default(); 2048];
+    let mut cscratch = vec![rustfft::num_complex::Complex32::default(); cfft.get_inplace_scratch_len()];
+    g.bench_function("fft_complex_pair_60s_stereo", |b| {
+        b.iter(|| {
+            for m in 0..frames {
+                let start = (m * 640) % (n - 1280);
+                for (z, (x, y)) in buf.iter_mut().zip(l[start..start + 1280].iter().zip(&r[start..start + 1280])) {
+                    *z = rustfft::num_complex::Complex32::new(*x, *y);
+                }
+                buf[1280..].fill(rustfft::num_complex::Complex32::default());
+                cfft.process_with_scratch(&mut buf, &mut cscratch);
             }
         })
     });

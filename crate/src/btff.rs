@@ -28,7 +28,7 @@ use realfft::num_complex::Complex32;
 use serde::{Deserialize, Serialize};
 
 use crate::dsp::stft::Framer;
-use crate::dsp::{BandScale, FilterBank, Stft, StftConfig};
+use crate::dsp::{BandScale, FilterBank, StereoStft, StftConfig};
 use crate::error::BtffError;
 
 /// Channel names in the order of the feature tensor.
@@ -194,7 +194,7 @@ pub struct BtffFrame(pub [[f32; N_BANDS]; N_CHANNELS]);
 #[derive(Debug, Clone)]
 pub struct Btff {
     config: BtffConfig,
-    stft: Stft,
+    stft: StereoStft,
     full: FilterBank,
     itd: FilterBank,
     high: FilterBank,
@@ -223,11 +223,11 @@ impl Btff {
         let (h0, h1) = config.high_bins;
         let high = FilterBank::new(BandScale::Mel, n, h0 as f64 * hz, h1 as f64 * hz, hz, h0, h1);
         let sc = FilterBank::new(config.sc_scale, n, h0 as f64 * hz, h1 as f64 * hz, hz, h0, h1);
-        let stft = Stft::new(config.stft);
+        let stft = StereoStft::new(config.stft);
         let inv_omega_ms = (i0..=i1).map(|k| (1000.0 / (2.0 * std::f64::consts::PI * k as f64 * hz)) as f32).collect();
         Self {
-            pl: stft.make_output(),
-            pr: stft.make_output(),
+            pl: vec![Complex32::default(); bins],
+            pr: vec![Complex32::default(); bins],
             sl: vec![0.0; bins],
             sr: vec![0.0; bins],
             tmp: vec![0.0; bins],
@@ -256,11 +256,54 @@ impl Btff {
     }
 
     /// The BTFF of a whole recording (both ears at the configured 32 kHz).
+    ///
+    /// Equal, bit for bit, to [`BtffStream`] fed the same samples (tested): the same
+    /// per-frame code on the same windows. This path reads the windows straight out of the
+    /// input (only the first and the last frames are zero-padded copies) and writes the
+    /// `[8, T, 64]` tensor directly, where the stream copies every sample into its framer
+    /// and every frame twice (a tenth of the 60-s time, measured: docs/BENCHMARKS.md).
     pub fn compute(&mut self, left: &[f32], right: &[f32]) -> Result<Features, BtffError> {
-        let mut stream = BtffStream::with_extractor(self.clone());
-        let mut frames = stream.push(left, right)?;
-        frames.extend(stream.finish());
-        Ok(Features::from_frames(&frames))
+        check_block(left, right, 0)?;
+        let StftConfig { hop, win_len, .. } = self.config.stft;
+        let lead = self.config.stft.lead();
+        let (n, t) = (left.len(), self.config.frames(left.len()));
+        let mut data = vec![0.0f32; FRAME_LEN * t];
+        let mut frame = BtffFrame([[0.0; N_BANDS]; N_CHANNELS]);
+        let (mut pad_l, mut pad_r) = (vec![0.0f32; win_len], vec![0.0f32; win_len]);
+        for m in 0..t {
+            // Frame m covers samples [m·hop − lead, m·hop − lead + win_len), zeros outside.
+            let start = (m * hop) as isize - lead as isize;
+            let (l, r) = if start >= 0 && start as usize + win_len <= n {
+                let s = start as usize;
+                (&left[s..s + win_len], &right[s..s + win_len])
+            } else {
+                for (pad, x) in [(&mut pad_l, left), (&mut pad_r, right)] {
+                    for (j, v) in pad.iter_mut().enumerate() {
+                        let i = start + j as isize;
+                        *v = if i >= 0 && (i as usize) < n { x[i as usize] } else { 0.0 };
+                    }
+                }
+                (&pad_l[..], &pad_r[..])
+            };
+            self.frame(l, r, &mut frame);
+            for c in [ch::MS_L, ch::MS_R, ch::ITD, ch::ILD, ch::SC_L, ch::SC_R] {
+                let dst = (c * t + m) * N_BANDS;
+                data[dst..dst + N_BANDS].copy_from_slice(&frame.0[c]);
+            }
+        }
+        for (v, ms) in [(ch::V_L, ch::MS_L), (ch::V_R, ch::MS_R)] {
+            // MS comes before V in the tensor: split there to read one while writing the other.
+            let (head, tail) = data.split_at_mut(v * t * N_BANDS);
+            let ms_rows = &head[ms * t * N_BANDS..(ms + 1) * t * N_BANDS];
+            let row = |m: usize| &ms_rows[m * N_BANDS..(m + 1) * N_BANDS];
+            for (m, out) in tail[..t * N_BANDS].chunks_exact_mut(N_BANDS).enumerate() {
+                let (prev, next) = ((m > 0).then(|| row(m - 1)), (m + 1 < t).then(|| row(m + 1)));
+                for (b, o) in out.iter_mut().enumerate() {
+                    *o = v_diff(prev.map(|p| p[b]), row(m)[b], next.map(|n| n[b]));
+                }
+            }
+        }
+        Ok(Features { frames: t, data })
     }
 
     /// A streaming extractor with this configuration.
@@ -269,9 +312,32 @@ impl Btff {
     }
 
     /// Everything but V for one frame: fills `out` with channels MS, ITD, ILD, SC (V left 0).
+    ///
+    /// On x86-64 CPUs with AVX2 the same code is compiled a second time with AVX2 enabled
+    /// and picked at run time (the portable build targets SSE2 only: 4 lanes instead of 8);
+    /// no FMA, so both give bit-identical results (the golden and streaming tests pin them).
     fn frame(&mut self, left: &[f32], right: &[f32], out: &mut BtffFrame) {
-        self.stft.transform(left, &mut self.pl);
-        self.stft.transform(right, &mut self.pr);
+        #[cfg(target_arch = "x86_64")]
+        if std::arch::is_x86_feature_detected!("avx2") {
+            // SAFETY: `frame_avx2` needs nothing but AVX2, which the running CPU was just
+            // checked to have.
+            #[allow(unsafe_code)]
+            unsafe {
+                return self.frame_avx2(left, right, out);
+            }
+        }
+        self.frame_portable(left, right, out);
+    }
+
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx2")]
+    fn frame_avx2(&mut self, left: &[f32], right: &[f32], out: &mut BtffFrame) {
+        self.frame_portable(left, right, out);
+    }
+
+    #[inline(always)]
+    fn frame_portable(&mut self, left: &[f32], right: &[f32], out: &mut BtffFrame) {
+        self.stft.transform(left, right, &mut self.pl, &mut self.pr);
         let floor2 = self.config.floor * self.config.floor;
         for (s, p) in self.sl.iter_mut().zip(&self.pl) {
             *s = power_db(p.norm_sqr().max(floor2));
@@ -285,7 +351,7 @@ impl Btff {
         let (i0, i1) = self.config.itd_bins;
         for (k, t) in (i0..=i1).zip(self.tmp.iter_mut()) {
             let z = self.pl[k].conj() * self.pr[k];
-            *t = z.im.atan2(z.re) * self.inv_omega_ms[k - i0];
+            *t = fast_atan2(z.im, z.re) * self.inv_omega_ms[k - i0];
         }
         self.itd.apply(&self.tmp, &mut o[ch::ITD]);
         let (h0, h1) = self.config.high_bins;
@@ -358,15 +424,7 @@ impl BtffStream {
         if self.finished {
             return Err(BtffError::Finished);
         }
-        if left.len() != right.len() {
-            return Err(BtffError::LengthMismatch { left: left.len(), right: right.len() });
-        }
-        let base = self.framer_l.samples_pushed();
-        for (ear, x) in [("left", left), ("right", right)] {
-            if let Some((i, &value)) = x.iter().enumerate().find(|(_, v)| !v.is_finite()) {
-                return Err(BtffError::NonFinite { ear, index: base + i as u64, value });
-            }
-        }
+        check_block(left, right, self.framer_l.samples_pushed())?;
         self.framer_l.push(left);
         self.framer_r.push(right);
         let mut out = Vec::with_capacity(left.len() / self.btff.config.stft.hop + 1);
@@ -430,7 +488,7 @@ impl BtffStream {
 /// The logarithm was a quarter of the BTFF's time with libm's `log10f`; this form — exponent
 /// from the bits, then `ln m = 2·atanh((m−1)/(m+1))` on the mantissa folded into
 /// [√½, √2), five odd terms — has no calls or table look-ups, so the loop vectorizes.
-#[inline]
+#[inline(always)]
 fn power_db(p: f32) -> f32 {
     const DB_PER_LN: f32 = 10.0 / std::f32::consts::LN_10;
     let bits = p.to_bits();
@@ -446,18 +504,77 @@ fn power_db(p: f32) -> f32 {
     (ln_m + e as f32 * std::f32::consts::LN_2) * DB_PER_LN
 }
 
+/// Both ears' blocks have the same length and only finite samples (`base`: index of the
+/// block's first sample in the stream, for the error).
+fn check_block(left: &[f32], right: &[f32], base: u64) -> Result<(), BtffError> {
+    if left.len() != right.len() {
+        return Err(BtffError::LengthMismatch { left: left.len(), right: right.len() });
+    }
+    for (ear, x) in [("left", left), ("right", right)] {
+        if let Some((i, &value)) = x.iter().enumerate().find(|(_, v)| !v.is_finite()) {
+            return Err(BtffError::NonFinite { ear, index: base + i as u64, value });
+        }
+    }
+    Ok(())
+}
+
+/// The V-map's time difference of one band (Eq. 4.10–4.11): central inside, forward at the
+/// first frame, backward at the last, zero for a single frame. One function for both the
+/// stream and the whole-buffer path, so they agree bit for bit.
+#[inline]
+fn v_diff(prev: Option<f32>, cur: f32, next: Option<f32>) -> f32 {
+    match (prev, next) {
+        (Some(p), Some(n)) => 0.5 * (n - p),
+        (None, Some(n)) => n - cur,
+        (Some(p), None) => cur - p,
+        (None, None) => 0.0,
+    }
+}
+
 /// Fills the V channels of `cur` from the MS channels of its neighbours (Eq. 4.10–4.11).
 fn set_v(cur: &mut BtffFrame, prev: Option<&BtffFrame>, next: Option<&BtffFrame>) {
     for (v, ms) in [(ch::V_L, ch::MS_L), (ch::V_R, ch::MS_R)] {
         for b in 0..N_BANDS {
-            cur.0[v][b] = match (prev, next) {
-                (Some(p), Some(n)) => 0.5 * (n.0[ms][b] - p.0[ms][b]),
-                (None, Some(n)) => n.0[ms][b] - cur.0[ms][b],
-                (Some(p), None) => cur.0[ms][b] - p.0[ms][b],
-                (None, None) => 0.0,
-            };
+            cur.0[v][b] = v_diff(prev.map(|p| p.0[ms][b]), cur.0[ms][b], next.map(|n| n.0[ms][b]));
         }
     }
+}
+
+/// `atan2(y, x)` in radians, within 3.5e-7 of f64's (1.5 f32 ulp at π; tested over the circle and at the
+/// signed zeros and axes, where it returns exactly what `f32::atan2` does: 0 for (0, 0),
+/// ±π for (±0, x < 0)).
+///
+/// libm's `atan2f` was 12 % of the BTFF's time (96 calls a frame); this branch-free form
+/// (octant folding, then an odd degree-15 polynomial fitted for minimax error on [0, 1])
+/// vectorizes with the loop around it.
+#[inline(always)]
+fn fast_atan2(y: f32, x: f32) -> f32 {
+    const C: [f32; 8] = [
+        0.999_999_3,
+        -0.333_298_6,
+        0.199_465_66,
+        -0.139_086_3,
+        0.096_421_96,
+        -0.055_912_28,
+        0.021_862_91,
+        -0.004_054_551,
+    ];
+    let (ax, ay) = (x.abs(), y.abs());
+    let (lo, hi) = (ax.min(ay), ax.max(ay));
+    let a = if hi > 0.0 { lo / hi } else { 0.0 };
+    let u = a * a;
+    let mut p = C[7];
+    for c in C[..7].iter().rev() {
+        p = p * u + c;
+    }
+    let mut r = p * a;
+    if ay > ax {
+        r = std::f32::consts::FRAC_PI_2 - r;
+    }
+    if x.is_sign_negative() {
+        r = std::f32::consts::PI - r;
+    }
+    r.copysign(y)
 }
 
 #[cfg(test)]
@@ -567,6 +684,38 @@ mod tests {
                     }
                 }
             }
+        }
+    }
+
+    #[test]
+    fn fast_atan2_matches_f64_and_f32_special_values() {
+        let mut worst = 0.0f64;
+        for i in 0..100_000 {
+            let th = -std::f64::consts::PI + 2.0 * std::f64::consts::PI * i as f64 / 100_000.0;
+            for r in [1e-20f64, 1e-3, 1.0, 7e4] {
+                let (y, x) = ((r * th.sin()) as f32, (r * th.cos()) as f32);
+                let exact = f64::from(y).atan2(f64::from(x));
+                worst = worst.max((f64::from(fast_atan2(y, x)) - exact).abs());
+            }
+        }
+        assert!(worst < 3.5e-7, "max error {worst} rad");
+        for (y, x) in [
+            (0.0f32, 0.0f32),
+            (-0.0, 0.0),
+            (0.0, -0.0),
+            (-0.0, -0.0),
+            (0.0, -1.0),
+            (-0.0, -1.0),
+            (1.0, 0.0),
+            (-1.0, 0.0),
+            (1.0, -0.0),
+            (0.0, 3.0),
+        ] {
+            let (got, want) = (fast_atan2(y, x), y.atan2(x));
+            assert!(
+                got == want && got.is_sign_negative() == want.is_sign_negative(),
+                "atan2({y}, {x}) = {got}, f32 says {want}"
+            );
         }
     }
 

@@ -142,7 +142,9 @@ impl FilterBank {
     }
 
     /// Applies the bank. `values[i]` is the value at bin `first_bin + i`; `out` gets one
-    /// value per band.
+    /// value per band. Always inlined, so that it is vectorized with the caller's target
+    /// features (the BTFF's AVX2 path).
+    #[inline(always)]
     pub fn apply(&self, values: &[f32], out: &mut [f32]) {
         debug_assert!(values.len() > self.last_bin - self.first_bin);
         for (o, band) in out.iter_mut().zip(&self.bands) {
@@ -167,7 +169,7 @@ impl FilterBank {
 /// Dot product with 8 independent accumulators: a single running sum is bound by the
 /// latency of each addition (it was a third of the BTFF's time); this form vectorizes.
 /// The summation order is fixed, so results are deterministic on every platform.
-#[inline]
+#[inline(always)]
 fn dot(a: &[f32], b: &[f32]) -> f32 {
     let (ca, cb) = (a.chunks_exact(8), b.chunks_exact(8));
     let mut s: f32 = ca.remainder().iter().zip(cb.remainder()).map(|(x, y)| x * y).sum();

@@ -6,4 +6,4 @@ pub mod filterbank;
 pub mod stft;
 
 pub use filterbank::{BandScale, FilterBank};
-pub use stft::{Stft, StftConfig};
+pub use stft::{StereoStft, Stft, StftConfig};

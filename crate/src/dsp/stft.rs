@@ -10,6 +10,7 @@ use std::sync::Arc;
 
 use realfft::num_complex::Complex32;
 use realfft::{RealFftPlanner, RealToComplex};
+use rustfft::{Fft, FftPlanner};
 use serde::{Deserialize, Serialize};
 
 /// Framing and FFT parameters. The defaults are SPEC §2's and are what the model expects.
@@ -73,13 +74,7 @@ impl Stft {
     pub fn new(config: StftConfig) -> Self {
         assert!(config.hop > 0 && config.win_len <= config.n_fft, "invalid STFT configuration {config:?}");
         let fft = RealFftPlanner::<f32>::new().plan_fft_forward(config.n_fft);
-        let scale = 1.0 / config.win_len as f64;
-        let window = (0..config.win_len)
-            .map(|n| {
-                let w = 0.5 - 0.5 * (2.0 * std::f64::consts::PI * n as f64 / config.win_len as f64).cos();
-                (w * scale) as f32
-            })
-            .collect();
+        let window = hann_scaled(config.win_len);
         let input = fft.make_input_vec();
         let scratch = fft.make_scratch_vec();
         Self { config, fft, window, input, scratch }
@@ -105,6 +100,89 @@ impl Stft {
         // Lengths come from the plan itself, so process cannot fail.
         self.fft.process_with_scratch(&mut self.input, out, &mut self.scratch).expect("FFT buffers sized by the plan");
     }
+}
+
+/// Both ears' spectra from one complex FFT: the left window as the real part, the right as
+/// the imaginary part, then `X_L[k] = (Z[k] + conj Z[N−k]) / 2` and
+/// `X_R[k] = (Z[k] − conj Z[N−k]) / 2i`. Same window, scaling and bins as [`Stft`].
+///
+/// Why not two [`Stft`]s: realfft's real-to-complex post-processing (a twiddle per bin)
+/// cost more than its complex FFT of half the size; one complex FFT of `n_fft` and the
+/// split above cost ≈ 40 % less for the pair (docs/BENCHMARKS.md). The price is rounding
+/// shared between the ears: each ear's spectrum carries ≈ 1e-7 of the louder ear's level
+/// (f32 FFT error), far below the −120 dB floor for any signal within full scale. Tested
+/// against [`Stft`] on each ear (`stereo_matches_two_real_ffts`).
+#[derive(Clone)]
+pub struct StereoStft {
+    config: StftConfig,
+    fft: Arc<dyn Fft<f32>>,
+    window: Vec<f32>,
+    buf: Vec<Complex32>,
+    scratch: Vec<Complex32>,
+}
+
+impl std::fmt::Debug for StereoStft {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("StereoStft").field("config", &self.config).finish()
+    }
+}
+
+impl StereoStft {
+    pub fn new(config: StftConfig) -> Self {
+        assert!(config.hop > 0 && config.win_len <= config.n_fft, "invalid STFT configuration {config:?}");
+        let fft = FftPlanner::<f32>::new().plan_fft_forward(config.n_fft);
+        let window = hann_scaled(config.win_len);
+        let scratch = vec![Complex32::default(); fft.get_inplace_scratch_len()];
+        Self { config, fft, window, buf: vec![Complex32::default(); config.n_fft], scratch }
+    }
+
+    pub fn config(&self) -> &StftConfig {
+        &self.config
+    }
+
+    /// Transforms one frame of each ear (`win_len` samples each) into `out_l`, `out_r`
+    /// (`n_fft/2 + 1` bins each). Always inlined (see [`FilterBank::apply`]).
+    ///
+    /// [`FilterBank::apply`]: crate::dsp::FilterBank::apply
+    #[inline(always)]
+    pub fn transform(&mut self, left: &[f32], right: &[f32], out_l: &mut [Complex32], out_r: &mut [Complex32]) {
+        let (n, win) = (self.config.n_fft, self.config.win_len);
+        debug_assert!(left.len() == win && right.len() == win);
+        debug_assert!(out_l.len() == n / 2 + 1 && out_r.len() == n / 2 + 1);
+        for (((z, l), r), w) in self.buf.iter_mut().zip(left).zip(right).zip(&self.window) {
+            *z = Complex32::new(l * w, r * w);
+        }
+        self.buf[win..].fill(Complex32::default());
+        self.fft.process_with_scratch(&mut self.buf, &mut self.scratch);
+        #[inline(always)]
+        fn split(a: Complex32, mirror: Complex32, ol: &mut Complex32, or: &mut Complex32) {
+            let b = mirror.conj();
+            let (s, d) = (a + b, a - b);
+            *ol = Complex32::new(0.5 * s.re, 0.5 * s.im);
+            *or = Complex32::new(0.5 * d.im, -0.5 * d.re);
+        }
+        let half = n / 2;
+        // Bins 0 and n/2 are their own mirrors; bins 1 .. n/2 pair with n−1 down to n/2+1
+        // (a reversed zip rather than an index `n − k`, so the loop vectorizes).
+        for k in [0, half] {
+            split(self.buf[k], self.buf[k], &mut out_l[k], &mut out_r[k]);
+        }
+        let pairs = self.buf[1..half].iter().zip(self.buf[half + 1..].iter().rev());
+        for ((ol, or), (a, m)) in out_l[1..half].iter_mut().zip(out_r[1..half].iter_mut()).zip(pairs) {
+            split(*a, *m, ol, or);
+        }
+    }
+}
+
+/// The periodic Hann window with the `1 / win_len` spectrum scaling folded in.
+fn hann_scaled(win_len: usize) -> Vec<f32> {
+    let scale = 1.0 / win_len as f64;
+    (0..win_len)
+        .map(|n| {
+            let w = 0.5 - 0.5 * (2.0 * std::f64::consts::PI * n as f64 / win_len as f64).cos();
+            (w * scale) as f32
+        })
+        .collect()
 }
 
 /// Collects samples and yields complete frames of `win_len` samples, hop by hop, with the
@@ -219,6 +297,45 @@ mod tests {
         for (k, (o, (re, im))) in out.iter().zip(reference).enumerate() {
             assert!((f64::from(o.re) - re).abs() < 2e-6 && (f64::from(o.im) - im).abs() < 2e-6, "bin {k}");
         }
+    }
+
+    #[test]
+    fn stereo_matches_two_real_ffts() {
+        let cfg = StftConfig::default();
+        let (mut single, mut stereo) = (cfg.init(), StereoStft::new(cfg));
+        let mut s = 99u64;
+        let mut rand = || {
+            s = s.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
+            ((s >> 33) as f64 / (1u64 << 31) as f64 - 0.5) as f32
+        };
+        // Noise in both ears; then one ear silent beside a loud one (the shared-rounding case).
+        let l: Vec<f32> = (0..cfg.win_len).map(|_| rand()).collect();
+        let r: Vec<f32> = (0..cfg.win_len).map(|_| 0.01 * rand()).collect();
+        let zero = vec![0.0f32; cfg.win_len];
+        for (a, b) in [(&l, &r), (&zero, &l), (&l, &zero)] {
+            let (mut want_l, mut want_r) = (single.make_output(), single.make_output());
+            single.transform(a, &mut want_l);
+            single.transform(b, &mut want_r);
+            let (mut got_l, mut got_r) = (single.make_output(), single.make_output());
+            stereo.transform(a, b, &mut got_l, &mut got_r);
+            for (want, got) in [(&want_l, &got_l), (&want_r, &got_r)] {
+                for (k, (w, g)) in want.iter().zip(got.iter()).enumerate() {
+                    assert!((w - g).norm() < 1e-7, "bin {k}: {g} vs {w}");
+                }
+            }
+            // A silent ear stays below the −120 dB floor (1e-6) however loud the other is.
+            if a == &zero {
+                assert!(got_l.iter().all(|p| p.norm() < 1e-6));
+            }
+        }
+        assert!(got_is_real_at_dc_and_nyquist(&mut stereo, &l, &r));
+    }
+
+    fn got_is_real_at_dc_and_nyquist(stereo: &mut StereoStft, l: &[f32], r: &[f32]) -> bool {
+        let n = stereo.config().bins();
+        let (mut a, mut b) = (vec![Complex32::default(); n], vec![Complex32::default(); n]);
+        stereo.transform(l, r, &mut a, &mut b);
+        [a[0], a[n - 1], b[0], b[n - 1]].iter().all(|z| z.im == 0.0)
     }
 
     #[test]
