@@ -257,14 +257,23 @@ fn decode_wav(bytes: &[u8]) -> Result<Decoded, AudioError> {
         return Err(AudioError::NotAudio { detail: "WAV header declares 0 channels".into() });
     }
     let expected_frames = u64::from(reader.len()) / n_ch as u64;
+    if let Some(decoded) = fast_pcm(bytes, &spec, reader.into_inner().position() as usize, expected_frames) {
+        return Ok(decoded);
+    }
+    let reader =
+        hound::WavReader::new(Cursor::new(bytes)).map_err(|e| AudioError::NotAudio { detail: e.to_string() })?;
     // Reserve only what the bytes can hold: a damaged header may declare gigabytes (the
     // fuzzer found one that asked for 6.5 GB; fuzz/regressions/decode_btff).
     let bytes_per_frame = n_ch as u64 * u64::from(spec.bits_per_sample.div_ceil(8).max(1));
     let capacity = expected_frames.min(bytes.len() as u64 / bytes_per_frame);
     let mut channels: Vec<Vec<f32>> = vec![Vec::with_capacity(capacity as usize); n_ch];
     let mut got: u64 = 0;
-    let mut push = |i: u64, v: f32| {
-        channels[(i % n_ch as u64) as usize].push(v);
+    // The channel of the next sample, counted rather than taken as `got % n_ch` (a 64-bit
+    // division per sample was a tenth of `biseld infer`'s time on a 60-s file).
+    let mut next_ch = 0usize;
+    let mut push = |_: u64, v: f32| {
+        channels[next_ch].push(v);
+        next_ch = if next_ch + 1 == n_ch { 0 } else { next_ch + 1 };
     };
     let truncated = match spec.sample_format {
         hound::SampleFormat::Float => {
@@ -314,6 +323,56 @@ fn decode_wav(bytes: &[u8]) -> Result<Decoded, AudioError> {
         return Err(AudioError::Truncated { expected: expected_frames, got: got / n_ch as u64 });
     }
     Ok(Decoded { channels, sample_rate: spec.sample_rate })
+}
+
+/// The common WAVs — little-endian RIFF, 16-, 24- or 32-bit integer or 32-bit float
+/// samples filling their containers, data complete — converted straight from the bytes.
+/// hound (which parsed the header) reads sample by sample through `io::Read`: 28 ns a
+/// sample, 40 % of `biseld features` on a 60-s 48-kHz file; this is a vectorizable loop.
+/// `None` means "not that simple" (8-bit, padded containers, RIFX/RF64, a short data chunk):
+/// hound's path then decodes it and names any problem. Tested equal to hound's path.
+fn fast_pcm(bytes: &[u8], spec: &hound::WavSpec, data_start: usize, frames: u64) -> Option<Decoded> {
+    let n_ch = usize::from(spec.channels);
+    let width = match (spec.sample_format, spec.bits_per_sample) {
+        (hound::SampleFormat::Int, 16) => 2,
+        (hound::SampleFormat::Int, 24) => 3,
+        (hound::SampleFormat::Int | hound::SampleFormat::Float, 32) => 4,
+        _ => return None,
+    };
+    if bytes.get(..4) != Some(b"RIFF") || wav_block_align(bytes)? != n_ch * width {
+        return None;
+    }
+    let len = usize::try_from(frames).ok()?.checked_mul(n_ch * width)?;
+    let data = bytes.get(data_start..data_start.checked_add(len)?)?;
+    let mut channels: Vec<Vec<f32>> = vec![Vec::with_capacity(frames as usize); n_ch];
+    let scale = 1.0 / (1u64 << (spec.bits_per_sample - 1)) as f32;
+    for frame in data.chunks_exact(n_ch * width) {
+        for (ch, b) in channels.iter_mut().zip(frame.chunks_exact(width)) {
+            ch.push(match (spec.sample_format, width) {
+                (hound::SampleFormat::Float, _) => f32::from_le_bytes([b[0], b[1], b[2], b[3]]),
+                (_, 2) => f32::from(i16::from_le_bytes([b[0], b[1]])) * scale,
+                (_, 3) => (i32::from_le_bytes([0, b[0], b[1], b[2]]) >> 8) as f32 * scale,
+                _ => i32::from_le_bytes([b[0], b[1], b[2], b[3]]) as f32 * scale,
+            });
+        }
+    }
+    Some(Decoded { channels, sample_rate: spec.sample_rate })
+}
+
+/// The `nBlockAlign` of a little-endian RIFF/WAVE file's first `fmt ` chunk, if there is one.
+fn wav_block_align(bytes: &[u8]) -> Option<usize> {
+    let u32_at = |i: usize| bytes.get(i..i + 4).map(|b| u32::from_le_bytes([b[0], b[1], b[2], b[3]]) as usize);
+    if bytes.get(8..12) != Some(b"WAVE") {
+        return None;
+    }
+    let mut at = 12usize;
+    while let (Some(id), Some(size)) = (bytes.get(at..at + 4), u32_at(at + 4)) {
+        if id == b"fmt " {
+            return bytes.get(at + 20..at + 22).map(|b| usize::from(u16::from_le_bytes([b[0], b[1]])));
+        }
+        at = at.checked_add(8)?.checked_add(size)?.checked_add(size & 1)?;
+    }
+    None
 }
 
 fn decode_symphonia(bytes: &[u8]) -> Result<Decoded, AudioError> {
@@ -439,9 +498,41 @@ impl std::fmt::Debug for Resampler {
 }
 
 impl Resampler {
-    /// Input chunk size of the FFT resampler (a throughput/latency trade-off: 1024 input
-    /// samples at 48 kHz is 21 ms).
+    /// Smallest input chunk of the FFT resampler (a throughput/latency trade-off: 1024 input
+    /// samples at 48 kHz is 21 ms); see [`Resampler::chunk`].
     const CHUNK: usize = 1024;
+
+    /// The input chunk for `from` → `to` Hz: the smallest multiple of `from / gcd` of at
+    /// least [`Self::CHUNK`] samples whose FFT sizes in and out (`from / gcd · m`,
+    /// `to / gcd · m`) have no prime factor above 5, else above 7. rubato rounds the chunk
+    /// up to a multiple of `from / gcd` itself: 1024 at 48 kHz became FFTs of 1026 = 2·3³·19
+    /// and 684, and rustfft's prime-19 butterflies took a tenth of `biseld infer` on a 60-s
+    /// file; now 48 kHz uses 1080 → 720 and 44.1 kHz 1323 → 960 (tested).
+    fn chunk(from: u32, to: u32) -> usize {
+        fn gcd(a: u64, b: u64) -> u64 {
+            if b == 0 {
+                a
+            } else {
+                gcd(b, a % b)
+            }
+        }
+        fn smooth(mut n: u64, primes: &[u64]) -> bool {
+            for p in primes {
+                while n % p == 0 {
+                    n /= p;
+                }
+            }
+            n == 1
+        }
+        let g = gcd(u64::from(from), u64::from(to));
+        let (a, b) = (u64::from(from) / g, u64::from(to) / g);
+        let first = (Self::CHUNK as u64).div_ceil(a);
+        // A rate with a large prime factor has no smooth multiple: rubato's rounding then.
+        [&[2, 3, 5][..], &[2, 3, 5, 7][..]]
+            .iter()
+            .find_map(|primes| (first..first + 4096).find(|m| smooth(a * m, primes) && smooth(b * m, primes)))
+            .map_or(Self::CHUNK, |m| (a * m) as usize)
+    }
 
     pub fn new(from: u32, to: u32) -> Result<Self, AudioError> {
         check_rate(from)?;
@@ -450,7 +541,7 @@ impl Resampler {
             None
         } else {
             Some(
-                FftFixedIn::<f32>::new(from as usize, to as usize, Self::CHUNK, 2, 2)
+                FftFixedIn::<f32>::new(from as usize, to as usize, Self::chunk(from, to), 2, 2)
                     .map_err(|e| AudioError::Resample { from, to, detail: e.to_string() })?,
             )
         };
@@ -577,6 +668,49 @@ mod tests {
             sample_rate: 32_000,
             bits_per_sample: bits,
             sample_format: if float { hound::SampleFormat::Float } else { hound::SampleFormat::Int },
+        }
+    }
+
+    #[test]
+    fn fast_pcm_path_equals_hounds_sample_reader() {
+        let sig = |i: usize, c: usize| ((i * 7 + c * 13) % 201) as f64 / 100.0 - 1.0;
+        for (bits, float) in [(16, false), (24, false), (32, false), (32, true), (8, false)] {
+            for ch in [1u16, 2, 3] {
+                let bytes = wav_bytes(spec(ch, bits, float), 777, sig);
+                let reader = hound::WavReader::new(Cursor::new(&bytes[..])).unwrap();
+                let scale = 1.0 / f64::from(1u32 << (bits - 1)) as f32;
+                let mut want = vec![Vec::new(); usize::from(ch)];
+                let all: Vec<f32> = if float {
+                    reader.into_samples::<f32>().map(Result::unwrap).collect()
+                } else {
+                    reader.into_samples::<i32>().map(|v| v.unwrap() as f32 * scale).collect()
+                };
+                for (i, v) in all.into_iter().enumerate() {
+                    want[i % usize::from(ch)].push(v);
+                }
+                let got = decode_wav(&bytes).unwrap();
+                assert_eq!(got.channels, want, "{bits}-bit float={float} {ch} ch");
+                // The fast path takes all but 8-bit (unsigned) files; a cut file goes to hound.
+                let r = hound::WavReader::new(Cursor::new(&bytes[..])).unwrap();
+                let (sp, frames) = (r.spec(), u64::from(r.len()) / u64::from(ch));
+                let start = r.into_inner().position() as usize;
+                assert_eq!(fast_pcm(&bytes, &sp, start, frames).is_some(), bits != 8);
+                assert!(fast_pcm(&bytes[..bytes.len() - 1], &sp, start, frames).is_none());
+            }
+        }
+    }
+
+    #[test]
+    fn resampler_chunks_give_smooth_fft_sizes() {
+        assert_eq!(Resampler::chunk(48_000, 32_000), 1080);
+        assert_eq!(Resampler::chunk(44_100, 32_000), 1323);
+        assert_eq!(Resampler::chunk(96_000, 32_000), 1080);
+        assert_eq!(Resampler::chunk(16_000, 32_000), 1024);
+        // A prime rate has no smooth multiple: rubato's own rounding (the old behaviour).
+        assert_eq!(Resampler::chunk(7_919, 32_000), Resampler::CHUNK);
+        for from in [8_000, 11_025, 22_050, 24_000, 44_100, 48_000, 88_200, 96_000, 192_000] {
+            let c = Resampler::chunk(from, 32_000);
+            assert!(c >= Resampler::CHUNK && c < 4 * Resampler::CHUNK, "{from} Hz: chunk {c}");
         }
     }
 

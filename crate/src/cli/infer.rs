@@ -30,7 +30,9 @@ pub struct Args {
 }
 
 pub fn run(a: Args) -> anyhow::Result<()> {
+    let t_load = Instant::now();
     let pred = load_model(&a.model)?;
+    let t_decode = Instant::now();
     let audio = read_audio_32k(&a.input, a.channels)?;
     let threshold = a.threshold.unwrap_or_else(|| pred.threshold());
     let chunk = ChunkConfig::default().with_hop(a.hop);
@@ -52,12 +54,15 @@ pub fn run(a: Args) -> anyhow::Result<()> {
     );
     write_atomic(&a.out, biseld::labels::write(&rows).as_bytes())?;
     eprintln!(
-        "{}: {:.1} s of audio → {} rows, {} events → {} (features {:.2} s, network {:.2} s)",
+        "{}: {:.1} s of audio → {} rows, {} events → {} (model load {:.3} s, decode+resample {:.3} s, \
+         features {:.3} s, network {:.3} s)",
         a.input.display(),
         audio.duration_s(),
         rows.len(),
         events.len(),
         a.out.display(),
+        (t_decode - t_load).as_secs_f64(),
+        (t0 - t_decode).as_secs_f64(),
         (t1 - t0).as_secs_f64(),
         t1.elapsed().as_secs_f64()
     );

@@ -1,0 +1,21 @@
+#!/usr/bin/env bash
+# Time and peak memory of `biseld features` and `biseld infer` against the recording's
+# length, 1 s … 1 h (issue 7 "Scaling"; docs/BENCHMARKS.md). Each length is a seeded 48-kHz
+# 16-bit stereo WAV (so decoding and resampling run too), made, measured and deleted by
+# scripts/long_file_memory.sh. Prints one line per run; compare time / audio-second across
+# lengths (linear = constant) and peak RSS (bounded = constant).
+# Usage: bench/scaling.sh [SECONDS…]   (default 1 10 60 600 3600; BIN=path/to/biseld)
+set -euo pipefail
+cd "$(dirname "$0")/.."
+BIN="${BIN:-${CARGO_TARGET_DIR:-target}/release/biseld}"
+[ -x "$BIN" ] || cargo build --release -p biseld --features model
+echo "== machine: $(nproc) cores, $(grep -m1 'model name' /proc/cpuinfo | cut -d: -f2 | xargs), load $(cut -d' ' -f1-3 /proc/loadavg), $(date -u +%F)"
+out=$(mktemp -d)
+for s in "${@:-1 10 60 600 3600}"; do
+  for len in $s; do
+    echo "== ${len} s"
+    OUT="$out" bash scripts/long_file_memory.sh "$(python3 -c "print($len / 60)")" "$BIN"
+    rm -f "$out"/*.wav "$out"/long.npy "$out"/long.csv
+  done
+done
+rm -rf "$out"
