@@ -139,12 +139,16 @@ async function analysis60(server) {
     document.addEventListener("change", (e) => { if (e.target.dataset?.testid === "upload") window.__an = { t0: performance.now() }; }, true);
     new MutationObserver(() => {
       const a = window.__an;
-      if (a.t0 !== undefined && a.t1 === undefined && document.querySelector(done)) a.t1 = performance.now();
+      if (a.t0 === undefined || a.t1 !== undefined) return;
+      if (!document.querySelector(done)) a.left = true; // the previous run's "done" is not this one
+      else if (a.left) a.t1 = performance.now();
     }).observe(document, { subtree: true, childList: true, attributes: true, characterData: true });
   }, DONE);
   const runs = [];
   for (let i = 0; i < RUNS; i++) {
     await page.waitForSelector('[data-testid="upload"]:not([disabled])');
+    // Chromium fires no change event when the same file is set again: clear the input first.
+    await page.setInputFiles('[data-testid="upload"]', []);
     await page.evaluate(() => { window.__an = {}; });
     await page.setInputFiles('[data-testid="upload"]', CLIP60);
     await page.waitForFunction(() => window.__an.t1 !== undefined || document.querySelector('[data-testid="error"]'), null, { timeout: 200000 });
@@ -174,14 +178,17 @@ async function live(server) {
   await page.waitForSelector('[data-testid="live-latency"][data-ms]:not([data-ms=""])', { timeout: 30000 });
   await page.evaluate(() => {
     window.__lat = [];
+    window.__long = []; // main-thread long tasks (> 50 ms) while live: rendering competes with the pipeline
+    new PerformanceObserver((l) => { for (const e of l.getEntries()) window.__long.push(e.duration); }).observe({ type: "longtask" });
     const el = document.querySelector('[data-testid="live-latency"]');
     new MutationObserver(() => window.__lat.push(Number(el.dataset.ms))).observe(el, { attributes: true, attributeFilter: ["data-ms"] });
   });
   await page.waitForTimeout(LIVE_S * 1000);
   const lat = (await page.evaluate(() => window.__lat)).filter(Number.isFinite);
+  const long = await page.evaluate(() => window.__long);
   await page.click('[data-testid="mic"]');
   await context.close();
-  return lat;
+  return { lat, long };
 }
 
 await mkdir(OUT, { recursive: true });
@@ -213,7 +220,8 @@ const workerTimes = loads.map((l) => {
   return { wasm_end: wasm?.end, model_start: model?.start, model_end: model?.end, ready_at: l.probe.ready?.at, worker_load_ms: l.probe.ready?.load_ms };
 });
 const runs = await analysis60(server);
-const lat = await live(server);
+const liveLoad = loadavg()[0];
+const { lat, long } = await live(server);
 await server.close();
 machine.load_end = loadavg().map((x) => +x.toFixed(2));
 
@@ -227,7 +235,8 @@ const result = {
   app_wasm_instantiate_ms: { runs: loads.map((l) => appInst(l.probe)), median: median(loads.map((l) => appInst(l.probe))) },
   worker_timeline_ms: workerTimes,
   analysis_60s: { runs, median_ms: median(an) },
-  live_latency_ms: { samples: lat.length, seconds: LIVE_S, median: median(lat), p95: pct(lat, 95), max: Math.max(...lat), values: lat },
+  live_latency_ms: { samples: lat.length, seconds: LIVE_S, median: median(lat), p95: pct(lat, 95), max: Math.max(...lat), values: lat,
+    load_at_start: liveLoad, main_thread_long_tasks: { count: long.length, total_ms: long.reduce((a, b) => a + b, 0), max_ms: Math.max(0, ...long) } },
 };
 await writeFile(join(OUT, "result.json"), JSON.stringify(result, null, 1));
 
@@ -244,7 +253,8 @@ const rows = [
   ["worker timeline (run 1, ms after navigation)", `worker_bg.wasm loaded ${f0(wt.wasm_end)}, model fetch ${f0(wt.model_start)}–${f0(wt.model_end)}, "ready" on the page ${f0(wt.ready_at)} (worker's load_ms ${f0(wt.worker_load_ms)}: fetch + Engine::from_bytes), idle ${f0(idleAt)}`, ""],
   ["**60-s clip analysis** (upload → done, CPU flex-wasm)", `median **${f0(median(an))} ms** (runs ${an.map(f0).join(", ")})`, "< 3 s"],
   ["  of which (worker's own timings, median)", `decode ${f0(med("decode_ms"))} ms, BTFF ${f0(med("btff_ms"))} ms, model ${f0(med("model_ms"))} ms; ${runs[0]?.events} events`, ""],
-  ["**live latency** (fake mic, " + LIVE_S + " s)", `${lat.length} samples: median **${f1(median(lat))} ms**, p95 ${f1(pct(lat, 95))} ms, max ${f1(Math.max(...lat))} ms`, "< 250 ms"],
+  ["**live latency** (fake mic, " + LIVE_S + " s)", `${lat.length} samples: median **${f1(median(lat))} ms**, p95 ${f1(pct(lat, 95))} ms, max ${f1(Math.max(...lat))} ms (${f1(lat.length / LIVE_S)} results/s, 10 expected; load average ${liveLoad.toFixed(2)} at its start)`, "< 250 ms"],
+  ["  main thread while live", `${long.length} long tasks (> 50 ms), ${f0(long.reduce((a, b) => a + b, 0))} ms in all (${f0((100 * long.reduce((a, b) => a + b, 0)) / (LIVE_S * 1000))} % of the time), longest ${f0(Math.max(0, ...long))} ms`, ""],
 ];
 console.log("| what | measured | target |\n|---|---|---|\n" + rows.map((r) => `| ${r.join(" | ")} |`).join("\n"));
 console.log(`\nJSON: ${join(OUT, "result.json")}`);

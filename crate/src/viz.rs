@@ -57,6 +57,11 @@ pub fn color_range(values: &[f32], symmetric: bool) -> (f32, f32) {
 /// Rasterizes a `[frames, bands]` map (row-major) into `width × height` RGBA pixels:
 /// time runs left to right, the lowest band is at the bottom. Each pixel takes the nearest
 /// frame and band (frames are subsampled when there are more than pixels).
+///
+/// Colours come from a table of [`LUT_STEPS`] viridis samples (within one level of 255 of
+/// [`viridis`] itself, tested) and the frame of each column is computed once: drawing the
+/// eight live sub-maps per result was the page's largest main-thread cost (46 % of its busy
+/// time, `bench/live_profile.mjs`) with a colour-map evaluation and two divisions a pixel.
 pub fn heatmap_rgba(
     values: &[f32],
     frames: usize,
@@ -69,19 +74,28 @@ pub fn heatmap_rgba(
     if frames == 0 || bands == 0 || width == 0 || height == 0 {
         return out;
     }
-    let span = range.1 - range.0;
-    for y in 0..height {
+    let lut: Vec<[u8; 4]> = (0..LUT_STEPS)
+        .map(|k| {
+            let [r, g, b] = viridis((k as f32 + 0.5) / LUT_STEPS as f32);
+            [r, g, b, 255]
+        })
+        .collect();
+    let scale = LUT_STEPS as f32 / (range.1 - range.0);
+    let cols: Vec<usize> = (0..width).map(|x| (x * frames) / width * bands).collect();
+    for (y, row) in out.chunks_exact_mut(width * 4).enumerate() {
         let b = ((height - 1 - y) * bands) / height;
-        for x in 0..width {
-            let t = (x * frames) / width;
-            let v = values[t * bands + b];
-            let [r, g, bl] = viridis((v - range.0) / span);
-            let o = (y * width + x) * 4;
-            out[o..o + 4].copy_from_slice(&[r, g, bl, 255]);
+        for (px, &col) in row.chunks_exact_mut(4).zip(&cols) {
+            let v = (values[col + b] - range.0) * scale;
+            // NaN → 0 like `viridis`; `as usize` saturates below 0.
+            let k = if v.is_nan() { 0 } else { (v as usize).min(LUT_STEPS - 1) };
+            px.copy_from_slice(&lut[k]);
         }
     }
     out
 }
+
+/// Steps of the colour table of [`heatmap_rgba`].
+pub const LUT_STEPS: usize = 2048;
 
 /// Rasterizes a heat map over a base map (both `[frames, bands]`, same grid): the base in
 /// grey levels over `base_range`, the heat in viridis with opacity rising from 0 at heat 0 to
@@ -149,6 +163,32 @@ mod tests {
         assert_eq!(color_range(&[2.0; 5], false), (1.5, 2.5));
         let (a, b) = color_range(&[-3.0, 1.0, 2.0], true);
         assert_eq!(a, -b);
+    }
+
+    #[test]
+    fn heatmap_colours_are_within_one_level_of_viridis() {
+        let (frames, bands) = (97, 13);
+        let mut seed = 5u64;
+        let mut values: Vec<f32> = (0..frames * bands)
+            .map(|_| {
+                seed = seed.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
+                ((seed >> 33) as f32 / (1u64 << 31) as f32) * 1.4 - 0.2 // beyond the range too
+            })
+            .collect();
+        values[3] = f32::NAN;
+        let (w, h) = (50, 26);
+        let img = heatmap_rgba(&values, frames, bands, w, h, (0.0, 1.0));
+        for y in 0..h {
+            for x in 0..w {
+                let v = values[(x * frames) / w * bands + ((h - 1 - y) * bands) / h];
+                let want = viridis(v);
+                let got = &img[(y * w + x) * 4..(y * w + x) * 4 + 4];
+                for c in 0..3 {
+                    assert!(got[c].abs_diff(want[c]) <= 1, "pixel ({x}, {y}) value {v}: {got:?} vs {want:?}");
+                }
+                assert_eq!(got[3], 255);
+            }
+        }
     }
 
     #[test]

@@ -36,6 +36,10 @@ fn model_url() -> String {
 }
 
 /// A bundled demo clip (from `public/demo/index.json`).
+
+/// Least time between two redraws of the live sub-maps (ms).
+const LIVE_MAPS_REFRESH_MS: f64 = 500.0;
+
 #[derive(Debug, Clone, PartialEq, serde::Deserialize)]
 pub struct Demo {
     pub file: String,
@@ -110,6 +114,8 @@ pub fn App() -> Html {
     let client = use_mut_ref(|| None::<Client>);
     let mic = use_state(|| MicState::Off);
     let live = use_mut_ref(LiveBuf::default);
+    // While live: the sub-maps' features as last drawn and when (page clock, ms).
+    let live_maps = use_mut_ref(|| (f64::NEG_INFINITY, None::<Rc<Features>>));
     let latency = use_state(|| None::<f64>);
     let vam = use_state(|| VamState::None);
     let operator = use_state(|| false);
@@ -122,6 +128,7 @@ pub fn App() -> Html {
         let (status, shown, model, client) = (status.clone(), shown.clone(), model.clone(), client.clone());
         let current = current.clone();
         let (live, latency, mic, vam) = (live.clone(), latency.clone(), mic.clone(), vam.clone());
+        let live_maps = live_maps.clone();
         use_effect_with((), move |_| {
             let status_err = status.clone();
             let on_msg = move |m: FromWorker| match m {
@@ -144,9 +151,23 @@ pub fn App() -> Html {
                     let got_outputs = !step.updates.is_empty();
                     buf.add(&step, &frames);
                     if got_outputs {
-                        latency.set(Some(crate::now_ms() - arrived));
+                        let now = crate::now_ms();
+                        latency.set(Some(now - arrived));
                         let (analysis, features) = buf.snapshot();
-                        shown.set(Some(Shown { analysis: Rc::new(analysis), features: Rc::new(features) }));
+                        // Events, sphere and tracks follow every result (10 a second); the eight
+                        // sub-maps (10 s of features) are redrawn at most every
+                        // LIVE_MAPS_REFRESH_MS: drawing them per result was most of the page's
+                        // main-thread time and delayed the next results (bench/live_profile.mjs).
+                        let mut maps = live_maps.borrow_mut();
+                        let features = match &maps.1 {
+                            Some(f) if now - maps.0 < LIVE_MAPS_REFRESH_MS => f.clone(),
+                            _ => {
+                                let f = Rc::new(features);
+                                *maps = (now, Some(f.clone()));
+                                f
+                            }
+                        };
+                        shown.set(Some(Shown { analysis: Rc::new(analysis), features }));
                     }
                 }
                 FromWorker::Vam { info, map } => vam.set(VamState::Done(Rc::new((info, map)))),
@@ -268,6 +289,7 @@ pub fn App() -> Html {
     let on_mic = {
         let (mic, client, live, status, reference, latency) =
             (mic.clone(), client.clone(), live.clone(), status.clone(), reference.clone(), latency.clone());
+        let live_maps = live_maps.clone();
         let stop = use_mut_ref(|| None::<crate::live_view::MicHandle>);
         Callback::from(move |_: MouseEvent| {
             if let Some(h) = stop.borrow_mut().take() {
@@ -287,6 +309,7 @@ pub fn App() -> Html {
             latency.set(None);
             let t = live.borrow().threshold();
             *live.borrow_mut() = LiveBuf::default();
+            *live_maps.borrow_mut() = (f64::NEG_INFINITY, None);
             live.borrow_mut().set_threshold(t);
             let (mic, client, status, stop) = (mic.clone(), client.clone(), status.clone(), stop.clone());
             wasm_bindgen_futures::spawn_local(async move {

@@ -56,7 +56,7 @@ impl Crnn {
         let mut h = x;
         for (k, b) in self.blocks.iter().enumerate() {
             let a = hook(k + 1, relu(b.norm.forward(b.conv2.forward(b.conv1.forward(h)))));
-            h = b.pool.forward(a);
+            h = super::max_pool(&b.pool, a);
         }
         let [bs, c, t, f] = h.dims();
         self.head.forward(h.swap_dims(1, 2).reshape([bs, t, c * f]))

@@ -17,6 +17,7 @@ pub mod trinity;
 pub mod vam;
 
 use burn::module::Module;
+use burn::nn::pool::MaxPool2d;
 use burn::tensor::{Device, Tensor};
 
 pub use config::{CrnnConfig, ModelConfig, TrinityNetConfig};
@@ -222,5 +223,42 @@ mod tests {
         assert_eq!(p.dims(), [1, cfg.channels[7], 5, 8]);
         assert_eq!(cfg.pivot_freq_bins(8), 8);
         assert!(net.forward_pivot(Tensor::<4>::zeros([1, 8, 5, 64], &dev), 11).1.is_none());
+    }
+}
+
+/// Max pooling with non-overlapping windows that tile the input (every pool in both
+/// networks, at the 250-frame window), as a reshape and two `max_dim` reductions: flex's
+/// `max_pool2d` also computes the argmax indices, which made pooling 14 % of inference
+/// (`perf`, docs/BENCHMARKS.md). The maximum is exact either way (tested equal to
+/// `MaxPool2d`); other shapes, padding or strides go to `MaxPool2d` itself.
+pub fn max_pool(pool: &MaxPool2d, x: Tensor<4>) -> Tensor<4> {
+    let [b, c, t, f] = x.dims();
+    let [pt, pf] = pool.kernel_size;
+    let tiles = pool.stride == pool.kernel_size && pool.dilation == [1, 1] && t % pt == 0 && f % pf == 0;
+    if !tiles || !matches!(pool.padding, burn::nn::PaddingConfig2d::Valid) {
+        return pool.forward(x);
+    }
+    x.reshape([b, c, t / pt, pt, f / pf, pf]).max_dim(5).max_dim(3).reshape([b, c, t / pt, f / pf])
+}
+
+#[cfg(test)]
+mod pool_tests {
+    use burn::nn::pool::MaxPool2dConfig;
+    use burn::tensor::{Device, Distribution, Tensor};
+
+    #[test]
+    fn reshape_max_pool_equals_max_pool2d() {
+        let device = Device::flex();
+        let x = Tensor::<4>::random([2, 3, 250, 64], Distribution::Normal(0.0, 1.0), &device);
+        for k in [[1, 2], [5, 2], [5, 1], [2, 2]] {
+            let pool = MaxPool2dConfig::new(k).init();
+            let want = pool.forward(x.clone()).into_data();
+            let got = super::max_pool(&pool, x.clone()).into_data();
+            assert_eq!(got, want, "kernel {k:?}");
+        }
+        // Not tiling (63 bands): falls back to MaxPool2d (floor), same shape.
+        let odd = x.slice([0..2, 0..3, 0..250, 0..63]);
+        let pool = MaxPool2dConfig::new([1, 2]).init();
+        assert_eq!(super::max_pool(&pool, odd.clone()).dims(), pool.forward(odd).dims());
     }
 }

@@ -206,7 +206,7 @@ impl TrinityNet {
         for (k, (m, pool)) in self.modules.iter().zip(&self.pools).enumerate() {
             let out = m.forward_hooked(h, |p| hook(k + 1, p));
             h = match pool {
-                Some(pool) => pool.forward(out),
+                Some(pool) => super::max_pool(pool, out),
                 None => out,
             };
         }
