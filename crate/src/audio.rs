@@ -470,7 +470,17 @@ pub fn resample(audio: &Stereo, to: u32) -> Result<Stereo, AudioError> {
         return Ok(audio.clone());
     }
     let mut rs = Resampler::new(audio.sample_rate, to)?;
-    let (mut left, mut right) = rs.push(&audio.left, &audio.right)?;
+    // Fed a second at a time: `push` copies what it is given into its pending buffer, so one
+    // push of a whole hour held a second copy of the input (1.4 GB at 48 kHz). The output is
+    // the same either way (`streaming_resampler_equals_whole_buffer`).
+    let n_out = (audio.len() as u64 * u64::from(to)).div_ceil(u64::from(audio.sample_rate)) as usize;
+    let (mut left, mut right) = (Vec::with_capacity(n_out), Vec::with_capacity(n_out));
+    let block = audio.sample_rate as usize;
+    for (l, r) in audio.left.chunks(block).zip(audio.right.chunks(block)) {
+        let (l2, r2) = rs.push(l, r)?;
+        left.extend(l2);
+        right.extend(r2);
+    }
     let (l2, r2) = rs.finish()?;
     left.extend(l2);
     right.extend(r2);
