@@ -269,7 +269,7 @@ fn decode_wav(bytes: &[u8]) -> Result<Decoded, AudioError> {
     let mut channels: Vec<Vec<f32>> = vec![Vec::with_capacity(capacity as usize); n_ch];
     let mut got: u64 = 0;
     // The channel of the next sample, counted rather than taken as `got % n_ch` (a 64-bit
-    // division per sample was a tenth of `biseld infer`'s time on a 60-s file).
+    // division per sample, inside `decode_all`'s 10 % of `biseld infer` under `perf`).
     let mut next_ch = 0usize;
     let mut push = |_: u64, v: f32| {
         channels[next_ch].push(v);

@@ -261,7 +261,7 @@ impl Btff {
     /// per-frame code on the same windows. This path reads the windows straight out of the
     /// input (only the first and the last frames are zero-padded copies) and writes the
     /// `[8, T, 64]` tensor directly, where the stream copies every sample into its framer
-    /// and every frame twice (a tenth of the 60-s time, measured: docs/BENCHMARKS.md).
+    /// and every frame twice (with [`fast_atan2`]: 104 → 77 ms for 60 s, docs/BENCHMARKS.md).
     pub fn compute(&mut self, left: &[f32], right: &[f32]) -> Result<Features, BtffError> {
         check_block(left, right, 0)?;
         let StftConfig { hop, win_len, .. } = self.config.stft;
@@ -315,7 +315,7 @@ impl Btff {
     ///
     /// On x86-64 CPUs with AVX2 the same code is compiled a second time with AVX2 enabled
     /// and picked at run time (the portable build targets SSE2 only: 4 lanes instead of 8);
-    /// no FMA, so both give bit-identical results (the golden and streaming tests pin them).
+    /// no FMA, so both give bit-identical results (`avx2_and_portable_frames_are_identical`).
     fn frame(&mut self, left: &[f32], right: &[f32], out: &mut BtffFrame) {
         #[cfg(target_arch = "x86_64")]
         if std::arch::is_x86_feature_detected!("avx2") {
@@ -540,13 +540,13 @@ fn set_v(cur: &mut BtffFrame, prev: Option<&BtffFrame>, next: Option<&BtffFrame>
     }
 }
 
-/// `atan2(y, x)` in radians, within 3.5e-7 of f64's (1.5 f32 ulp at π; tested over the circle and at the
-/// signed zeros and axes, where it returns exactly what `f32::atan2` does: 0 for (0, 0),
-/// ±π for (±0, x < 0)).
+/// `atan2(y, x)` in radians, within 3.5e-7 of f64's (1.5 f32 ulp at π), tested over the
+/// circle and at the signed zeros and axes, where it returns exactly what `f32::atan2` does:
+/// 0 for (0, 0), ±π for (±0, x < 0).
 ///
-/// libm's `atan2f` was 12 % of the BTFF's time (96 calls a frame); this branch-free form
-/// (octant folding, then an odd degree-15 polynomial fitted for minimax error on [0, 1])
-/// vectorizes with the loop around it.
+/// libm's `atan2f` was 12 % of the BTFF's time (96 calls a frame, `perf`); this inlined form
+/// (octant folding by min/max and selects, then an odd degree-15 polynomial fitted for minimax
+/// error on [0, 1]) has no call and no table.
 #[inline(always)]
 fn fast_atan2(y: f32, x: f32) -> f32 {
     const C: [f32; 8] = [
@@ -681,6 +681,28 @@ mod tests {
                         let (got, exp) = (f64::from(f.get(c, m, b)), w[c][b]);
                         let tol = if c == ch::ITD { 1e-4 } else { 2e-3 };
                         assert!((got - exp).abs() < tol, "{} frame {m} band {b}: {got} vs {exp}", CHANNELS[c]);
+                    }
+                }
+            }
+        }
+    }
+
+    #[test]
+    #[allow(unsafe_code)]
+    fn avx2_and_portable_frames_are_identical() {
+        #[cfg(target_arch = "x86_64")]
+        if std::arch::is_x86_feature_detected!("avx2") {
+            let mut btff = BtffConfig::default().init();
+            let (l, r) = (noise(1280, 3), noise(1280, 4));
+            let zero = vec![0.0f32; 1280];
+            for (a, b) in [(&l, &r), (&zero, &r), (&l, &l)] {
+                let (mut p, mut v) = (BtffFrame([[0.0; N_BANDS]; N_CHANNELS]), BtffFrame([[1.0; N_BANDS]; N_CHANNELS]));
+                btff.frame_portable(a, b, &mut p);
+                // SAFETY: AVX2 is present (checked above).
+                unsafe { btff.frame_avx2(a, b, &mut v) };
+                for c in 0..N_CHANNELS {
+                    for k in 0..N_BANDS {
+                        assert_eq!(p.0[c][k].to_bits(), v.0[c][k].to_bits(), "{} band {k}", CHANNELS[c]);
                     }
                 }
             }

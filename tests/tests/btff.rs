@@ -38,18 +38,26 @@ fn ild_map_recovers_a_known_level_difference() {
 
 #[test]
 fn identical_channels_give_zero_itd_and_ild() {
-    // Both ears share one complex FFT (dsp::StereoStft), so identical ears come out equal to
-    // f32 rounding, not bit for bit: measured 3.0e-6 ms ITD (3 ns; human ITD thresholds are
-    // ≈ 10 µs) and 1.9e-5 dB ILD, the accuracy of the logarithm itself.
     let x = gaussian_noise(20_000, 0.2, 3);
     let f = btff(&x, &x);
+    assert!(f.channel(ch::ITD).iter().all(|v| *v == 0.0));
+    assert!(f.channel(ch::ILD).iter().all(|v| *v == 0.0));
+    assert_eq!(f.channel(ch::MS_L), f.channel(ch::MS_R));
+    assert_eq!(f.channel(ch::SC_L), f.channel(ch::SC_R));
+    assert_eq!(f.channel(ch::V_L), f.channel(ch::V_R));
+}
+
+#[test]
+fn nearly_identical_channels_give_near_zero_itd_and_ild() {
+    // Both ears share one complex FFT (dsp::StereoStft): ears that differ by one part in 10⁶
+    // see each other's rounding. It stays far below anything audible (human ITD thresholds
+    // are ≈ 10 µs).
+    let x = gaussian_noise(20_000, 0.2, 3);
+    let y: Vec<f32> = x.iter().map(|v| v * (1.0 + 1e-6)).collect();
+    let f = btff(&x, &y);
     let worst = |c: usize| f.channel(c).iter().fold(0.0f32, |m, v| m.max(v.abs()));
-    assert!(worst(ch::ITD) < 1e-5, "max |ITD| {} ms", worst(ch::ITD));
-    assert!(worst(ch::ILD) < 1e-4, "max |ILD| {} dB", worst(ch::ILD));
-    for (a, b) in [(ch::MS_L, ch::MS_R), (ch::SC_L, ch::SC_R), (ch::V_L, ch::V_R)] {
-        let d = f.channel(a).iter().zip(f.channel(b)).fold(0.0f32, |m, (x, y)| m.max((x - y).abs()));
-        assert!(d < 1e-4, "{} vs {}: max difference {d} dB", CHANNELS[a], CHANNELS[b]);
-    }
+    assert!(worst(ch::ITD) < 1e-4, "max |ITD| {} ms", worst(ch::ITD));
+    assert!(worst(ch::ILD) < 1e-3, "max |ILD| {} dB", worst(ch::ILD));
 }
 
 #[test]

@@ -111,7 +111,8 @@ impl Stft {
 /// split above cost ≈ 40 % less for the pair (docs/BENCHMARKS.md). The price is rounding
 /// shared between the ears: each ear's spectrum carries ≈ 1e-7 of the louder ear's level
 /// (f32 FFT error), far below the −120 dB floor for any signal within full scale. Tested
-/// against [`Stft`] on each ear (`stereo_matches_two_real_ffts`).
+/// against [`Stft`] on each ear (`stereo_matches_two_real_ffts`). Identical ears give
+/// identical spectra (checked, then copied), as two separate transforms would.
 #[derive(Clone)]
 pub struct StereoStft {
     config: StftConfig,
@@ -170,6 +171,12 @@ impl StereoStft {
         let pairs = self.buf[1..half].iter().zip(self.buf[half + 1..].iter().rev());
         for ((ol, or), (a, m)) in out_l[1..half].iter_mut().zip(out_r[1..half].iter_mut()).zip(pairs) {
             split(*a, *m, ol, or);
+        }
+        // Identical ears (a mono source, a centred test signal) get identical spectra, so
+        // their ITD and ILD are exactly 0, not f32 rounding; the comparison stops at the
+        // first differing sample of a real binaural frame.
+        if left == right {
+            out_r.copy_from_slice(out_l);
         }
     }
 }
