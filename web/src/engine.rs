@@ -103,21 +103,32 @@ impl Engine {
         Ok((a.left, a.right))
     }
 
+    /// [`Engine::decode`] that frees the file's bytes before resampling: a wasm32 worker has
+    /// at most 4 GiB, and a long file's bytes, its decoded and its resampled samples were
+    /// all held at once (docs/RELIABILITY.md).
+    pub fn decode_owned(bytes: Vec<u8>) -> Result<(Vec<f32>, Vec<f32>), String> {
+        let decoded = audio::decode(&bytes, ChannelPick::Stereo).map_err(|e| e.to_string())?;
+        drop(bytes);
+        let a = audio::resample(&decoded, biseld::SAMPLE_RATE).map_err(|e| e.to_string())?;
+        Ok((a.left, a.right))
+    }
+
     /// The whole pipeline on a file. `progress(stage, fraction)` is called as it goes
     /// (stages `decode`, `features`, `model`); `clock` gives milliseconds.
     pub fn analyze(
         &self,
-        bytes: &[u8],
+        bytes: Vec<u8>,
         clock: &dyn Fn() -> f64,
         progress: &mut dyn FnMut(&str, f64),
     ) -> Result<(Features, Analysis), String> {
         progress("decode", 0.0);
-        let (decoded, decode_ms) = timed(clock, || Self::decode(bytes));
+        let (decoded, decode_ms) = timed(clock, || Self::decode_owned(bytes));
         let (left, right) = decoded?;
         progress("features", 0.0);
         let (feats, btff_ms) = timed(clock, || self.btff_config().init().compute(&left, &right));
         let feats = feats.map_err(|e| e.to_string())?;
         let duration_s = left.len() as f64 / f64::from(biseld::SAMPLE_RATE);
+        drop((left, right)); // not needed past the features (memory of long files)
         let (inferred, model_ms) = timed(clock, || self.infer(&feats, progress));
         let (outputs, events) = inferred?;
         let analysis = Analysis {
@@ -305,7 +316,7 @@ mod tests {
         let e = Engine::from_bytes(MODEL).expect("model");
         let clock = || 0.0;
         let bytes = include_bytes!("../../public/demo/demo_test_00000.wav");
-        let (feats, a) = e.analyze(bytes, &clock, &mut |_, _| {}).unwrap();
+        let (feats, a) = e.analyze(bytes.to_vec(), &clock, &mut |_, _| {}).unwrap();
         let ev = a.events.first().expect("the demo clip has detections");
         let (start, end) = (ev.start as usize, ev.end as usize);
         let (info, map) = e.vam(&feats, usize::from(ev.class), start, end, &clock).unwrap();

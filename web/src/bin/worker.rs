@@ -163,7 +163,7 @@ mod wasm {
                             ("fraction", fraction.into()),
                         ]));
                     };
-                    match e.analyze(&bytes, &now, &mut progress) {
+                    match e.analyze(bytes, &now, &mut progress) {
                         Ok((feats, analysis)) => {
                             let features = js_sys::Float32Array::from(feats.as_slice());
                             let json = serde_json::to_string(&analysis).unwrap_or_default();
