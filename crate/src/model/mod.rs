@@ -228,9 +228,10 @@ mod tests {
 
 /// Max pooling with non-overlapping windows that tile the input (every pool in both
 /// networks, at the 250-frame window), as a reshape and two `max_dim` reductions: flex's
-/// `max_pool2d` also computes the argmax indices, which made pooling 14 % of inference
-/// (`perf`, docs/BENCHMARKS.md). The maximum is exact either way (tested equal to
-/// `MaxPool2d`); other shapes, padding or strides go to `MaxPool2d` itself.
+/// `max_pool2d` also computes the argmax indices (pooling was 14 % of the shipped model's
+/// inference under `perf`; measured gain: crnn −16 %, trinity-lite within noise,
+/// docs/BENCHMARKS.md). The maximum is exact either way (tested equal to `MaxPool2d`); other
+/// shapes, padding or strides go to `MaxPool2d` itself.
 pub fn max_pool(pool: &MaxPool2d, x: Tensor<4>) -> Tensor<4> {
     let [b, c, t, f] = x.dims();
     let [pt, pf] = pool.kernel_size;
