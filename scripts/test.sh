@@ -1,6 +1,7 @@
 #!/usr/bin/env bash
 # Runs every test of BiSELD web: Rust unit + integration tests, the wasm build checks, the
-# wasm tests (Node.js), and the browser end-to-end tests in headless Chromium.
+# wasm tests (Chromium via chromedriver, and Node.js), and the browser end-to-end tests in
+# headless Chromium.
 # Installs what is missing first (scripts/install-tools.sh). Prints the time of each phase.
 set -euo pipefail
 cd "$(dirname "$0")/.."
@@ -21,8 +22,8 @@ phase "core library builds for wasm32 (no I/O, no CLI; with and without the mode
 cargo check -p biseld --no-default-features --target wasm32-unknown-unknown
 cargo check -p biseld --no-default-features --features model --target wasm32-unknown-unknown
 
-phase "wasm tests under Node.js (native equals wasm)"
-cargo test -p biseld-web --target wasm32-unknown-unknown
+phase "wasm tests (native equals wasm): the golden BTFF and the shipped model in headless Chromium via chromedriver, the unit tests under Node.js"
+CHROMEDRIVER="${CHROMEDRIVER:-$(command -v chromedriver)}" cargo test -p biseld-web --target wasm32-unknown-unknown
 
 phase "browser app build (trunk; dev profile, whose dependencies are optimized and shared with the wasm tests)"
 trunk build

@@ -1,9 +1,14 @@
-//! Native equals wasm: the BTFF of the committed golden clip, computed in wasm (Node.js via
-//! wasm-bindgen-test-runner), matches the golden values the native build produced.
-//! Run: `cargo test -p biseld-web --target wasm32-unknown-unknown --test golden_wasm`.
+//! Native equals wasm: the BTFF of the committed golden clip, computed in wasm (headless
+//! Chromium via wasm-bindgen-test-runner and chromedriver), matches the golden values the
+//! native build produced. Run: `CHROMEDRIVER=$(command -v chromedriver) cargo test -p
+//! biseld-web --target wasm32-unknown-unknown --test golden_wasm`.
 #![cfg(target_arch = "wasm32")]
 
 use wasm_bindgen_test::wasm_bindgen_test;
+
+// In Chromium (wasm-bindgen-test-runner drives it through $CHROMEDRIVER; flags in
+// web/webdriver.json), the engine the page runs, not Node.js.
+wasm_bindgen_test::wasm_bindgen_test_configure!(run_in_browser);
 
 const WAV: &[u8] = include_bytes!("../../tests/data/golden.wav");
 const NPY: &[u8] = include_bytes!("../../tests/data/golden_btff.npy");

@@ -1,12 +1,17 @@
 //! Native equals wasm for the model: the shipped model run by burn's flex backend compiled
-//! to wasm (simd128, single thread; under Node.js via wasm-bindgen-test-runner) gives the
+//! to wasm (simd128, single thread; in headless Chromium via wasm-bindgen-test-runner) gives the
 //! outputs the native build committed in tests/data/golden_model_out.npy
 //! (tests/tests/shipped_model.rs checks native against the same file).
-//! Run: `cargo test -p biseld-web --target wasm32-unknown-unknown --test model_wasm`.
+//! Run: `CHROMEDRIVER=$(command -v chromedriver) cargo test -p biseld-web --target
+//! wasm32-unknown-unknown --test model_wasm`.
 #![cfg(target_arch = "wasm32")]
 
 use biseld_web::engine::Engine;
 use wasm_bindgen_test::wasm_bindgen_test;
+
+// In Chromium (wasm-bindgen-test-runner drives it through $CHROMEDRIVER; flags in
+// web/webdriver.json), the engine the page runs, not Node.js.
+wasm_bindgen_test::wasm_bindgen_test_configure!(run_in_browser);
 
 const MODEL: &[u8] = include_bytes!("../../models/biseld.biseld");
 const WAV: &[u8] = include_bytes!("../../tests/data/golden.wav");
