@@ -11,11 +11,10 @@ BIN="${BIN:-${CARGO_TARGET_DIR:-target}/release/biseld}"
 [ -x "$BIN" ] || cargo build --release -p biseld --features model
 echo "== machine: $(nproc) cores, $(grep -m1 'model name' /proc/cpuinfo | cut -d: -f2 | xargs), load $(cut -d' ' -f1-3 /proc/loadavg), $(date -u +%F)"
 out=$(mktemp -d)
-for s in "${@:-1 10 60 600 3600}"; do
-  for len in $s; do
-    echo "== ${len} s"
-    OUT="$out" bash scripts/long_file_memory.sh "$(python3 -c "print($len / 60)")" "$BIN"
-    rm -f "$out"/*.wav "$out"/long.npy "$out"/long.csv
-  done
+[ $# -gt 0 ] || set -- 1 10 60 600 3600
+for len in "$@"; do
+  echo "== ${len} s"
+  OUT="$out" bash scripts/long_file_memory.sh "$(python3 -c "print($len / 60)")" "$BIN"
+  rm -f "$out"/*.wav "$out"/long.npy "$out"/long.csv
 done
 rm -rf "$out"

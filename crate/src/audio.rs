@@ -123,6 +123,15 @@ pub fn decode_32k(bytes: &[u8], pick: ChannelPick) -> Result<Stereo, AudioError>
     resample(&decode(bytes, pick)?, crate::SAMPLE_RATE)
 }
 
+/// [`decode_32k`] of a file the caller hands over: its bytes are freed once decoded, before
+/// resampling, so a long file's bytes, decoded and resampled samples are not all held at
+/// once (the CLI and the browser's worker; bench/scaling.sh).
+pub fn decode_32k_owned(bytes: Vec<u8>, pick: ChannelPick) -> Result<Stereo, AudioError> {
+    let decoded = decode(&bytes, pick)?;
+    drop(bytes);
+    resample(&decoded, crate::SAMPLE_RATE)
+}
+
 /// Decodes every channel of an audio file held in memory.
 pub fn decode_all(bytes: &[u8]) -> Result<Decoded, AudioError> {
     if bytes.is_empty() {
@@ -271,7 +280,7 @@ fn decode_wav(bytes: &[u8]) -> Result<Decoded, AudioError> {
     // The channel of the next sample, counted rather than taken as `got % n_ch` (a 64-bit
     // division per sample, inside `decode_all`'s 10 % of `biseld infer` under `perf`).
     let mut next_ch = 0usize;
-    let mut push = |_: u64, v: f32| {
+    let mut push = |v: f32| {
         channels[next_ch].push(v);
         next_ch = if next_ch + 1 == n_ch { 0 } else { next_ch + 1 };
     };
@@ -286,7 +295,7 @@ fn decode_wav(bytes: &[u8]) -> Result<Decoded, AudioError> {
             for s in reader.into_samples::<f32>() {
                 match s {
                     Ok(v) => {
-                        push(got, v);
+                        push(v);
                         got += 1;
                     }
                     Err(_) => {
@@ -307,7 +316,7 @@ fn decode_wav(bytes: &[u8]) -> Result<Decoded, AudioError> {
             for s in reader.into_samples::<i32>() {
                 match s {
                     Ok(v) => {
-                        push(got, v as f32 * scale);
+                        push(v as f32 * scale);
                         got += 1;
                     }
                     Err(_) => {

@@ -153,7 +153,7 @@ pub fn App() -> Html {
                     if got_outputs {
                         let now = crate::now_ms();
                         latency.set(Some(now - arrived));
-                        let (analysis, features) = buf.snapshot();
+                        let analysis = buf.analysis();
                         // Events, sphere and tracks follow every result (10 a second); the eight
                         // sub-maps (10 s of features) are redrawn at most every
                         // LIVE_MAPS_REFRESH_MS: drawing them per result was most of the page's
@@ -162,7 +162,7 @@ pub fn App() -> Html {
                         let features = match &maps.1 {
                             Some(f) if now - maps.0 < LIVE_MAPS_REFRESH_MS => f.clone(),
                             _ => {
-                                let f = Rc::new(features);
+                                let f = Rc::new(buf.features());
                                 *maps = (now, Some(f.clone()));
                                 f
                             }

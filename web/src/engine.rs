@@ -103,13 +103,10 @@ impl Engine {
         Ok((a.left, a.right))
     }
 
-    /// [`Engine::decode`] that frees the file's bytes before resampling: a wasm32 worker has
-    /// at most 4 GiB, and a long file's bytes, its decoded and its resampled samples were
-    /// all held at once (docs/RELIABILITY.md).
+    /// [`Engine::decode`] that frees the file's bytes before resampling
+    /// ([`audio::decode_32k_owned`]): a wasm32 worker has at most 4 GiB.
     pub fn decode_owned(bytes: Vec<u8>) -> Result<(Vec<f32>, Vec<f32>), String> {
-        let decoded = audio::decode(&bytes, ChannelPick::Stereo).map_err(|e| e.to_string())?;
-        drop(bytes);
-        let a = audio::resample(&decoded, biseld::SAMPLE_RATE).map_err(|e| e.to_string())?;
+        let a = audio::decode_32k_owned(bytes, ChannelPick::Stereo).map_err(|e| e.to_string())?;
         Ok((a.left, a.right))
     }
 

@@ -99,11 +99,23 @@ impl LiveBuf {
     }
 
     /// The results as an analysis of the kept span (events over the last 60 s; times from the
-    /// start of the live session) and the newest feature frames.
-    pub fn snapshot(&self) -> (Analysis, Features) {
+    /// start of the live session).
+    pub fn analysis(&self) -> Analysis {
         let flat: Vec<f32> = self.outputs.iter().flatten().copied().collect();
         let dets = accdoa::detections(&flat, self.first_output, self.threshold());
         let events = accdoa::events(&dets, MAX_GAP_FRAMES);
+        Analysis {
+            duration_s: self.frames_seen as f64 * 0.02,
+            frames: self.frames_seen as usize,
+            outputs: flat,
+            events,
+            timings: Timings { model_ms: self.model_ms, ..Default::default() },
+        }
+    }
+
+    /// The newest feature frames as `[8, T, 64]` (the live sub-maps; built only when they
+    /// are redrawn).
+    pub fn features(&self) -> Features {
         let t = self.features.len();
         let mut data = vec![0.0f32; N_CHANNELS * t * N_BANDS];
         for (i, f) in self.features.iter().enumerate() {
@@ -112,16 +124,7 @@ impl LiveBuf {
                     .copy_from_slice(&f[c * N_BANDS..(c + 1) * N_BANDS]);
             }
         }
-        let features = Features::from_raw(data).unwrap_or_else(|| Features::from_frames(&[]));
-        let duration_s = self.frames_seen as f64 * 0.02;
-        let analysis = Analysis {
-            duration_s,
-            frames: self.frames_seen as usize,
-            outputs: flat,
-            events,
-            timings: Timings { model_ms: self.model_ms, ..Default::default() },
-        };
-        (analysis, features)
+        Features::from_raw(data).unwrap_or_else(|| Features::from_frames(&[]))
     }
 }
 

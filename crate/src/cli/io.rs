@@ -25,12 +25,7 @@ impl std::str::FromStr for ChannelArg {
 pub fn read_audio_32k(path: &Path, channels: Option<ChannelArg>) -> anyhow::Result<Stereo> {
     let bytes = std::fs::read(path).with_context(|| format!("cannot read {}", path.display()))?;
     let pick = channels.map_or(ChannelPick::Stereo, |c| c.0);
-    let what = || format!("cannot use {} as binaural audio", path.display());
-    let decoded = audio::decode(&bytes, pick).with_context(what)?;
-    // The file's bytes are not needed once decoded: free them before resampling (the peak
-    // of a long file; bench/scaling.sh).
-    drop(bytes);
-    audio::resample(&decoded, biseld::SAMPLE_RATE).with_context(what)
+    audio::decode_32k_owned(bytes, pick).with_context(|| format!("cannot use {} as binaural audio", path.display()))
 }
 
 /// Reads a model file (from `biseld train`) and builds its network on the CPU (flex).
