@@ -7,8 +7,12 @@
 # Usage: bench/scaling.sh [SECONDS…]   (default 1 10 60 600 3600; BIN=path/to/biseld)
 set -euo pipefail
 cd "$(dirname "$0")/.."
-BIN="${BIN:-${CARGO_TARGET_DIR:-target}/release/biseld}"
-[ -x "$BIN" ] || cargo build --release -p biseld --features model
+# Built every time unless BIN is given (a no-op when current): other scripts build the same
+# path without the model feature (bench/btff_vs_peer.sh), and `infer` needs it.
+if [ -z "${BIN:-}" ]; then
+  cargo build --release -p biseld --features model
+  BIN="${CARGO_TARGET_DIR:-target}/release/biseld"
+fi
 echo "== machine: $(nproc) cores, $(grep -m1 'model name' /proc/cpuinfo | cut -d: -f2 | xargs), load $(cut -d' ' -f1-3 /proc/loadavg), $(date -u +%F)"
 out=$(mktemp -d)
 [ $# -gt 0 ] || set -- 1 10 60 600 3600
