@@ -132,6 +132,18 @@ pub fn decode_32k_owned(bytes: Vec<u8>, pick: ChannelPick) -> Result<Stereo, Aud
     resample(&decoded, crate::SAMPLE_RATE)
 }
 
+thread_local! {
+    /// True while this thread runs symphonia inside [`decode_all`]'s `catch_unwind`.
+    static CONTAINED_DECODE: std::cell::Cell<bool> = const { std::cell::Cell::new(false) };
+}
+
+/// Whether a panic now would be one of symphonia's that [`decode_all`] catches and turns
+/// into [`AudioError::NotAudio`]. A program's panic hook can stay quiet for those (the CLI
+/// does), so that only the clean error reaches the user.
+pub fn in_contained_decode() -> bool {
+    CONTAINED_DECODE.with(std::cell::Cell::get)
+}
+
 /// Decodes every channel of an audio file held in memory.
 pub fn decode_all(bytes: &[u8]) -> Result<Decoded, AudioError> {
     if bytes.is_empty() {
@@ -149,7 +161,10 @@ pub fn decode_all(bytes: &[u8]) -> Result<Decoded, AudioError> {
             // symphonia 0.5.5 can panic on a damaged header (the fuzzer found "TimeBase cannot
             // have 0 numerator or denominator"): a panic there is a refused file, not a crash.
             // (In wasm a panic aborts; the worker's panic hook reports it to the page.)
-            std::panic::catch_unwind(|| decode_symphonia(bytes)).unwrap_or_else(|_| {
+            CONTAINED_DECODE.with(|c| c.set(true));
+            let caught = std::panic::catch_unwind(|| decode_symphonia(bytes));
+            CONTAINED_DECODE.with(|c| c.set(false));
+            caught.unwrap_or_else(|_| {
                 Err(AudioError::NotAudio {
                     detail: "the decoder gave up on a damaged header (a zero sample rate or time base)".into(),
                 })

@@ -103,6 +103,103 @@ pub fn window_into(features: &[f32], frames: usize, start: usize, window: usize,
     }
 }
 
+/// A whole recording's windows, batch by batch, and the outputs put back together: the
+/// state machine behind [`run_chunked`]. Callers whose model is asynchronous (WebGPU reads
+/// in the browser) drive it themselves: [`Chunked::next_batch`], run the model,
+/// [`Chunked::accept`], and [`Chunked::finish`] at the end.
+#[derive(Debug)]
+pub struct Chunked<'a> {
+    features: &'a [f32],
+    frames: usize,
+    config: ChunkConfig,
+    starts: Vec<usize>,
+    /// Windows handed out so far, and the size of the batch awaiting its outputs.
+    next: usize,
+    pending: usize,
+    sum: Vec<f32>,
+    count: Vec<u32>,
+}
+
+impl<'a> Chunked<'a> {
+    /// Checks the configuration and the `[8, frames, 64]` buffer (already standardized).
+    pub fn new(features: &'a [f32], frames: usize, config: &ChunkConfig) -> Result<Self, ChunkError> {
+        config.validate()?;
+        let want = N_CHANNELS * frames * N_BANDS;
+        if features.len() != want {
+            return Err(ChunkError::FeatureShape { got: features.len(), frames, want });
+        }
+        let n_out = config.output_frames(frames);
+        Ok(Self {
+            features,
+            frames,
+            config: *config,
+            starts: config.window_starts(frames),
+            next: 0,
+            pending: 0,
+            sum: vec![0.0; n_out * N_OUTPUTS],
+            count: vec![0; n_out],
+        })
+    }
+
+    /// Windows in all, and windows whose outputs have been accepted.
+    pub fn progress(&self) -> (usize, usize) {
+        (self.next - self.pending, self.starts.len())
+    }
+
+    /// The next batch `[n, 8, window, 64]` and its `n`, or `None` when every window is done.
+    /// Each batch must be answered with [`Chunked::accept`] before the next is asked for.
+    pub fn next_batch(&mut self) -> Option<(Vec<f32>, usize)> {
+        if self.next >= self.starts.len() {
+            return None;
+        }
+        let group = &self.starts[self.next..(self.next + self.config.batch).min(self.starts.len())];
+        let win_len = N_CHANNELS * self.config.window * N_BANDS;
+        let mut batch = vec![0.0f32; group.len() * win_len];
+        for (i, &s) in group.iter().enumerate() {
+            window_into(self.features, self.frames, s, self.config.window, &mut batch[i * win_len..(i + 1) * win_len]);
+        }
+        self.pending = group.len();
+        self.next += group.len();
+        Some((batch, group.len()))
+    }
+
+    /// The model's outputs `[n, window / ratio, 36]` for the last batch.
+    pub fn accept(&mut self, out: &[f32]) -> Result<(), ChunkError> {
+        let per = self.config.window / self.config.ratio;
+        let n = self.pending;
+        let want = n * per * N_OUTPUTS;
+        if out.len() != want || n == 0 {
+            return Err(ChunkError::OutputShape { got: out.len(), windows: n, want, per });
+        }
+        let n_out = self.count.len();
+        for (i, &s) in self.starts[self.next - n..self.next].iter().enumerate() {
+            let first = s / self.config.ratio;
+            for t in 0..per.min(n_out.saturating_sub(first)) {
+                let j = first + t;
+                let src = &out[(i * per + t) * N_OUTPUTS..(i * per + t + 1) * N_OUTPUTS];
+                for (d, v) in self.sum[j * N_OUTPUTS..(j + 1) * N_OUTPUTS].iter_mut().zip(src) {
+                    *d += *v;
+                }
+                self.count[j] += 1;
+            }
+        }
+        self.pending = 0;
+        Ok(())
+    }
+
+    /// `ceil(frames / ratio) × 36` outputs, row-major (overlapping windows averaged).
+    pub fn finish(mut self) -> Vec<f32> {
+        for (j, &n) in self.count.iter().enumerate() {
+            if n > 1 {
+                for v in &mut self.sum[j * N_OUTPUTS..(j + 1) * N_OUTPUTS] {
+                    *v /= n as f32;
+                }
+            }
+        }
+        self.sum
+    }
+}
+
 /// Runs `model` over a whole `[8, frames, 64]` feature buffer (already standardized) and
 /// returns `ceil(frames / ratio) × 36` outputs, row-major. `model(batch, n)` gets `n`
 /// windows as `[n, 8, window, 64]` and must return `[n, window / ratio, 36]`.
@@ -115,50 +212,12 @@ pub fn run_chunked<F>(
 where
     F: FnMut(&[f32], usize) -> Result<Vec<f32>, String>,
 {
-    config.validate()?;
-    let want = N_CHANNELS * frames * N_BANDS;
-    if features.len() != want {
-        return Err(ChunkError::FeatureShape { got: features.len(), frames, want });
+    let mut chunks = Chunked::new(features, frames, config)?;
+    while let Some((batch, n)) = chunks.next_batch() {
+        let out = model(&batch, n).map_err(ChunkError::Model)?;
+        chunks.accept(&out)?;
     }
-    let n_out = config.output_frames(frames);
-    let per = config.window / config.ratio;
-    let starts = config.window_starts(frames);
-    let mut sum = vec![0.0f32; n_out * N_OUTPUTS];
-    let mut count = vec![0u32; n_out];
-    let win_len = N_CHANNELS * config.window * N_BANDS;
-    for group in starts.chunks(config.batch) {
-        let mut batch = vec![0.0f32; group.len() * win_len];
-        for (i, &s) in group.iter().enumerate() {
-            window_into(features, frames, s, config.window, &mut batch[i * win_len..(i + 1) * win_len]);
-        }
-        let out = model(&batch, group.len()).map_err(ChunkError::Model)?;
-        let want = group.len() * per * N_OUTPUTS;
-        if out.len() != want {
-            return Err(ChunkError::OutputShape { got: out.len(), windows: group.len(), want, per });
-        }
-        for (i, &s) in group.iter().enumerate() {
-            let first = s / config.ratio;
-            for t in 0..per {
-                let j = first + t;
-                if j >= n_out {
-                    break;
-                }
-                let src = &out[(i * per + t) * N_OUTPUTS..(i * per + t + 1) * N_OUTPUTS];
-                for (d, v) in sum[j * N_OUTPUTS..(j + 1) * N_OUTPUTS].iter_mut().zip(src) {
-                    *d += *v;
-                }
-                count[j] += 1;
-            }
-        }
-    }
-    for (j, &n) in count.iter().enumerate() {
-        if n > 1 {
-            for v in &mut sum[j * N_OUTPUTS..(j + 1) * N_OUTPUTS] {
-                *v /= n as f32;
-            }
-        }
-    }
-    Ok(sum)
+    Ok(chunks.finish())
 }
 
 #[cfg(test)]
@@ -274,5 +333,31 @@ mod tests {
         assert_eq!(run_chunked(&features(10), 10, &cfg, failing), Err(ChunkError::Model("boom".into())));
         // Zero frames: no output, but no panic either.
         assert_eq!(run_chunked(&[], 0, &cfg, fake_model(cfg)).unwrap().len(), 0);
+    }
+
+    /// Driving [`Chunked`] by hand (as the browser's asynchronous WebGPU path does) gives
+    /// what [`run_chunked`] gives, reports its progress, and refuses a misfit answer.
+    #[test]
+    fn chunked_by_hand_equals_run_chunked() {
+        let cfg = ChunkConfig { hop: 125, batch: 3, ..ChunkConfig::default() };
+        let frames = 1234;
+        let f = features(frames);
+        let want = run_chunked(&f, frames, &cfg, fake_model(cfg)).unwrap();
+        let mut model = fake_model(cfg);
+        let mut c = Chunked::new(&f, frames, &cfg).unwrap();
+        let total = cfg.window_starts(frames).len();
+        let mut seen = vec![c.progress()];
+        while let Some((batch, n)) = c.next_batch() {
+            assert!(n <= 3);
+            c.accept(&model(&batch, n).unwrap()).unwrap();
+            seen.push(c.progress());
+        }
+        assert_eq!(seen.first(), Some(&(0, total)));
+        assert_eq!(seen.last(), Some(&(total, total)));
+        assert_eq!(c.finish(), want);
+        let mut c = Chunked::new(&f, frames, &cfg).unwrap();
+        assert!(matches!(c.accept(&[]), Err(ChunkError::OutputShape { windows: 0, .. })), "nothing was asked yet");
+        let (_, n) = c.next_batch().unwrap();
+        assert!(matches!(c.accept(&vec![0.0; n * 50 * 36 - 1]), Err(ChunkError::OutputShape { .. })));
     }
 }

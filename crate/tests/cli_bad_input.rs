@@ -141,6 +141,24 @@ fn features_bad_input_matrix() {
     rejects(&["features", d.join("missing.wav").to_str().unwrap(), "--out", out.to_str().unwrap()], &["cannot read"]);
 }
 
+/// The fuzzer's decoder reproducers (fuzz/regressions/decode_btff: a symphonia panic on a
+/// zero time base, allocation bombs) through the real binary: a clean refusal each, and no
+/// panic message on stderr (the panic symphonia raises is caught and kept quiet: main.rs).
+#[test]
+fn fuzz_reproducers_are_refused_without_a_panic_message() {
+    let d = dir("fuzz_reproducers");
+    let regressions = Path::new(env!("CARGO_MANIFEST_DIR")).join("../fuzz/regressions/decode_btff");
+    let mut files: Vec<PathBuf> = std::fs::read_dir(&regressions).unwrap().map(|e| e.unwrap().path()).collect();
+    files.sort();
+    assert!(files.len() >= 6, "{} reproducers in {}", files.len(), regressions.display());
+    for f in files {
+        let out = d.join("out.npy");
+        let args = ["features", f.to_str().unwrap(), "--out", out.to_str().unwrap()];
+        rejects(&args, &["not a readable audio file", "damaged", "truncated", "full scale"]);
+        assert!(!out.exists());
+    }
+}
+
 #[test]
 fn hrtf_and_render_bad_input() {
     let d = dir("hrtf_and_render_bad_input");

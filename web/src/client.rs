@@ -43,6 +43,12 @@ pub enum FromWorker {
         frames: Vec<f32>,
         arrived: f64,
     },
+    /// Where file analysis runs (`webgpu` or `cpu`) and why; `pending` while a switch runs.
+    Backend {
+        name: String,
+        note: String,
+        pending: bool,
+    },
     /// A VAM of the last analysed file: what it is, and the map `[T, 64]`.
     Vam {
         info: crate::engine::VamInfo,
@@ -55,6 +61,11 @@ pub fn parse(msg: &JsValue) -> Option<FromWorker> {
     let bad = |m: String| Some(FromWorker::Error { during: "message".into(), message: m });
     match get_str(msg, "kind").as_str() {
         "started" => None,
+        "backend" => Some(FromWorker::Backend {
+            name: get_str(msg, "name"),
+            note: get_str(msg, "note"),
+            pending: get(msg, "pending").as_bool().unwrap_or(false),
+        }),
         "ready" => match serde_json::from_str(&get_str(msg, "info")) {
             Ok(info) => Some(FromWorker::Ready(info)),
             Err(e) => bad(format!("the worker sent unreadable model information: {e}")),
@@ -125,7 +136,8 @@ impl Client {
                 return;
             }
             if let Some(m) = parse(&data) {
-                if !matches!(m, FromWorker::Progress { .. } | FromWorker::Live { .. }) {
+                // Progress, live results and backend notes answer no request of the page.
+                if !matches!(m, FromWorker::Progress { .. } | FromWorker::Live { .. } | FromWorker::Backend { .. }) {
                     p.set(p.get() + 1);
                 }
                 cb(m);
@@ -183,6 +195,11 @@ impl Client {
     pub fn load(&self, url: &str) {
         self.send(object(&[("kind", "load".into()), ("url", url.into())]), js_sys::Array::new());
         self.watch("loading the model");
+    }
+
+    /// Asks the worker to run file analysis on `choice` (`auto`, `webgpu` or `cpu`).
+    pub fn backend(&self, choice: &str) {
+        self.send(object(&[("kind", "backend".into()), ("choice", choice.into())]), js_sys::Array::new());
     }
 
     /// Starts live analysis of a `rate`-Hz stream.

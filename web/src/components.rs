@@ -111,6 +111,9 @@ pub fn App() -> Html {
     let demos = use_state(Vec::<Demo>::new);
     let backend_choice = use_state(|| "auto".to_string());
     let backend_note = use_state(String::new);
+    // Where file analysis runs (the worker says, `webgpu` or `cpu`), and whether a switch
+    // is still being checked.
+    let backend_used = use_state(|| ("cpu".to_string(), false));
     let client = use_mut_ref(|| None::<Client>);
     let mic = use_state(|| MicState::Off);
     let live = use_mut_ref(LiveBuf::default);
@@ -129,6 +132,7 @@ pub fn App() -> Html {
         let current = current.clone();
         let (live, latency, mic, vam) = (live.clone(), latency.clone(), mic.clone(), vam.clone());
         let live_maps = live_maps.clone();
+        let (backend_used, backend_note) = (backend_used.clone(), backend_note.clone());
         use_effect_with((), move |_| {
             let status_err = status.clone();
             let on_msg = move |m: FromWorker| match m {
@@ -169,6 +173,10 @@ pub fn App() -> Html {
                         };
                         shown.set(Some(Shown { analysis: Rc::new(analysis), features }));
                     }
+                }
+                FromWorker::Backend { name, note, pending } => {
+                    backend_used.set((name, pending));
+                    backend_note.set(note);
                 }
                 FromWorker::Vam { info, map } => vam.set(VamState::Done(Rc::new((info, map)))),
                 FromWorker::Error { during, message } if during == "vam" || during == "explaining an event" => {
@@ -275,13 +283,12 @@ pub fn App() -> Html {
     };
 
     let on_backend = {
-        let (choice, note) = (backend_choice.clone(), backend_note.clone());
+        let (choice, client) = (backend_choice.clone(), client.clone());
         Callback::from(move |e: Event_| {
             let Some(v) = select_value(&e) else { return };
-            note.set(match v.as_str() {
-                "webgpu" => "WebGPU inference is not in this build yet: the model runs on the CPU (burn flex, wasm) in a worker.".into(),
-                _ => String::new(),
-            });
+            if let Some(c) = client.borrow().as_ref() {
+                c.backend(&v);
+            }
             choice.set(v);
         })
     };
@@ -403,6 +410,8 @@ pub fn App() -> Html {
         }
         _ => String::new(),
     };
+    // Where the shown analysis's network ran (`webgpu` or `cpu`).
+    let ran_on = (*shown).as_ref().map(|s| s.analysis.backend.clone()).unwrap_or_default();
     let feats = (*shown).as_ref().map(|s| s.features.clone());
     let analysis = analysis_of(&shown);
     let reference_rows = (*reference).clone();
@@ -431,7 +440,7 @@ pub fn App() -> Html {
                     <option value="webgpu" selected={*backend_choice == "webgpu"}>{"webgpu"}</option>
                     <option value="cpu" selected={*backend_choice == "cpu"}>{"cpu"}</option>
                 </select>
-                <span>{"running on "}<b data-testid="backend">{"cpu"}</b></span>
+                <span>{"running on "}<b data-testid="backend" data-pending={backend_used.1.to_string()}>{backend_used.0.clone()}</b></span>
                 <button data-testid="operator-open" onclick={set_operator(true)}>{"Operator view"}</button>
                 <button data-testid="explorer-open" aria-pressed={explorer.to_string()} onclick={
                     let explorer = explorer.clone();
@@ -439,13 +448,13 @@ pub fn App() -> Html {
                 }>{"HRTF cue explorer"}</button>
             </section>
             if *explorer { <crate::explorer::Explorer /> }
-            if !backend_note.is_empty() { <p class="note" role="status">{(*backend_note).clone()}</p> }
+            if !backend_note.is_empty() { <p class="note" role="status" data-testid="backend-note">{(*backend_note).clone()}</p> }
             <p data-testid="analysis-status" data-state={status.state()} aria-live="polite">{msg}</p>
             if let Status::Running { fraction, .. } = &*status {
                 <progress max="1" value={fraction.to_string()} aria-label="analysis progress"></progress>
             }
-            <p data-testid="timing" data-ms-per-second={timing.clone()}>
-                if !timing.is_empty() { {format!("{timing} ms of processing per second of audio")} }
+            <p data-testid="timing" data-ms-per-second={timing.clone()} data-backend={ran_on.clone()}>
+                if !timing.is_empty() { {format!("{timing} ms of processing per second of audio (network on {ran_on})")} }
             </p>
             if *mic == MicState::On {
                 <p class="live" data-testid="live-latency" data-ms={latency.map_or(String::new(), |l| format!("{l:.1}"))}>

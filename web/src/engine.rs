@@ -50,12 +50,21 @@ pub struct Analysis {
     pub outputs: Vec<f32>,
     pub events: Vec<Event>,
     pub timings: Timings,
+    /// Where the network ran: `webgpu` or `cpu`.
+    #[serde(default)]
+    pub backend: String,
+    /// Set when WebGPU failed on this file and the CPU analysed it instead: why.
+    #[serde(default)]
+    pub fallback: Option<String>,
 }
 
-/// A loaded model plus the BTFF extractor it needs.
-#[derive(Debug)]
+/// A loaded model plus the BTFF extractor it needs. File analysis runs on WebGPU when a
+/// device has been given ([`Engine::with_gpu`]), on the CPU (burn flex) otherwise; live
+/// analysis and VAM always run on the CPU (see docs/APP.md, "Backends").
+#[derive(Debug, Clone)]
 pub struct Engine {
     predictor: Predictor,
+    gpu: Option<Predictor>,
     pub threshold: f32,
 }
 
@@ -67,6 +76,21 @@ fn timed<T>(clock: &dyn Fn() -> f64, f: impl FnOnce() -> T) -> (T, f64) {
     (v, clock() - t0)
 }
 
+/// Network outputs and where they were computed.
+struct Run {
+    outputs: Vec<f32>,
+    backend: &'static str,
+    fallback: Option<String>,
+}
+
+/// A decoded recording's features and what its analysis has measured so far.
+struct Prepared {
+    feats: Features,
+    duration_s: f64,
+    decode_ms: f64,
+    btff_ms: f64,
+}
+
 impl Engine {
     /// Loads a model file's bytes (`.biseld`). The error names what is wrong with the file.
     pub fn from_bytes(bytes: &[u8]) -> Result<Self, String> {
@@ -74,7 +98,30 @@ impl Engine {
             format!("the model file cannot be used: {e}. Rebuild the app with a model from `biseld train`.")
         })?;
         let threshold = predictor.threshold();
-        Ok(Self { predictor, threshold })
+        Ok(Self { predictor, gpu: None, threshold })
+    }
+
+    /// This engine with file analysis on `device` (a WebGPU device), or back on the CPU
+    /// with `None`.
+    pub fn with_gpu(&self, device: Option<Device>) -> Result<Self, String> {
+        let gpu = match device {
+            Some(d) => Some(
+                self.predictor
+                    .on_device(d)
+                    .map_err(|e| format!("the model cannot be placed on the GPU device: {e}"))?,
+            ),
+            None => None,
+        };
+        Ok(Self { gpu, ..self.clone() })
+    }
+
+    /// Where file analysis runs: `webgpu` or `cpu` (the page's `data-testid="backend"`).
+    pub fn backend(&self) -> &'static str {
+        if self.gpu.is_some() {
+            "webgpu"
+        } else {
+            "cpu"
+        }
     }
 
     pub fn info(&self) -> ModelInfo {
@@ -110,14 +157,13 @@ impl Engine {
         Ok((a.left, a.right))
     }
 
-    /// The whole pipeline on a file. `progress(stage, fraction)` is called as it goes
-    /// (stages `decode`, `features`, `model`); `clock` gives milliseconds.
-    pub fn analyze(
+    /// Decoding and the BTFF: the part of an analysis that is the same on every backend.
+    fn prepare(
         &self,
         bytes: Vec<u8>,
         clock: &dyn Fn() -> f64,
         progress: &mut dyn FnMut(&str, f64),
-    ) -> Result<(Features, Analysis), String> {
+    ) -> Result<Prepared, String> {
         progress("decode", 0.0);
         let (decoded, decode_ms) = timed(clock, || Self::decode_owned(bytes));
         let (left, right) = decoded?;
@@ -125,41 +171,107 @@ impl Engine {
         let (feats, btff_ms) = timed(clock, || self.btff_config().init().compute(&left, &right));
         let feats = feats.map_err(|e| e.to_string())?;
         let duration_s = left.len() as f64 / f64::from(biseld::SAMPLE_RATE);
-        drop((left, right)); // not needed past the features (memory of long files)
-        let (inferred, model_ms) = timed(clock, || self.infer(&feats, progress));
-        let (outputs, events) = inferred?;
-        let analysis = Analysis {
-            duration_s,
-            frames: feats.frames(),
-            outputs,
-            events,
-            timings: Timings { decode_ms, btff_ms, model_ms },
-        };
-        progress("done", 1.0);
-        Ok((feats, analysis))
+        Ok(Prepared { feats, duration_s, decode_ms, btff_ms })
     }
 
-    /// Network outputs `[ceil(T/5), 36]` and events of a recording's raw BTFF, reporting
-    /// the fraction of windows done.
+    fn finish(&self, p: Prepared, run: Run, model_ms: f64) -> (Features, Analysis) {
+        let analysis = Analysis {
+            duration_s: p.duration_s,
+            frames: p.feats.frames(),
+            events: self.events(&run.outputs),
+            outputs: run.outputs,
+            timings: Timings { decode_ms: p.decode_ms, btff_ms: p.btff_ms, model_ms },
+            backend: run.backend.into(),
+            fallback: run.fallback,
+        };
+        (p.feats, analysis)
+    }
+
+    /// The events of ACCDOA outputs at the model's threshold.
+    fn events(&self, outputs: &[f32]) -> Vec<Event> {
+        accdoa::events(&accdoa::detections(outputs, 0, self.threshold), MAX_GAP_FRAMES)
+    }
+
+    /// The whole pipeline on a file, on the CPU. `progress(stage, fraction)` is called as it
+    /// goes (stages `decode`, `features`, `model`, `done`); `clock` gives milliseconds.
+    pub fn analyze(
+        &self,
+        bytes: Vec<u8>,
+        clock: &dyn Fn() -> f64,
+        progress: &mut dyn FnMut(&str, f64),
+    ) -> Result<(Features, Analysis), String> {
+        let p = self.prepare(bytes, clock, progress)?;
+        let (outputs, model_ms) = timed(clock, || self.cpu_outputs(&p.feats, progress));
+        let done = self.finish(p, Run { outputs: outputs?, backend: "cpu", fallback: None }, model_ms);
+        progress("done", 1.0);
+        Ok(done)
+    }
+
+    /// [`Engine::analyze`] on the engine's backend: WebGPU (asynchronous reads) when it has
+    /// a GPU device, the CPU otherwise.
+    pub async fn analyze_async(
+        &self,
+        bytes: Vec<u8>,
+        clock: &dyn Fn() -> f64,
+        progress: &mut dyn FnMut(&str, f64),
+    ) -> Result<(Features, Analysis), String> {
+        let p = self.prepare(bytes, clock, progress)?;
+        let t0 = clock();
+        let run = self.backend_outputs(&p.feats, progress).await?;
+        let done = self.finish(p, run, clock() - t0);
+        progress("done", 1.0);
+        Ok(done)
+    }
+
+    /// ACCDOA outputs `[ceil(T/5), 36]` of a recording's raw BTFF on the CPU, reporting the
+    /// fraction of windows done.
+    fn cpu_outputs(&self, feats: &Features, progress: &mut dyn FnMut(&str, f64)) -> Result<Vec<f32>, String> {
+        self.predictor
+            .outputs_with_progress(feats, &ChunkConfig::default(), &mut |f| progress("model", f))
+            .map_err(|e: ChunkError| e.to_string())
+    }
+
+    /// [`Engine::cpu_outputs`] on the engine's backend. When WebGPU fails, the CPU runs the
+    /// same windows and the run says why (the file is not lost).
+    async fn backend_outputs(&self, feats: &Features, progress: &mut dyn FnMut(&str, f64)) -> Result<Run, String> {
+        let Some(gpu) = &self.gpu else {
+            return Ok(Run { outputs: self.cpu_outputs(feats, progress)?, backend: "cpu", fallback: None });
+        };
+        match gpu.outputs_async(feats, &ChunkConfig::default(), &mut |f| progress("model", f)).await {
+            Ok(outputs) => Ok(Run { outputs, backend: "webgpu", fallback: None }),
+            Err(e) => Ok(Run {
+                outputs: self.cpu_outputs(feats, progress)?,
+                backend: "cpu",
+                fallback: Some(format!("WebGPU failed on this file ({e}); the CPU analysed it instead.")),
+            }),
+        }
+    }
+
+    /// Network outputs `[ceil(T/5), 36]` and events of a recording's raw BTFF on the CPU,
+    /// reporting the fraction of windows done.
     pub fn infer(
         &self,
         feats: &Features,
         progress: &mut dyn FnMut(&str, f64),
     ) -> Result<(Vec<f32>, Vec<Event>), String> {
-        let chunk = ChunkConfig::default();
-        let total = chunk.window_starts(feats.frames()).len().max(1);
-        let mut done = 0usize;
-        let mut x = feats.as_slice().to_vec();
-        self.predictor.file.header.standardization.apply(&mut x);
-        let outputs = biseld::chunk::run_chunked(&x, feats.frames(), &chunk, |b, n| {
-            progress("model", done as f64 / total as f64);
-            let y = self.predictor.forward_windows(b, n);
-            done += n;
-            y
-        })
-        .map_err(|e: ChunkError| e.to_string())?;
-        let dets = accdoa::detections(&outputs, 0, self.threshold);
-        Ok((outputs, accdoa::events(&dets, MAX_GAP_FRAMES)))
+        let outputs = self.cpu_outputs(feats, progress)?;
+        let events = self.events(&outputs);
+        Ok((outputs, events))
+    }
+
+    /// [`Engine::infer`] on the engine's backend (WebGPU when it has a GPU device); an error,
+    /// not a CPU answer, when WebGPU fails (the warm-up check needs the GPU's own outputs).
+    pub async fn infer_async(
+        &self,
+        feats: &Features,
+        progress: &mut dyn FnMut(&str, f64),
+    ) -> Result<(Vec<f32>, Vec<Event>), String> {
+        let run = self.backend_outputs(feats, progress).await?;
+        if let Some(why) = run.fallback {
+            return Err(why);
+        }
+        let events = self.events(&run.outputs);
+        Ok((run.outputs, events))
     }
 }
 

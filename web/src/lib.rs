@@ -3,12 +3,14 @@
 //!
 //! Two wasm binaries, both built by trunk from the root `index.html`: `app` (the Yew UI,
 //! UI thread) and `worker` (a Web Worker holding the model: decode + resample + BTFF +
-//! BiSELDnet on burn's flex CPU backend). They talk through [`protocol`] messages.
+//! BiSELDnet on WebGPU or burn's flex CPU backend, see [`gpu`]). They talk through
+//! [`protocol`] messages.
 
 pub mod client;
 pub mod components;
 pub mod engine;
 pub mod explorer;
+pub mod gpu;
 pub mod live_view;
 pub mod operator;
 pub mod protocol;

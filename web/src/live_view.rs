@@ -110,6 +110,9 @@ impl LiveBuf {
             outputs: flat,
             events,
             timings: Timings { model_ms: self.model_ms, ..Default::default() },
+            // Live analysis always runs on the CPU (docs/APP.md, "Backends").
+            backend: "cpu".into(),
+            fallback: None,
         }
     }
 

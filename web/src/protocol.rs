@@ -4,8 +4,11 @@
 //!
 //! page → worker: `{kind: "load", url}` (fetch and load the model), `{kind: "analyze", name,
 //! bytes: ArrayBuffer}`, `{kind: "vam", class, start, end}` (VAM of the last analysed file),
-//! `{kind: "live-start", rate}`, `{kind: "live-chunk", left, right, t}`, `{kind: "live-stop"}`.
+//! `{kind: "live-start", rate}`, `{kind: "live-chunk", left, right, t}`, `{kind: "live-stop"}`,
+//! `{kind: "backend", choice}` (`auto`, `webgpu` or `cpu`: see [`crate::gpu`]).
 //! worker → page: `{kind: "ready", info}` (info = JSON [`ModelInfo`](crate::engine::ModelInfo)),
+//! `{kind: "backend", name, note, pending}` (where file analysis runs now, `webgpu` or `cpu`,
+//! and why; `pending` while a switch is being checked),
 //! `{kind: "progress", stage, fraction}`, `{kind: "result", name, analysis, features}`
 //! (analysis = JSON [`Analysis`](crate::engine::Analysis), features = `Float32Array`
 //! `[8, T, 64]`), `{kind: "vam", info, map}` (info = JSON

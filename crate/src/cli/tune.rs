@@ -77,6 +77,7 @@ pub fn run(a: Args) -> anyhow::Result<()> {
     file.header.training["threshold"] = serde_json::json!(best.1);
     file.header.training["threshold_chosen_on"] =
         serde_json::json!(format!("{} split of {}, lowest SELD error over {:?}", a.split, a.data.display(), grid));
+    file.header.training["threshold_command"] = serde_json::json!(std::env::args().collect::<Vec<_>>().join(" "));
     write_atomic(&a.out, &file.to_bytes())?;
     println!("chosen threshold {:.2} (validation SELD error {:.4}); wrote {}", best.1, best.0, a.out.display());
     Ok(())

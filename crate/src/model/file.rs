@@ -243,13 +243,7 @@ impl ModelFile {
     /// Builds the network on `device` and loads the weights (strict: every tensor must be
     /// present with its shape).
     pub fn build(&self, device: &Device) -> Result<BiseldNet, ModelFileError> {
-        // Cast on load: a damaged record can declare another dtype (found by fuzzing: an
-        // integer tensor made burn panic inside the load); model files hold float32 only.
-        let record = ModuleRecord::from_bytes(Bytes::from_bytes_vec(self.weights.clone()))
-            .map_err(|e| ModelFileError::Weights(e.to_string()))?
-            .cast_to_module_dtype();
-        let net = self.header.model.init(device);
-        let net = net.try_load_record(record).map_err(|e| ModelFileError::Weights(e.to_string()))?;
+        let net = self.load_unchecked(device)?;
         // Damaged weight values (found by fuzzing: fuzz/regressions/model_file) load fine but
         // make every output NaN: refuse non-finite parameters, and check one forward pass on
         // silence (which also covers the batch-norm statistics) before anyone uses the net.
@@ -269,6 +263,20 @@ impl ModelFile {
             return Err(ModelFileError::Weights("the network gives non-finite outputs on silence".into()));
         }
         Ok(net)
+    }
+
+    /// The network with this file's weights on `device`, without [`ModelFile::build`]'s
+    /// checks of the values (which read tensors back synchronously: burn cannot do that on
+    /// WebGPU in a browser). Only for a file that [`ModelFile::build`] already accepted on
+    /// another device ([`super::Predictor::on_device`]).
+    pub fn load_unchecked(&self, device: &Device) -> Result<BiseldNet, ModelFileError> {
+        // Cast on load: a damaged record can declare another dtype (found by fuzzing: an
+        // integer tensor made burn panic inside the load); model files hold float32 only.
+        let record = ModuleRecord::from_bytes(Bytes::from_bytes_vec(self.weights.clone()))
+            .map_err(|e| ModelFileError::Weights(e.to_string()))?
+            .cast_to_module_dtype();
+        let net = self.header.model.init(device);
+        net.try_load_record(record).map_err(|e| ModelFileError::Weights(e.to_string()))
     }
 }
 

@@ -9,11 +9,11 @@ use super::file::{ModelFile, ModelFileError};
 use super::BiseldNet;
 use crate::accdoa;
 use crate::btff::{BtffConfig, Features, N_BANDS, N_CHANNELS};
-use crate::chunk::{run_chunked, ChunkConfig, ChunkError};
+use crate::chunk::{ChunkConfig, ChunkError, Chunked};
 use crate::labels::LabelRow;
 
 /// A loaded model ready for inference (batch norm in inference mode, no autodiff).
-#[derive(Debug)]
+#[derive(Debug, Clone)]
 pub struct Predictor {
     pub file: ModelFile,
     pub net: BiseldNet,
@@ -26,6 +26,14 @@ impl Predictor {
         let file = ModelFile::from_bytes(bytes)?;
         let net = file.build(&device)?.valid();
         Ok(Self { file, net, device })
+    }
+
+    /// The same model on another device (WebGPU in the browser). The weights' values were
+    /// checked when this predictor was built; they are not read back again (burn cannot
+    /// read synchronously on WebGPU).
+    pub fn on_device(&self, device: Device) -> Result<Self, ModelFileError> {
+        let net = self.file.load_unchecked(&device)?.valid();
+        Ok(Self { file: self.file.clone(), net, device })
     }
 
     /// The activity threshold stored with the model (`training.threshold`, chosen on the
@@ -45,6 +53,11 @@ impl Predictor {
         run_net(&self.net, &self.device, batch, n)
     }
 
+    /// [`Predictor::forward_windows`] reading the result asynchronously (WebGPU).
+    pub async fn forward_windows_async(&self, batch: &[f32], n: usize) -> Result<Vec<f32>, String> {
+        run_net_async(&self.net, &self.device, batch, n).await
+    }
+
     /// One raw (unstandardized) window `[8, L, 64]` → `[L/5, 36]`: the model closure of
     /// [`crate::live`].
     pub fn forward_raw_window(&self, window: &[f32], _len: usize) -> Result<Vec<f32>, String> {
@@ -53,11 +66,46 @@ impl Predictor {
         self.forward_windows(&x, 1)
     }
 
-    /// ACCDOA outputs `[ceil(T/5), 36]` of a whole recording's raw BTFF.
-    pub fn outputs(&self, features: &Features, chunk: &ChunkConfig) -> Result<Vec<f32>, ChunkError> {
+    /// A recording's raw BTFF `[8, T, 64]`, standardized as the network was trained.
+    pub fn standardized(&self, features: &Features) -> Vec<f32> {
         let mut x = features.as_slice().to_vec();
         self.file.header.standardization.apply(&mut x);
-        run_chunked(&x, features.frames(), chunk, |b, n| self.forward_windows(b, n))
+        x
+    }
+
+    /// ACCDOA outputs `[ceil(T/5), 36]` of a whole recording's raw BTFF.
+    pub fn outputs(&self, features: &Features, chunk: &ChunkConfig) -> Result<Vec<f32>, ChunkError> {
+        self.outputs_with_progress(features, chunk, &mut |_| {})
+    }
+
+    /// [`Predictor::outputs`], calling `progress(fraction of windows done)` before each batch.
+    pub fn outputs_with_progress(
+        &self,
+        features: &Features,
+        chunk: &ChunkConfig,
+        progress: &mut dyn FnMut(f64),
+    ) -> Result<Vec<f32>, ChunkError> {
+        let x = self.standardized(features);
+        let mut chunks = Chunked::new(&x, features.frames(), chunk)?;
+        while let Some((batch, n)) = next_with_progress(&mut chunks, progress) {
+            chunks.accept(&self.forward_windows(&batch, n).map_err(ChunkError::Model)?)?;
+        }
+        Ok(chunks.finish())
+    }
+
+    /// [`Predictor::outputs_with_progress`] with asynchronous reads (WebGPU in a browser).
+    pub async fn outputs_async(
+        &self,
+        features: &Features,
+        chunk: &ChunkConfig,
+        progress: &mut dyn FnMut(f64),
+    ) -> Result<Vec<f32>, ChunkError> {
+        let x = self.standardized(features);
+        let mut chunks = Chunked::new(&x, features.frames(), chunk)?;
+        while let Some((batch, n)) = next_with_progress(&mut chunks, progress) {
+            chunks.accept(&self.forward_windows_async(&batch, n).await.map_err(ChunkError::Model)?)?;
+        }
+        Ok(chunks.finish())
     }
 
     /// Prediction rows (SPEC §2 label format) of a whole recording's raw BTFF.
@@ -71,9 +119,33 @@ impl Predictor {
     }
 }
 
+/// The next batch of `chunks`, after reporting the fraction of windows done.
+fn next_with_progress(chunks: &mut Chunked<'_>, progress: &mut dyn FnMut(f64)) -> Option<(Vec<f32>, usize)> {
+    let (done, total) = chunks.progress();
+    progress(done as f64 / total.max(1) as f64);
+    chunks.next_batch()
+}
+
 /// Runs `net` on `n` standardized windows `[n, 8, W, 64]` (flat) on `device`; returns
 /// `[n, W/5, 36]` flat.
 pub fn run_net(net: &BiseldNet, device: &Device, batch: &[f32], n: usize) -> Result<Vec<f32>, String> {
+    let data = net.forward(input_tensor(device, batch, n)?).into_data();
+    checked_output(data)
+}
+
+/// [`run_net`] for devices whose reads must not block (WebGPU in a browser: burn's
+/// synchronous read panics there): the output is read with `into_data_async`.
+pub async fn run_net_async(net: &BiseldNet, device: &Device, batch: &[f32], n: usize) -> Result<Vec<f32>, String> {
+    let data = net
+        .forward(input_tensor(device, batch, n)?)
+        .into_data_async()
+        .await
+        .map_err(|e| format!("cannot read the network output from the device: {e:?}"))?;
+    checked_output(data)
+}
+
+/// The input tensor `[n, 8, W, 64]` of a flat batch, after checking its shape.
+fn input_tensor(device: &Device, batch: &[f32], n: usize) -> Result<Tensor<4>, String> {
     let per = n.max(1) * N_CHANNELS * N_BANDS;
     if batch.len() % per != 0 || batch.is_empty() {
         return Err(format!("a batch of {} values is not {n} windows of [8, W, 64]", batch.len()));
@@ -82,12 +154,12 @@ pub fn run_net(net: &BiseldNet, device: &Device, batch: &[f32], n: usize) -> Res
     if w % 5 != 0 {
         return Err(format!("window length {w} is not a multiple of 5 frames"));
     }
-    let x = Tensor::<4>::from_data(TensorData::new(batch.to_vec(), [n, N_CHANNELS, w, N_BANDS]), device);
-    let out = net
-        .forward(x)
-        .into_data()
-        .try_into_vec::<f32>()
-        .map_err(|e| format!("cannot read the network output: {e:?}"))?;
+    Ok(Tensor::<4>::from_data(TensorData::new(batch.to_vec(), [n, N_CHANNELS, w, N_BANDS]), device))
+}
+
+/// The network output as values, refusing non-finite ones.
+fn checked_output(data: TensorData) -> Result<Vec<f32>, String> {
+    let out = data.try_into_vec::<f32>().map_err(|e| format!("cannot read the network output: {e:?}"))?;
     // The last guard against NaN escaping (the loader already refuses damaged weights).
     if let Some(v) = out.iter().find(|v| !v.is_finite()) {
         return Err(format!("the network produced a non-finite output ({v}): the model file or the input is damaged"));

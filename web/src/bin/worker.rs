@@ -3,13 +3,15 @@
 
 #[cfg(target_arch = "wasm32")]
 mod wasm {
-    use std::cell::RefCell;
+    use std::cell::{Cell, RefCell};
     use std::rc::Rc;
 
     use biseld::btff::Features;
     use biseld::live::LiveConfig;
     use biseld_web::engine::{Engine, LiveSession};
+    use biseld_web::gpu::{self, Adapter, Decision};
     use biseld_web::protocol::{get, get_f64, get_str, object};
+    use burn::tensor::Device;
     use wasm_bindgen::prelude::*;
     use wasm_bindgen::JsCast;
     use wasm_bindgen_futures::JsFuture;
@@ -48,16 +50,91 @@ mod wasm {
         Ok(js_sys::Uint8Array::new(&buf).to_vec())
     }
 
+    /// The worker's state, shared by its message handlers.
+    #[derive(Default)]
+    struct State {
+        engine: RefCell<Option<Rc<Engine>>>,
+        /// The page's backend choice (`auto`, `webgpu`, `cpu`).
+        choice: RefCell<String>,
+        /// The adapter probe and burn's WebGPU device: each done at most once per worker
+        /// (burn panics on a second device init).
+        adapter: RefCell<Option<Result<Adapter, String>>>,
+        device: RefCell<Option<Result<Device, String>>>,
+        /// A backend switch is running (a newer choice is picked up when it ends).
+        switching: Cell<bool>,
+    }
+
+    fn post_backend(name: &str, note: &str, pending: bool) {
+        post(&object(&[
+            ("kind", "backend".into()),
+            ("name", name.into()),
+            ("note", note.into()),
+            ("pending", pending.into()),
+        ]));
+    }
+
+    /// Applies the page's latest backend choice to the loaded engine (again, if the choice
+    /// changed while it ran). Does nothing before the model is loaded: loading calls it.
+    async fn apply_backend(st: Rc<State>) {
+        if st.switching.replace(true) {
+            return;
+        }
+        loop {
+            let choice = st.choice.borrow().clone();
+            let Some(base) = st.engine.borrow().clone() else { break };
+            let (engine, name, note) = switch_backend(&st, &base, &choice).await;
+            match engine {
+                Ok(e) => {
+                    *st.engine.borrow_mut() = Some(Rc::new(e));
+                    post_backend(name, &note, false);
+                }
+                Err(e) => post_error("backend", &e),
+            }
+            if *st.choice.borrow() == choice {
+                break;
+            }
+        }
+        st.switching.set(false);
+    }
+
+    async fn switch_backend(st: &State, base: &Engine, choice: &str) -> (Result<Engine, String>, &'static str, String) {
+        if choice != "cpu" && st.adapter.borrow().is_none() {
+            let probed = gpu::probe_adapter().await;
+            *st.adapter.borrow_mut() = Some(probed);
+        }
+        let adapter = st.adapter.borrow().clone().unwrap_or_else(|| Err("not asked for".into()));
+        let note = match gpu::decide(choice, &adapter) {
+            Decision::Cpu(note) => return (base.with_gpu(None), "cpu", note),
+            Decision::Gpu(note) => note,
+        };
+        post_backend(base.backend(), "Starting WebGPU and checking it against the CPU on a warm-up window…", true);
+        if st.device.borrow().is_none() {
+            let d = gpu::init_device().await;
+            *st.device.borrow_mut() = Some(d);
+        }
+        let device = st.device.borrow().clone().unwrap_or_else(|| Err("not started".into()));
+        let checked = match device {
+            Ok(d) => gpu::engine_on_gpu(base, d, &now).await,
+            Err(e) => Err(e),
+        };
+        match checked {
+            Ok((e, ms)) => (Ok(e), "webgpu", format!("{note} Warm-up window: {ms:.0} ms.")),
+            Err(why) => {
+                (base.with_gpu(None), "cpu", format!("WebGPU could not be used ({why}): analysing on the CPU."))
+            }
+        }
+    }
+
     pub fn main() {
         // A panic (a bug) must reach the page as a message, not leave it waiting.
         std::panic::set_hook(Box::new(|info| post_error("panic", &format!("the analysis crashed: {info}"))));
-        let engine: Rc<RefCell<Option<Engine>>> = Rc::new(RefCell::new(None));
+        let st = Rc::new(State { choice: RefCell::new("auto".into()), ..State::default() });
         let live: Rc<RefCell<Option<LiveSession>>> = Rc::new(RefCell::new(None));
         // The features of the last analysed file, for VAM requests about it.
         let last: Rc<RefCell<Option<Features>>> = Rc::new(RefCell::new(None));
         let on_message = Closure::<dyn FnMut(MessageEvent)>::new(move |ev: MessageEvent| {
             let msg = ev.data();
-            let engine = engine.clone();
+            let engine = &st.engine;
             let live = live.clone();
             match get_str(&msg, "kind").as_str() {
                 "vam" => {
@@ -132,56 +209,72 @@ mod wasm {
                 }
                 "load" => {
                     let url = get_str(&msg, "url");
+                    let st = st.clone();
                     wasm_bindgen_futures::spawn_local(async move {
                         let t0 = now();
                         let loaded = fetch_bytes(&url).await.and_then(|b| Engine::from_bytes(&b));
                         match loaded {
                             Ok(e) => {
                                 let info = serde_json::to_string(&e.info()).unwrap_or_default();
-                                *engine.borrow_mut() = Some(e);
+                                *st.engine.borrow_mut() = Some(Rc::new(e));
                                 post(&object(&[
                                     ("kind", "ready".into()),
                                     ("info", info.into()),
                                     ("load_ms", (now() - t0).into()),
                                 ]));
+                                apply_backend(st).await;
                             }
                             Err(e) => post_error("load", &e),
                         }
                     });
                 }
+                "backend" => {
+                    *st.choice.borrow_mut() = get_str(&msg, "choice");
+                    wasm_bindgen_futures::spawn_local(apply_backend(st.clone()));
+                }
                 "analyze" => {
                     let name = get_str(&msg, "name");
                     let bytes = js_sys::Uint8Array::new(&get(&msg, "bytes")).to_vec();
-                    let guard = engine.borrow();
-                    let Some(e) = guard.as_ref() else {
+                    let Some(e) = engine.borrow().clone() else {
                         return post_error("analyze", "the model is not loaded yet");
                     };
-                    let mut progress = |stage: &str, fraction: f64| {
-                        post(&object(&[
-                            ("kind", "progress".into()),
-                            ("stage", stage.into()),
-                            ("fraction", fraction.into()),
-                        ]));
-                    };
-                    match e.analyze(bytes, &now, &mut progress) {
-                        Ok((feats, analysis)) => {
-                            let features = js_sys::Float32Array::from(feats.as_slice());
-                            let json = serde_json::to_string(&analysis).unwrap_or_default();
-                            let msg = object(&[
-                                ("kind", "result".into()),
-                                ("name", name.into()),
-                                ("analysis", json.into()),
-                                ("features", features.clone().into()),
-                            ]);
-                            let transfer = js_sys::Array::of1(&features.buffer());
-                            let _ = scope().post_message_with_transfer(&msg, &transfer);
-                            *last.borrow_mut() = Some(feats);
+                    let (st, last) = (st.clone(), last.clone());
+                    wasm_bindgen_futures::spawn_local(async move {
+                        let mut progress = |stage: &str, fraction: f64| {
+                            post(&object(&[
+                                ("kind", "progress".into()),
+                                ("stage", stage.into()),
+                                ("fraction", fraction.into()),
+                            ]));
+                        };
+                        match e.analyze_async(bytes, &now, &mut progress).await {
+                            Ok((feats, analysis)) => {
+                                if let Some(why) = &analysis.fallback {
+                                    // WebGPU failed on a file: stay on the CPU from now on.
+                                    let cur = st.engine.borrow().clone();
+                                    if let Some(Ok(cpu)) = cur.map(|c| c.with_gpu(None)) {
+                                        *st.engine.borrow_mut() = Some(Rc::new(cpu));
+                                    }
+                                    post_backend("cpu", why, false);
+                                }
+                                let features = js_sys::Float32Array::from(feats.as_slice());
+                                let json = serde_json::to_string(&analysis).unwrap_or_default();
+                                let msg = object(&[
+                                    ("kind", "result".into()),
+                                    ("name", name.into()),
+                                    ("analysis", json.into()),
+                                    ("features", features.clone().into()),
+                                ]);
+                                let transfer = js_sys::Array::of1(&features.buffer());
+                                let _ = scope().post_message_with_transfer(&msg, &transfer);
+                                *last.borrow_mut() = Some(feats);
+                            }
+                            Err(err) => {
+                                *last.borrow_mut() = None;
+                                post_error("analyze", &format!("{name}: {err}"))
+                            }
                         }
-                        Err(err) => {
-                            *last.borrow_mut() = None;
-                            post_error("analyze", &format!("{name}: {err}"))
-                        }
-                    }
+                    });
                 }
                 other => post_error("message", &format!("unknown message kind {other:?}")),
             }

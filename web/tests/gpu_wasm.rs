@@ -1,0 +1,59 @@
+//! The shipped model on WebGPU equals the CPU: in headless Chromium with WebGPU on
+//! SwiftShader (web/webdriver.json has the flags of TOOLCHAIN.md), burn's wgpu backend runs
+//! the golden clip (1 s, one window: SwiftShader is slow) and gives the native build's
+//! committed outputs (tests/data/golden_model_out.npy) within [`TOL`]; the worker's
+//! warm-up check ([`gpu::engine_on_gpu`]) passes; and the page's `auto` policy leaves this
+//! software adapter to the CPU.
+//! Run: `CHROMEDRIVER=$(command -v chromedriver) WASM_BINDGEN_TEST_TIMEOUT=600 cargo test -p
+//! biseld-web --target wasm32-unknown-unknown --test gpu_wasm`.
+#![cfg(target_arch = "wasm32")]
+
+use biseld_web::engine::Engine;
+use biseld_web::gpu::{self, Decision};
+use wasm_bindgen_test::wasm_bindgen_test;
+
+wasm_bindgen_test::wasm_bindgen_test_configure!(run_in_browser);
+
+const MODEL: &[u8] = include_bytes!("../../models/biseld.biseld");
+const WAV: &[u8] = include_bytes!("../../tests/data/golden.wav");
+const GOLDEN: &[u8] = include_bytes!("../../tests/data/golden_model_out.npy");
+/// |WebGPU − native flex| allowed on the golden clip (outputs are tanh values in [−1, 1]);
+/// the measured difference is printed by the test and recorded in docs/APP.md.
+const TOL: f32 = 1e-4;
+
+fn now() -> f64 {
+    js_sys::Date::now()
+}
+
+/// The one test that starts the device (burn allows one WebGPU init per page).
+#[wasm_bindgen_test]
+async fn webgpu_gives_the_native_outputs_on_swiftshader() {
+    let adapter = gpu::probe_adapter().await.expect("a WebGPU adapter: web/webdriver.json enables SwiftShader");
+    assert!(adapter.fallback, "headless Chromium here has only SwiftShader, a fallback adapter: {adapter:?}");
+    // The page's policy: auto keeps a software adapter's work on the CPU; forcing takes it.
+    assert!(matches!(gpu::decide("auto", &Ok(adapter.clone())), Decision::Cpu(_)));
+    assert!(matches!(gpu::decide("webgpu", &Ok(adapter)), Decision::Gpu(_)));
+
+    let engine = Engine::from_bytes(MODEL).expect("the shipped model loads");
+    let device = gpu::init_device().await.expect("burn's WebGPU device starts");
+    let t0 = now();
+    let (on_gpu, warmup_ms) =
+        gpu::engine_on_gpu(&engine, device, &now).await.expect("the warm-up window agrees with the CPU");
+    assert_eq!(on_gpu.backend(), "webgpu");
+    let (left, right) = Engine::decode(WAV).expect("golden clip decodes");
+    let feats = engine.btff_config().init().compute(&left, &right).expect("BTFF");
+    let t1 = now();
+    let (out, _) = on_gpu.infer_async(&feats, &mut |_, _| {}).await.expect("inference on WebGPU");
+    let golden_ms = now() - t1;
+    let (shape, want) = biseld::npy::read_f32(GOLDEN).expect("golden NPY");
+    assert_eq!(shape, vec![out.len() / 36, 36]);
+    let worst = gpu::max_difference(&out, &want);
+    web_sys::console::log_1(
+        &format!(
+            "WebGPU (SwiftShader): warm-up {warmup_ms:.0} ms (device + first window {:.0} ms), golden clip {golden_ms:.0} ms, max |webgpu - native| = {worst:e}",
+            t1 - t0
+        )
+        .into(),
+    );
+    assert!(worst < TOL, "max |webgpu − native golden| = {worst}");
+}
