@@ -68,6 +68,28 @@ pub enum ChannelPick {
     Pair(usize, usize),
 }
 
+impl ChannelPick {
+    /// The file's channel indices of the left and right ear, for a file of `n` channels.
+    pub fn indices(self, n: usize) -> Result<(usize, usize), AudioError> {
+        match self {
+            ChannelPick::Stereo => match n {
+                1 => Err(AudioError::Mono),
+                2 => Ok((0, 1)),
+                0 => Err(AudioError::NoSamples),
+                _ => Err(AudioError::TooManyChannels { channels: n }),
+            },
+            ChannelPick::Pair(l, r) => {
+                for index in [l, r] {
+                    if index >= n {
+                        return Err(AudioError::NoSuchChannel { index, channels: n });
+                    }
+                }
+                Ok((l, r))
+            }
+        }
+    }
+}
+
 /// Decoded audio with all its channels (planar), before channel selection.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Decoded {
@@ -78,23 +100,7 @@ pub struct Decoded {
 impl Decoded {
     /// Picks the two ear channels and validates them.
     pub fn pick(mut self, pick: ChannelPick) -> Result<Stereo, AudioError> {
-        let n = self.channels.len();
-        let (l, r) = match pick {
-            ChannelPick::Stereo => match n {
-                1 => return Err(AudioError::Mono),
-                2 => (0, 1),
-                0 => return Err(AudioError::NoSamples),
-                _ => return Err(AudioError::TooManyChannels { channels: n }),
-            },
-            ChannelPick::Pair(l, r) => {
-                for index in [l, r] {
-                    if index >= n {
-                        return Err(AudioError::NoSuchChannel { index, channels: n });
-                    }
-                }
-                (l, r)
-            }
-        };
+        let (l, r) = pick.indices(self.channels.len())?;
         let right = if l == r { self.channels[r].clone() } else { std::mem::take(&mut self.channels[r]) };
         let left = std::mem::take(&mut self.channels[l]);
         if left.is_empty() {
@@ -357,30 +363,165 @@ fn decode_wav(bytes: &[u8]) -> Result<Decoded, AudioError> {
 /// hound's path then decodes it and names any problem. Tested equal to hound's path.
 fn fast_pcm(bytes: &[u8], spec: &hound::WavSpec, data_start: usize, frames: u64) -> Option<Decoded> {
     let n_ch = usize::from(spec.channels);
-    let width = match (spec.sample_format, spec.bits_per_sample) {
-        (hound::SampleFormat::Int, 16) => 2,
-        (hound::SampleFormat::Int, 24) => 3,
-        (hound::SampleFormat::Int | hound::SampleFormat::Float, 32) => 4,
-        _ => return None,
-    };
+    let width = pcm_width(spec)?;
     if bytes.get(..4) != Some(b"RIFF") || wav_block_align(bytes)? != n_ch * width {
         return None;
     }
     let len = usize::try_from(frames).ok()?.checked_mul(n_ch * width)?;
     let data = bytes.get(data_start..data_start.checked_add(len)?)?;
     let mut channels: Vec<Vec<f32>> = vec![Vec::with_capacity(frames as usize); n_ch];
-    let scale = 1.0 / (1u64 << (spec.bits_per_sample - 1)) as f32;
+    let pcm = Pcm::new(spec, width);
     for frame in data.chunks_exact(n_ch * width) {
         for (ch, b) in channels.iter_mut().zip(frame.chunks_exact(width)) {
-            ch.push(match (spec.sample_format, width) {
-                (hound::SampleFormat::Float, _) => f32::from_le_bytes([b[0], b[1], b[2], b[3]]),
-                (_, 2) => f32::from(i16::from_le_bytes([b[0], b[1]])) * scale,
-                (_, 3) => (i32::from_le_bytes([0, b[0], b[1], b[2]]) >> 8) as f32 * scale,
-                _ => i32::from_le_bytes([b[0], b[1], b[2], b[3]]) as f32 * scale,
-            });
+            ch.push(pcm.sample(b));
         }
     }
     Some(Decoded { channels, sample_rate: spec.sample_rate })
+}
+
+/// The container width in bytes of the WAV encodings read straight from the bytes (16-, 24-
+/// and 32-bit integer, 32-bit float), if `spec` is one of them.
+fn pcm_width(spec: &hound::WavSpec) -> Option<usize> {
+    match (spec.sample_format, spec.bits_per_sample) {
+        (hound::SampleFormat::Int, 16) => Some(2),
+        (hound::SampleFormat::Int, 24) => Some(3),
+        (hound::SampleFormat::Int | hound::SampleFormat::Float, 32) => Some(4),
+        _ => None,
+    }
+}
+
+/// One little-endian PCM sample's bytes → f32 (full scale ±1), as [`fast_pcm`] and
+/// [`WavBlocks`] both read them.
+#[derive(Debug, Clone, Copy)]
+struct Pcm {
+    float: bool,
+    width: usize,
+    scale: f32,
+}
+
+impl Pcm {
+    fn new(spec: &hound::WavSpec, width: usize) -> Self {
+        let float = spec.sample_format == hound::SampleFormat::Float;
+        Self { float, width, scale: 1.0 / (1u64 << (spec.bits_per_sample - 1)) as f32 }
+    }
+
+    #[inline]
+    fn sample(self, b: &[u8]) -> f32 {
+        match (self.float, self.width) {
+            (true, _) => f32::from_le_bytes([b[0], b[1], b[2], b[3]]),
+            (_, 2) => f32::from(i16::from_le_bytes([b[0], b[1]])) * self.scale,
+            (_, 3) => (i32::from_le_bytes([0, b[0], b[1], b[2]]) >> 8) as f32 * self.scale,
+            _ => i32::from_le_bytes([b[0], b[1], b[2], b[3]]) as f32 * self.scale,
+        }
+    }
+}
+
+/// A WAV file read block by block (`biseld infer` on long files: memory bounded by a block,
+/// not the recording). Handles the encodings [`fast_pcm`] reads (little-endian RIFF, 16-,
+/// 24-, 32-bit integer or 32-bit float filling their containers) and gives the samples
+/// [`decode`] gives, with the same checks (channel pick, NaN/Inf, ±[`MAX_ABS_SAMPLE`],
+/// truncation, sample rate); the error of a bad sample names its frame in the file.
+#[derive(Debug)]
+pub struct WavBlocks<R> {
+    reader: R,
+    pcm: Pcm,
+    channels: usize,
+    pick: (usize, usize),
+    sample_rate: u32,
+    frames: u64,
+    frames_read: u64,
+    buf: Vec<u8>,
+}
+
+impl<R: std::io::Read> WavBlocks<std::io::Chain<Cursor<Vec<u8>>, R>> {
+    /// `head`: the file's first bytes (at least its header: 64 KiB is plenty for any usual
+    /// WAV); `rest`: the bytes after them. `Ok(None)` when the file is not one of the
+    /// encodings read here (the caller decodes the whole file with [`decode`] instead).
+    pub fn new(head: Vec<u8>, rest: R, pick: ChannelPick) -> Result<Option<Self>, AudioError> {
+        if head.get(..4) != Some(b"RIFF") {
+            return Ok(None);
+        }
+        let Ok(reader) = hound::WavReader::new(Cursor::new(head.as_slice())) else {
+            return Ok(None); // a damaged or long header: the whole-file path names the problem
+        };
+        let spec = reader.spec();
+        let n_ch = usize::from(spec.channels);
+        let frames = u64::from(reader.len()) / n_ch.max(1) as u64;
+        let data_start = reader.into_inner().position();
+        let Some(width) = pcm_width(&spec) else { return Ok(None) };
+        if n_ch == 0 || wav_block_align(&head) != Some(n_ch * width) {
+            return Ok(None);
+        }
+        check_rate(spec.sample_rate)?;
+        let pick = pick.indices(n_ch)?;
+        if frames == 0 {
+            return Err(AudioError::NoSamples);
+        }
+        let mut head = Cursor::new(head);
+        head.set_position(data_start); // hound read the header from `head`: the data starts in it
+        Ok(Some(Self {
+            reader: std::io::Read::chain(head, rest),
+            pcm: Pcm::new(&spec, width),
+            channels: n_ch,
+            pick,
+            sample_rate: spec.sample_rate,
+            frames,
+            frames_read: 0,
+            buf: Vec::new(),
+        }))
+    }
+}
+
+impl<R: std::io::Read> WavBlocks<R> {
+    pub fn sample_rate(&self) -> u32 {
+        self.sample_rate
+    }
+
+    /// Sample frames the header announces.
+    pub fn frames(&self) -> u64 {
+        self.frames
+    }
+
+    /// The next up to `max_frames` sample frames of both ears, or `None` at the end.
+    pub fn next_block(&mut self, max_frames: usize) -> Result<Option<(Vec<f32>, Vec<f32>)>, AudioError> {
+        let n = (self.frames - self.frames_read).min(max_frames.max(1) as u64) as usize;
+        if n == 0 {
+            return Ok(None);
+        }
+        let frame_bytes = self.channels * self.pcm.width;
+        self.buf.resize(n * frame_bytes, 0);
+        let mut filled = 0;
+        while filled < self.buf.len() {
+            match self.reader.read(&mut self.buf[filled..]) {
+                Ok(0) => break,
+                Ok(k) => filled += k,
+                Err(e) if e.kind() == std::io::ErrorKind::Interrupted => {}
+                Err(e) => return Err(AudioError::NotAudio { detail: format!("reading the WAV data failed: {e}") }),
+            }
+        }
+        if filled < self.buf.len() {
+            let got = self.frames_read + (filled / frame_bytes) as u64;
+            return Err(AudioError::Truncated { expected: self.frames, got });
+        }
+        let (l, r) = self.pick;
+        let w = self.pcm.width;
+        let (mut left, mut right) = (Vec::with_capacity(n), Vec::with_capacity(n));
+        for (i, f) in self.buf.chunks_exact(frame_bytes).enumerate() {
+            for (ch, out) in [(l, &mut left), (r, &mut right)] {
+                let value = self.pcm.sample(&f[ch * w..(ch + 1) * w]);
+                let frame = self.frames_read as usize + i;
+                if !value.is_finite() {
+                    return Err(AudioError::NonFinite { channel: ch, frame, value });
+                }
+                if value.abs() > MAX_ABS_SAMPLE {
+                    return Err(AudioError::OutOfRange { channel: ch, frame, value, limit: MAX_ABS_SAMPLE });
+                }
+                out.push(value);
+            }
+        }
+        self.frames_read += n as u64;
+        Ok(Some((left, right)))
+    }
 }
 
 /// The `nBlockAlign` of a little-endian RIFF/WAVE file's first `fmt ` chunk, if there is one.

@@ -200,6 +200,154 @@ impl<'a> Chunked<'a> {
     }
 }
 
+/// [`run_chunked`] for a stream of feature frames whose length is known only at the end
+/// (`biseld infer` on a long file: memory stays bounded by a window and a batch, not the
+/// recording). Windows are cut and batched exactly as [`Chunked`] cuts the whole sequence,
+/// so the outputs are identical (tested). Frames must already be standardized.
+#[derive(Debug)]
+pub struct StreamChunker {
+    config: ChunkConfig,
+    /// Frames `base ..` (each `[8][64]`, channel-major), kept until no window needs them.
+    frames: std::collections::VecDeque<Vec<f32>>,
+    base: usize,
+    /// Frames pushed so far, and the start of the next window to cut.
+    seen: usize,
+    next_start: usize,
+    /// Windows cut and waiting for a full batch: their starts and their data.
+    batch_starts: Vec<usize>,
+    batch: Vec<f32>,
+    sum: Vec<f32>,
+    count: Vec<u32>,
+}
+
+impl StreamChunker {
+    pub fn new(config: &ChunkConfig) -> Result<Self, ChunkError> {
+        config.validate()?;
+        Ok(Self {
+            config: *config,
+            frames: std::collections::VecDeque::new(),
+            base: 0,
+            seen: 0,
+            next_start: 0,
+            batch_starts: Vec::new(),
+            batch: Vec::new(),
+            sum: Vec::new(),
+            count: Vec::new(),
+        })
+    }
+
+    /// Feature frames pushed so far.
+    pub fn frames_seen(&self) -> usize {
+        self.seen
+    }
+
+    /// One standardized feature frame `[8][64]`; `model` runs when a batch is full.
+    pub fn push<F>(&mut self, frame: &[f32], model: &mut F) -> Result<(), ChunkError>
+    where
+        F: FnMut(&[f32], usize) -> Result<Vec<f32>, String>,
+    {
+        if frame.len() != N_CHANNELS * N_BANDS {
+            return Err(ChunkError::FeatureShape { got: frame.len(), frames: 1, want: N_CHANNELS * N_BANDS });
+        }
+        self.frames.push_back(frame.to_vec());
+        self.seen += 1;
+        // A window whose frames have all arrived is in the whole sequence's list too (the
+        // window before it ends before the data does).
+        while self.next_start + self.config.window <= self.seen {
+            self.cut(model)?;
+        }
+        Ok(())
+    }
+
+    /// Ends the stream: the last windows (zero-padded, as [`ChunkConfig::window_starts`]
+    /// lists them), the last batch, and `ceil(frames / ratio) × 36` outputs.
+    pub fn finish<F>(mut self, model: &mut F) -> Result<Vec<f32>, ChunkError>
+    where
+        F: FnMut(&[f32], usize) -> Result<Vec<f32>, String>,
+    {
+        let starts = self.config.window_starts(self.seen);
+        let last = *starts.last().unwrap_or(&0);
+        while self.next_start <= last {
+            self.cut(model)?;
+        }
+        self.run_batch(model)?;
+        let n_out = self.config.output_frames(self.seen);
+        self.sum.resize(n_out * N_OUTPUTS, 0.0);
+        self.count.resize(n_out, 0);
+        for (j, &n) in self.count.iter().enumerate() {
+            if n > 1 {
+                for v in &mut self.sum[j * N_OUTPUTS..(j + 1) * N_OUTPUTS] {
+                    *v /= n as f32;
+                }
+            }
+        }
+        Ok(self.sum)
+    }
+
+    /// Cuts the window at `next_start` (zero beyond the frames seen) into the batch.
+    fn cut<F>(&mut self, model: &mut F) -> Result<(), ChunkError>
+    where
+        F: FnMut(&[f32], usize) -> Result<Vec<f32>, String>,
+    {
+        let (w, s) = (self.config.window, self.next_start);
+        let at = self.batch.len();
+        self.batch.resize(at + N_CHANNELS * w * N_BANDS, 0.0);
+        let dst = &mut self.batch[at..];
+        for t in s..(s + w).min(self.seen) {
+            let f = &self.frames[t - self.base];
+            for c in 0..N_CHANNELS {
+                let o = (c * w + (t - s)) * N_BANDS;
+                dst[o..o + N_BANDS].copy_from_slice(&f[c * N_BANDS..(c + 1) * N_BANDS]);
+            }
+        }
+        self.batch_starts.push(s);
+        self.next_start += self.config.hop;
+        while self.base < self.next_start && !self.frames.is_empty() {
+            self.frames.pop_front();
+            self.base += 1;
+        }
+        if self.batch_starts.len() == self.config.batch {
+            self.run_batch(model)?;
+        }
+        Ok(())
+    }
+
+    fn run_batch<F>(&mut self, model: &mut F) -> Result<(), ChunkError>
+    where
+        F: FnMut(&[f32], usize) -> Result<Vec<f32>, String>,
+    {
+        let n = self.batch_starts.len();
+        if n == 0 {
+            return Ok(());
+        }
+        let per = self.config.window / self.config.ratio;
+        let out = model(&self.batch, n).map_err(ChunkError::Model)?;
+        let want = n * per * N_OUTPUTS;
+        if out.len() != want {
+            return Err(ChunkError::OutputShape { got: out.len(), windows: n, want, per });
+        }
+        for (i, &s) in self.batch_starts.iter().enumerate() {
+            let first = s / self.config.ratio;
+            let need = first + per;
+            if self.count.len() < need {
+                self.count.resize(need, 0);
+                self.sum.resize(need * N_OUTPUTS, 0.0);
+            }
+            for t in 0..per {
+                let j = first + t;
+                let src = &out[(i * per + t) * N_OUTPUTS..(i * per + t + 1) * N_OUTPUTS];
+                for (d, v) in self.sum[j * N_OUTPUTS..(j + 1) * N_OUTPUTS].iter_mut().zip(src) {
+                    *d += *v;
+                }
+                self.count[j] += 1;
+            }
+        }
+        self.batch_starts.clear();
+        self.batch.clear();
+        Ok(())
+    }
+}
+
 /// Runs `model` over a whole `[8, frames, 64]` feature buffer (already standardized) and
 /// returns `ceil(frames / ratio) × 36` outputs, row-major. `model(batch, n)` gets `n`
 /// windows as `[n, 8, window, 64]` and must return `[n, window / ratio, 36]`.
@@ -359,5 +507,45 @@ mod tests {
         assert!(matches!(c.accept(&[]), Err(ChunkError::OutputShape { windows: 0, .. })), "nothing was asked yet");
         let (_, n) = c.next_batch().unwrap();
         assert!(matches!(c.accept(&vec![0.0; n * 50 * 36 - 1]), Err(ChunkError::OutputShape { .. })));
+    }
+
+    /// The stream cuts, batches and averages exactly as the whole sequence does: equal
+    /// outputs for lengths around the window and batch edges, with and without overlap, and
+    /// the same model calls (window count and batch sizes).
+    #[test]
+    fn stream_chunker_equals_run_chunked() {
+        for hop in [250, 125, 50] {
+            for batch in [1, 3, 8] {
+                let cfg = ChunkConfig { hop, batch, ..ChunkConfig::default() };
+                for frames in [0, 1, 4, 5, 249, 250, 251, 499, 500, 1234, 2001] {
+                    let f = features(frames);
+                    let (mut calls_whole, mut calls_stream) = (Vec::new(), Vec::new());
+                    let mut fake = fake_model(cfg);
+                    let want = run_chunked(&f, frames, &cfg, |b, n| {
+                        calls_whole.push(n);
+                        fake(b, n)
+                    })
+                    .unwrap();
+                    let mut fake = fake_model(cfg);
+                    let mut model = |b: &[f32], n: usize| {
+                        calls_stream.push(n);
+                        fake(b, n)
+                    };
+                    let mut st = StreamChunker::new(&cfg).unwrap();
+                    for t in 0..frames {
+                        let frame: Vec<f32> =
+                            (0..8).flat_map(|c| f[(c * frames + t) * 64..(c * frames + t + 1) * 64].to_vec()).collect();
+                        st.push(&frame, &mut model).unwrap();
+                    }
+                    assert_eq!(st.frames_seen(), frames);
+                    let got = st.finish(&mut model).unwrap();
+                    assert_eq!(got, want, "hop {hop} batch {batch} frames {frames}");
+                    assert_eq!(calls_stream, calls_whole, "hop {hop} batch {batch} frames {frames}");
+                }
+            }
+        }
+        let mut st = StreamChunker::new(&ChunkConfig::default()).unwrap();
+        let mut m = fake_model(ChunkConfig::default());
+        assert!(matches!(st.push(&[0.0; 10], &mut m), Err(ChunkError::FeatureShape { .. })));
     }
 }

@@ -6,7 +6,9 @@ use std::time::Instant;
 use anyhow::Context as _;
 use biseld::chunk::ChunkConfig;
 
-use super::io::{load_model, read_audio_32k, write_atomic, ChannelArg};
+use biseld::model::{PredictStream, StreamError};
+
+use super::io::{load_model, open_wav_blocks, read_audio_32k, write_atomic, ChannelArg};
 
 #[derive(Debug, clap::Args)]
 pub struct Args {
@@ -32,39 +34,61 @@ pub struct Args {
 pub fn run(a: Args) -> anyhow::Result<()> {
     let t_load = Instant::now();
     let pred = load_model(&a.model)?;
-    let t_decode = Instant::now();
-    let audio = read_audio_32k(&a.input, a.channels)?;
     let threshold = a.threshold.unwrap_or_else(|| pred.threshold());
     let chunk = ChunkConfig::default().with_hop(a.hop);
-    let t0 = Instant::now();
-    let feats = pred.btff_config().init().compute(&audio.left, &audio.right).context("BTFF extraction failed")?;
-    let t1 = Instant::now();
-    let rows = pred.predict(&feats, &chunk, threshold).context("inference failed")?;
-    let events = biseld::accdoa::events(
-        &rows
-            .iter()
-            .map(|r| biseld::accdoa::Detection {
-                frame: r.frame,
-                class: r.class,
-                direction: biseld::geometry::Direction::new(r.azimuth as f32, r.elevation as f32),
-                norm: 1.0,
-            })
-            .collect::<Vec<_>>(),
-        1,
-    );
+    chunk.validate()?;
+    let t_decode = Instant::now();
+    let (outputs, duration_s, timing) = match open_wav_blocks(&a.input, a.channels)? {
+        // A WAV of a common encoding is streamed: bounded memory whatever its length, and
+        // the same outputs as the whole-file path (PredictStream's tests).
+        Some(mut blocks) => {
+            let audio_err = |e: StreamError| match e {
+                StreamError::Audio(e) => {
+                    anyhow::Error::new(e).context(format!("cannot use {} as binaural audio", a.input.display()))
+                }
+                other => anyhow::Error::new(other).context("inference failed"),
+            };
+            let mut stream = PredictStream::new(&pred, blocks.sample_rate(), &chunk).map_err(audio_err)?;
+            let block = blocks.sample_rate() as usize; // one second
+            while let Some((l, r)) = blocks
+                .next_block(block)
+                .with_context(|| format!("cannot use {} as binaural audio", a.input.display()))?
+            {
+                stream.push(&l, &r).map_err(audio_err)?;
+            }
+            let duration_s = stream.duration_s();
+            let (outputs, _frames) = stream.finish().map_err(audio_err)?;
+            let timing =
+                format!("decode+resample+features+network, streamed, {:.3} s", t_decode.elapsed().as_secs_f64());
+            (outputs, duration_s, timing)
+        }
+        None => {
+            let audio = read_audio_32k(&a.input, a.channels)?;
+            let t0 = Instant::now();
+            let feats =
+                pred.btff_config().init().compute(&audio.left, &audio.right).context("BTFF extraction failed")?;
+            let t1 = Instant::now();
+            let outputs = pred.outputs(&feats, &chunk).context("inference failed")?;
+            let timing = format!(
+                "decode+resample {:.3} s, features {:.3} s, network {:.3} s",
+                (t0 - t_decode).as_secs_f64(),
+                (t1 - t0).as_secs_f64(),
+                t1.elapsed().as_secs_f64()
+            );
+            (outputs, audio.duration_s(), timing)
+        }
+    };
+    let rows = biseld::accdoa::decode(&outputs, 0, threshold);
+    let events = biseld::accdoa::events(&biseld::accdoa::detections(&outputs, 0, threshold), 1);
     write_atomic(&a.out, biseld::labels::write(&rows).as_bytes())?;
     eprintln!(
-        "{}: {:.1} s of audio → {} rows, {} events → {} (model load {:.3} s, decode+resample {:.3} s, \
-         features {:.3} s, network {:.3} s)",
+        "{}: {:.1} s of audio → {} rows, {} events → {} (model load {:.3} s, {timing})",
         a.input.display(),
-        audio.duration_s(),
+        duration_s,
         rows.len(),
         events.len(),
         a.out.display(),
         (t_decode - t_load).as_secs_f64(),
-        (t0 - t_decode).as_secs_f64(),
-        (t1 - t0).as_secs_f64(),
-        t1.elapsed().as_secs_f64()
     );
     for e in events.iter().take(20) {
         let (s, t) = e.span_s();

@@ -21,6 +21,21 @@ impl std::str::FromStr for ChannelArg {
     }
 }
 
+/// A WAV file opened for reading block by block ([`audio::WavBlocks`]).
+pub type WavFileBlocks = audio::WavBlocks<std::io::Chain<std::io::Cursor<Vec<u8>>, std::io::BufReader<std::fs::File>>>;
+
+/// Opens `path` for block-by-block reading when it is a WAV of a common encoding; `None`
+/// for anything else (read it whole with [`read_audio_32k`]).
+pub fn open_wav_blocks(path: &Path, channels: Option<ChannelArg>) -> anyhow::Result<Option<WavFileBlocks>> {
+    use std::io::Read as _;
+    let mut f = std::fs::File::open(path).with_context(|| format!("cannot read {}", path.display()))?;
+    let mut head = Vec::new();
+    (&mut f).take(64 * 1024).read_to_end(&mut head).with_context(|| format!("cannot read {}", path.display()))?;
+    let pick = channels.map_or(ChannelPick::Stereo, |c| c.0);
+    audio::WavBlocks::new(head, std::io::BufReader::new(f), pick)
+        .with_context(|| format!("cannot use {} as binaural audio", path.display()))
+}
+
 /// Reads an audio file, picks the ear channels and resamples it to 32 kHz.
 pub fn read_audio_32k(path: &Path, channels: Option<ChannelArg>) -> anyhow::Result<Stereo> {
     let bytes = std::fs::read(path).with_context(|| format!("cannot read {}", path.display()))?;
