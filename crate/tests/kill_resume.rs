@@ -1,8 +1,10 @@
-//! Crash safety of training (issue 8): `biseld train` is killed with SIGKILL (kill -9) at
+//! Crash safety of long jobs (issue 8). `biseld train` is killed with SIGKILL (kill -9) at
 //! random moments, then resumed with `--resume`; the run completes, every epoch is listed
 //! once in metrics.csv, and every file that looks complete is complete (model files parse
-//! and build), and the per-epoch losses equal an uninterrupted run's. The checkpoint cadence (`--checkpoint-minutes`, default 10) bounds what a
-//! kill loses; here it is the minimum, 6 s.
+//! and build), and the per-epoch losses equal an uninterrupted run's. The checkpoint cadence
+//! (`--checkpoint-minutes`, default 10) bounds what a kill loses; here it is the minimum, 6 s.
+//! `biseld synth` is killed at random moments and rerun until it completes; its files are
+//! byte-identical to an uninterrupted run's.
 #![cfg(all(unix, feature = "model"))]
 #![allow(clippy::unwrap_used)]
 
@@ -70,7 +72,7 @@ fn run_or_kill(mut cmd: Command, after: &str, kill_after: Duration, log: &Path) 
         }
         if let Some(status) = child.try_wait().unwrap() {
             let text = std::fs::read_to_string(log).unwrap_or_default();
-            assert!(status.success(), "train failed before it was killed ({status}):\n{text}");
+            assert!(status.success(), "the job failed before it was killed ({status}):\n{text}");
             return true;
         }
         std::thread::sleep(Duration::from_millis(50));
@@ -149,5 +151,80 @@ fn training_killed_at_random_moments_resumes_and_completes() {
     let want = std::fs::read_to_string(reference.join("metrics.csv")).unwrap();
     assert_eq!(losses(&csv), losses(&want), "epoch losses differ from an uninterrupted run");
     println!("{}", std::fs::read_to_string(&log).unwrap_or_default());
+    let _ = std::fs::remove_dir_all(&d);
+}
+
+/// Every file of a Binaural Set folder (sorted, relative paths) with its bytes.
+fn listing(dir: &Path) -> Vec<(String, Vec<u8>)> {
+    let mut v = Vec::new();
+    let mut stack = vec![dir.to_path_buf()];
+    while let Some(d) = stack.pop() {
+        for e in std::fs::read_dir(&d).unwrap().flatten() {
+            let p = e.path();
+            if p.is_dir() {
+                stack.push(p);
+            } else {
+                v.push((p.strip_prefix(dir).unwrap().to_string_lossy().into_owned(), std::fs::read(&p).unwrap()));
+            }
+        }
+    }
+    v.sort();
+    v
+}
+
+#[test]
+fn synth_killed_at_random_moments_completes_with_identical_files() {
+    let d = std::env::temp_dir().join(format!("biseld-kill-synth-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&d);
+    let corpus = d.join("corpus");
+    for (path, bytes) in biseld::corpus::tiny::files() {
+        std::fs::create_dir_all(corpus.join(&path).parent().unwrap()).unwrap();
+        std::fs::write(corpus.join(&path), bytes).unwrap();
+    }
+    let hrtf = concat!(env!("CARGO_MANIFEST_DIR"), "/../public/hrtf/mit_kemar.hrir");
+    let synth = |out: &Path, log: &Path| {
+        let mut c = Command::new(BIN);
+        let log = std::fs::OpenOptions::new().create(true).append(true).open(log).unwrap();
+        c.args(["synth", "--corpus", corpus.to_str().unwrap(), "--hrtf", hrtf, "--out", out.to_str().unwrap()])
+            .args(["--files", "6", "--snr", "20", "--seed", "3"])
+            .stdout(Stdio::null())
+            .stderr(Stdio::from(log));
+        c
+    };
+    let (reference, killed) = (d.join("reference"), d.join("killed"));
+    let t0 = Instant::now();
+    assert!(synth(&reference, &d.join("reference.log")).status().unwrap().success());
+    let full = t0.elapsed();
+    // Kill moments spread over an uninterrupted run's length, seeded by the clock.
+    let nanos = std::time::SystemTime::now().duration_since(std::time::UNIX_EPOCH).unwrap().subsec_nanos();
+    let log = d.join("killed.log");
+    let (mut kills, mut done) = (Vec::new(), false);
+    for k in 0..6u32 {
+        let frac = f64::from((nanos / (k + 1)) % 1000) / 1000.0;
+        let at = full.mul_f64(0.1 + 0.8 * frac);
+        done = run_or_kill(synth(&killed, &log), "", at, &log);
+        if done {
+            break;
+        }
+        kills.push(at);
+    }
+    println!("uninterrupted run {full:?}; killed after {kills:?}");
+    if !done {
+        assert!(synth(&killed, &log).status().unwrap().success(), "{}", std::fs::read_to_string(&log).unwrap());
+    }
+    let text = std::fs::read_to_string(&log).unwrap_or_default();
+    assert!(!text.contains("panicked"), "{text}");
+    let (want, got) = (listing(&reference), listing(&killed));
+    let names = |l: &[(String, Vec<u8>)]| l.iter().map(|(n, _)| n.clone()).collect::<Vec<_>>();
+    assert_eq!(names(&got), names(&want), "the same files, no leftovers (.partial)");
+    for ((name, a), (_, b)) in got.iter().zip(&want) {
+        if name == "meta.json" {
+            // Timings and the achieved-SNR summary of a resumed run differ; completeness not.
+            let m: serde_json::Value = serde_json::from_slice(a).unwrap();
+            assert_eq!(m["complete"], serde_json::json!(true), "{m}");
+        } else {
+            assert!(a == b, "{name} differs from the uninterrupted run");
+        }
+    }
     let _ = std::fs::remove_dir_all(&d);
 }

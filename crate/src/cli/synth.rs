@@ -335,78 +335,13 @@ fn pretty(m: &Meta) -> anyhow::Result<Vec<u8>> {
 #[allow(clippy::unwrap_used)]
 mod tests {
     use super::*;
-    use biseld::corpus::{Split, EVENT_FRAMES, EVENT_SAMPLES};
 
-    fn mono_wav(x: &[f32]) -> Vec<u8> {
-        let spec = hound::WavSpec {
-            channels: 1,
-            sample_rate: 32000,
-            bits_per_sample: 32,
-            sample_format: hound::SampleFormat::Float,
-        };
-        let mut c = std::io::Cursor::new(Vec::new());
-        let mut w = hound::WavWriter::new(&mut c, spec).unwrap();
-        for v in x {
-            w.write_sample(*v).unwrap();
-        }
-        w.finalize().unwrap();
-        c.into_inner()
-    }
-
-    /// A corpus folder: one noise-burst clip per class and split, one background per split.
+    /// A corpus folder: [`biseld::corpus::tiny`] written out.
     fn write_corpus(dir: &Path) {
-        let mut clips = Vec::new();
-        let mut backgrounds = Vec::new();
-        let mut s = 7u64;
-        let mut noise = move || {
-            s = s.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
-            ((s >> 40) as f32 / (1u64 << 24) as f32) - 0.5
-        };
-        for split in Split::ALL {
-            for class in 0..12 {
-                let id = format!("{}_{class}", split.name());
-                let path = format!("events/{}/{}/{id}.wav", split.name(), biseld::CLASS_NAMES[class]);
-                let x: Vec<f32> = (0..EVENT_SAMPLES)
-                    .map(|n| if (5..25 + class).contains(&(n / 3200)) { 0.2 * noise() } else { 0.0 })
-                    .collect();
-                std::fs::create_dir_all(dir.join(&path).parent().unwrap()).unwrap();
-                std::fs::write(dir.join(&path), mono_wav(&x)).unwrap();
-                clips.push(EventClip {
-                    id: id.clone(),
-                    class,
-                    split,
-                    path,
-                    source: "test noise burst".into(),
-                    family: id,
-                    synthetic: true,
-                    sample_rate_orig: 32000,
-                    bandwidth_hz: 16000.0,
-                    licence: "CC0-1.0".into(),
-                    active: (0..EVENT_FRAMES).map(|j| (5..25 + class).contains(&j)).collect(),
-                });
-            }
-            let id = format!("bg_{}", split.name());
-            let path = format!("background/{}/{id}.wav", split.name());
-            let n = 10 * 32000;
-            let st = Stereo {
-                left: (0..n).map(|_| noise()).collect(),
-                right: (0..n).map(|_| noise()).collect(),
-                sample_rate: 32000,
-            };
+        for (path, bytes) in biseld::corpus::tiny::files() {
             std::fs::create_dir_all(dir.join(&path).parent().unwrap()).unwrap();
-            std::fs::write(dir.join(&path), audio::encode_wav_f32(&st)).unwrap();
-            backgrounds.push(Background {
-                id,
-                split,
-                path,
-                source: "test noise".into(),
-                synthetic: true,
-                licence: "CC0-1.0".into(),
-                seconds: 10.0,
-            });
+            std::fs::write(dir.join(&path), bytes).unwrap();
         }
-        let index = CorpusIndex { version: CorpusIndex::VERSION, manifest_sha256: "ab".repeat(32), clips, backgrounds };
-        std::fs::write(dir.join("corpus.json"), serde_json::to_vec(&index).unwrap()).unwrap();
     }
 
     fn args(corpus: &Path, out: &Path, seed: u64) -> Args {

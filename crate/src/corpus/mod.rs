@@ -16,6 +16,7 @@ pub mod rng;
 pub mod signal;
 pub mod split;
 pub mod synth_sounds;
+pub mod tiny;
 
 /// Samples of one event clip: 5 s at 32 kHz.
 pub const EVENT_SAMPLES: usize = 5 * crate::SAMPLE_RATE as usize;
