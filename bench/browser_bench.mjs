@@ -127,13 +127,23 @@ async function sizes(reqs, origin) {
   return [...files.values()].sort((a, b) => b.gz - a.gz);
 }
 
-/** Uploads the 60-s clip RUNS times; in-page times from the input's change event to status done. */
-async function analysis60(server) {
+/** Uploads the 60-s clip `runs` times; in-page times from the input's change event to status
+ * done. `backend`: the backend-select choice (default: the page's own, auto). */
+async function analysis60(server, { runs: nRuns = RUNS, backend = null } = {}) {
   const context = await launch();
   const page = await context.newPage();
   page.on("pageerror", (e) => console.error("page error:", e.message));
   await page.goto(server.url);
   await page.waitForSelector(IDLE, { timeout: 120000 });
+  if (backend) {
+    const t = Date.now();
+    await page.selectOption('[data-testid="backend-select"]', backend);
+    await page.waitForFunction((b) => {
+      const e = document.querySelector('[data-testid="backend"]');
+      return e?.textContent.trim() === b && e.dataset.pending === "false";
+    }, backend, { timeout: 600000 });
+    console.error(`switched to ${backend} in ${Date.now() - t} ms: ${await page.textContent('[data-testid="backend-note"]')}`);
+  }
   await page.evaluate((done) => {
     window.__an = {};
     document.addEventListener("change", (e) => { if (e.target.dataset?.testid === "upload") window.__an = { t0: performance.now() }; }, true);
@@ -145,19 +155,20 @@ async function analysis60(server) {
     }).observe(document, { subtree: true, childList: true, attributes: true, characterData: true });
   }, DONE);
   const runs = [];
-  for (let i = 0; i < RUNS; i++) {
+  for (let i = 0; i < nRuns; i++) {
     await page.waitForSelector('[data-testid="upload"]:not([disabled])');
     // Chromium fires no change event when the same file is set again: clear the input first.
     await page.setInputFiles('[data-testid="upload"]', []);
     await page.evaluate(() => { window.__an = {}; });
     await page.setInputFiles('[data-testid="upload"]', CLIP60);
-    await page.waitForFunction(() => window.__an.t1 !== undefined || document.querySelector('[data-testid="error"]'), null, { timeout: 200000 });
+    await page.waitForFunction(() => window.__an.t1 !== undefined || document.querySelector('[data-testid="error"]'), null, { timeout: 1800000 });
     const { t0, t1 } = await page.evaluate(() => window.__an);
     const text = await page.textContent('[data-testid="analysis-status"]');
     const m = text.match(/([\d.]+) s of audio, (\d+) events; decode (\d+) ms, BTFF (\d+) ms, model (\d+) ms/);
     if (!m) throw new Error(`analysis failed: ${text} ${await page.textContent("body")}`);
-    runs.push({ ms: t1 - t0, audio_s: +m[1], events: +m[2], decode_ms: +m[3], btff_ms: +m[4], model_ms: +m[5] });
-    console.error(`60-s clip run ${i + 1}: ${f0(t1 - t0)} ms (${text.trim()})`);
+    const ranOn = await page.getAttribute('[data-testid="timing"]', "data-backend");
+    runs.push({ ms: t1 - t0, audio_s: +m[1], events: +m[2], decode_ms: +m[3], btff_ms: +m[4], model_ms: +m[5], backend: ranOn });
+    console.error(`60-s clip run ${i + 1} (${ranOn}): ${f0(t1 - t0)} ms (${text.trim()})`);
   }
   await context.close();
   return runs;
@@ -175,7 +186,7 @@ async function live(server) {
   await page.waitForSelector(IDLE, { timeout: 120000 });
   await page.click('[data-testid="mic"]');
   await page.waitForSelector('[data-testid="mic"][data-state="on"]', { timeout: 30000 });
-  await page.waitForSelector('[data-testid="live-latency"][data-ms]:not([data-ms=""])', { timeout: 30000 });
+  await page.waitForSelector('[data-testid="live-latency"][data-ms]:not([data-ms=""])', { state: "attached", timeout: 60000 });
   await page.evaluate(() => {
     window.__lat = [];
     window.__long = []; // main-thread long tasks (> 50 ms) while live: rendering competes with the pipeline
@@ -220,8 +231,16 @@ const workerTimes = loads.map((l) => {
   return { wasm_end: wasm?.end, model_start: model?.start, model_end: model?.end, ready_at: l.probe.ready?.at, worker_load_ms: l.probe.ready?.load_ms };
 });
 const runs = await analysis60(server);
+// WebGPU, forced (headless Chromium here has only SwiftShader, which `auto` leaves to the
+// CPU): WEBGPU_RUNS (default 1; 0 skips it).
+const gpuRuns = Number(process.env.WEBGPU_RUNS ?? 1) > 0 ? await analysis60(server, { runs: Number(process.env.WEBGPU_RUNS ?? 1), backend: "webgpu" }) : [];
 const liveLoad = loadavg()[0];
-const { lat, long } = await live(server);
+// A live run that cannot start (e.g. a saturated machine) is reported, not fatal: the other
+// figures still print.
+const { lat, long } = await live(server).catch((e) => {
+  console.error(`live latency not measured: ${e.message.split("\n")[0]}`);
+  return { lat: [], long: [] };
+});
 await server.close();
 machine.load_end = loadavg().map((x) => +x.toFixed(2));
 
@@ -235,6 +254,7 @@ const result = {
   app_wasm_instantiate_ms: { runs: loads.map((l) => appInst(l.probe)), median: median(loads.map((l) => appInst(l.probe))) },
   worker_timeline_ms: workerTimes,
   analysis_60s: { runs, median_ms: median(an) },
+  analysis_60s_webgpu: { runs: gpuRuns, median_ms: gpuRuns.length ? median(gpuRuns.map((r) => r.ms)) : null },
   live_latency_ms: { samples: lat.length, seconds: LIVE_S, median: median(lat), p95: pct(lat, 95), max: Math.max(...lat), values: lat,
     load_at_start: liveLoad, main_thread_long_tasks: { count: long.length, total_ms: long.reduce((a, b) => a + b, 0), max_ms: Math.max(0, ...long) } },
 };
@@ -253,6 +273,7 @@ const rows = [
   ["worker timeline (run 1, ms after navigation)", `worker_bg.wasm loaded ${f0(wt.wasm_end)}, model fetch ${f0(wt.model_start)}–${f0(wt.model_end)}, "ready" on the page ${f0(wt.ready_at)} (worker's load_ms ${f0(wt.worker_load_ms)}: fetch + Engine::from_bytes), idle ${f0(idleAt)}`, ""],
   ["**60-s clip analysis** (upload → done, CPU flex-wasm)", `median **${f0(median(an))} ms** (runs ${an.map(f0).join(", ")})`, "< 3 s"],
   ["  of which (worker's own timings, median)", `decode ${f0(med("decode_ms"))} ms, BTFF ${f0(med("btff_ms"))} ms, model ${f0(med("model_ms"))} ms; ${runs[0]?.events} events`, ""],
+  ...gpuRuns.map((r, i) => [`**60-s clip analysis, WebGPU forced** (SwiftShader, run ${i + 1})`, `**${f0(r.ms)} ms** (network ${f0(r.model_ms)} ms; ran on ${r.backend}; ${r.events} events)`, ""]),
   ["**live latency** (fake mic, " + LIVE_S + " s)", `${lat.length} samples: median **${f1(median(lat))} ms**, p95 ${f1(pct(lat, 95))} ms, max ${f1(Math.max(...lat))} ms (${f1(lat.length / LIVE_S)} results/s, 10 expected; load average ${liveLoad.toFixed(2)} at its start)`, "< 250 ms"],
   ["  main thread while live", `${long.length} long tasks (> 50 ms), ${f0(long.reduce((a, b) => a + b, 0))} ms in all (${f0((100 * long.reduce((a, b) => a + b, 0)) / (LIVE_S * 1000))} % of the time), longest ${f0(Math.max(0, ...long))} ms`, ""],
 ];

@@ -16,7 +16,8 @@ use crate::protocol::{get, get_f64, get_str, object};
 
 /// The worker script (trunk's loader shim for the `worker` binary).
 pub const WORKER_URL: &str = "./worker_loader.js";
-/// Longest wait for the model to load or one file to be analysed before the page reports it.
+/// Longest silence of the worker (no answer, no progress) while the page waits for the model
+/// to load or a file to be analysed, before it reports the worker as stuck.
 pub const ANALYSIS_TIMEOUT_MS: i32 = 180_000;
 
 /// A message from the worker, parsed.
@@ -105,8 +106,11 @@ pub struct Client {
     /// Messages sent before the worker's wasm is running (it would drop them), with their
     /// transfer lists; flushed when it says `started`.
     queue: Rc<RefCell<Option<Vec<(JsValue, js_sys::Array)>>>>,
-    /// Increments with every request; a timeout fires only if no answer came since.
+    /// Increments with every answer; a timeout fires only if no answer came since.
     pending: Rc<Cell<u64>>,
+    /// When (page clock, ms) the worker last sent anything (progress included): a slow
+    /// backend that keeps reporting progress is not timed out.
+    heard: Rc<Cell<f64>>,
     on_msg: Rc<dyn Fn(FromWorker)>,
     _on_message: Closure<dyn FnMut(MessageEvent)>,
     _on_error: Closure<dyn FnMut(web_sys::Event)>,
@@ -124,7 +128,8 @@ impl Client {
         let worker = Worker::new(WORKER_URL).map_err(|e| format!("{e:?}"))?;
         let on_msg: Rc<dyn Fn(FromWorker)> = Rc::new(on_msg);
         let pending = Rc::new(Cell::new(0u64));
-        let (cb, p) = (on_msg.clone(), pending.clone());
+        let heard = Rc::new(Cell::new(crate::now_ms()));
+        let (cb, p, h) = (on_msg.clone(), pending.clone(), heard.clone());
         let queue: Rc<RefCell<Option<Vec<(JsValue, js_sys::Array)>>>> = Rc::new(RefCell::new(Some(Vec::new())));
         let (q, w) = (queue.clone(), worker.clone());
         let on_message = Closure::<dyn FnMut(MessageEvent)>::new(move |ev: MessageEvent| {
@@ -135,6 +140,7 @@ impl Client {
                 }
                 return;
             }
+            h.set(crate::now_ms());
             if let Some(m) = parse(&data) {
                 // Progress, live results and backend notes answer no request of the page.
                 if !matches!(m, FromWorker::Progress { .. } | FromWorker::Live { .. } | FromWorker::Backend { .. }) {
@@ -157,28 +163,13 @@ impl Client {
             });
         });
         worker.set_onerror(Some(on_error.as_ref().unchecked_ref()));
-        Ok(Self { worker, queue, pending, on_msg, _on_message: on_message, _on_error: on_error })
+        Ok(Self { worker, queue, pending, heard, on_msg, _on_message: on_message, _on_error: on_error })
     }
 
-    /// Reports an error if no answer arrives within the timeout.
+    /// Reports an error if no answer arrives and the worker stays silent (no progress
+    /// either) for the timeout.
     fn watch(&self, what: &'static str) {
-        let ticket = self.pending.get();
-        let (p, cb) = (self.pending.clone(), self.on_msg.clone());
-        let f = Closure::once_into_js(move || {
-            if p.get() == ticket {
-                p.set(p.get() + 1);
-                cb(FromWorker::Error {
-                    during: what.into(),
-                    message: format!(
-                        "no answer from the analysis worker after {} s ({what}). Reload the page and try a shorter file.",
-                        ANALYSIS_TIMEOUT_MS / 1000
-                    ),
-                });
-            }
-        });
-        if let Some(w) = web_sys::window() {
-            let _ = w.set_timeout_with_callback_and_timeout_and_arguments_0(f.unchecked_ref(), ANALYSIS_TIMEOUT_MS);
-        }
+        schedule_watch(self.pending.get(), self.pending.clone(), self.heard.clone(), self.on_msg.clone(), what, ANALYSIS_TIMEOUT_MS);
     }
 
     /// Posts now, or queues until the worker runs.
@@ -242,5 +233,38 @@ impl Client {
         let msg = object(&[("kind", "analyze".into()), ("name", name.into()), ("bytes", buf.clone().into())]);
         self.send(msg, js_sys::Array::of1(&buf));
         self.watch("analysing a file");
+    }
+}
+
+/// Checks after `after_ms` whether request `ticket` was answered; while the worker keeps
+/// sending progress it checks again later, otherwise it reports the silence as an error.
+fn schedule_watch(
+    ticket: u64,
+    pending: Rc<Cell<u64>>,
+    heard: Rc<Cell<f64>>,
+    cb: Rc<dyn Fn(FromWorker)>,
+    what: &'static str,
+    after_ms: i32,
+) {
+    let f = Closure::once_into_js(move || {
+        if pending.get() != ticket {
+            return;
+        }
+        let silent = crate::now_ms() - heard.get();
+        if silent < f64::from(ANALYSIS_TIMEOUT_MS) {
+            let left = (f64::from(ANALYSIS_TIMEOUT_MS) - silent).ceil() as i32;
+            return schedule_watch(ticket, pending, heard, cb, what, left.max(1000));
+        }
+        pending.set(pending.get() + 1);
+        cb(FromWorker::Error {
+            during: what.into(),
+            message: format!(
+                "no word from the analysis worker for {} s ({what}). Reload the page and try a shorter file.",
+                ANALYSIS_TIMEOUT_MS / 1000
+            ),
+        });
+    });
+    if let Some(w) = web_sys::window() {
+        let _ = w.set_timeout_with_callback_and_timeout_and_arguments_0(f.unchecked_ref(), after_ms);
     }
 }
