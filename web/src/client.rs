@@ -169,7 +169,14 @@ impl Client {
     /// Reports an error if no answer arrives and the worker stays silent (no progress
     /// either) for the timeout.
     fn watch(&self, what: &'static str) {
-        schedule_watch(self.pending.get(), self.pending.clone(), self.heard.clone(), self.on_msg.clone(), what, ANALYSIS_TIMEOUT_MS);
+        schedule_watch(
+            self.pending.get(),
+            self.pending.clone(),
+            self.heard.clone(),
+            self.on_msg.clone(),
+            what,
+            ANALYSIS_TIMEOUT_MS,
+        );
     }
 
     /// Posts now, or queues until the worker runs.
