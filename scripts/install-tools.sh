@@ -25,6 +25,8 @@ core() {
   apt_need libmysofa1 fonts-dejavu-core
 }
 web() {
+  # python3 runs trunk's post-build hook (scripts/strip_wasm_names.py).
+  command -v python3 >/dev/null || apt_need python3
   rustup target list --installed | grep -qx wasm32-unknown-unknown || { log "rustup target add wasm32-unknown-unknown"; rustup target add wasm32-unknown-unknown; }
   if ! wasm-bindgen --version 2>/dev/null | grep -q "$WASM_BINDGEN_VERSION"; then
     log "cargo install wasm-bindgen-cli $WASM_BINDGEN_VERSION (about 7 min)"
