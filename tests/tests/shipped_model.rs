@@ -62,7 +62,7 @@ fn golden_outputs_of_the_shipped_model() {
 /// The demo clips of the app: every reference event is found (same class, overlapping in
 /// time) at the right direction (≤ 20°), in at least MIN_FOUND of the clips' events.
 #[test]
-#[ignore = "the shipped trinity-lite is undertrained (4 epochs, validation F20 8 %): it does not reach this bar yet; see models/README.md"]
+#[ignore = "the shipped trinity-lite is undertrained (7 epochs, validation F20 11 %, 4 of the 24 demo events within 20°): it does not reach this bar yet; see models/README.md"]
 fn the_shipped_model_finds_the_demo_events() {
     let p = Predictor::from_bytes(MODEL, Device::flex()).expect("builds");
     let dir = concat!(env!("CARGO_MANIFEST_DIR"), "/../public/demo");
@@ -72,7 +72,8 @@ fn the_shipped_model_finds_the_demo_events() {
         let csv = std::fs::read_to_string(format!("{dir}/{stem}.csv")).expect("demo labels");
         let rows = biseld::labels::parse(&csv).expect("labels parse");
         let out = p.outputs(&features(&wav), &ChunkConfig::default()).expect("runs");
-        let events = accdoa::events(&accdoa::detections(&out, 0, accdoa::DEFAULT_THRESHOLD), 1);
+        // The model's own threshold, as the page applies it.
+        let events = accdoa::events(&accdoa::detections(&out, 0, p.threshold()), 1);
         let refs = reference_events(&rows);
         let m = match_reference(&refs, &events);
         for (r, a) in refs.iter().zip(&m) {
