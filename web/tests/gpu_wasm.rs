@@ -1,5 +1,5 @@
-//! The shipped model on WebGPU equals the CPU: in headless Chromium with WebGPU on
-//! SwiftShader (web/webdriver.json has the flags of TOOLCHAIN.md), burn's wgpu backend runs
+//! The shipped model on WebGPU equals the CPU: in a dedicated worker of headless Chromium
+//! with WebGPU on SwiftShader (web/webdriver.json has the flags of TOOLCHAIN.md), burn's wgpu backend runs
 //! the golden clip (1 s, one window: SwiftShader is slow) and gives the native build's
 //! committed outputs (tests/data/golden_model_out.npy) within [`TOL`]; the worker's
 //! warm-up check ([`gpu::engine_on_gpu`]) passes; and the page's `auto` policy leaves this
@@ -12,7 +12,10 @@ use biseld_web::engine::Engine;
 use biseld_web::gpu::{self, Decision};
 use wasm_bindgen_test::wasm_bindgen_test;
 
-wasm_bindgen_test::wasm_bindgen_test_configure!(run_in_browser);
+// In a dedicated worker, as the app runs it (web/src/bin/worker.rs). On the page's main
+// thread, SwiftShader's long first pipeline compilations kept the renderer from answering
+// chromedriver for 30 s in a CI run ("Timed out receiving message from renderer").
+wasm_bindgen_test::wasm_bindgen_test_configure!(run_in_dedicated_worker);
 
 const MODEL: &[u8] = include_bytes!("../../models/biseld.biseld");
 const WAV: &[u8] = include_bytes!("../../tests/data/golden.wav");
