@@ -132,17 +132,18 @@ test("explain on a detected event draws its VAM over the SC-map, computed in the
   await page.locator('[data-testid="vam-panel"]').screenshot({ path: join(ARTIFACTS, "app_vam.png") });
 });
 
-test("the backend switch: auto leaves SwiftShader to the CPU and says why; cpu is forced and shown", async () => {
-  // Forcing webgpu (SwiftShader) is tests/browser/webgpu.test.mjs, in its own browser.
+test("the backend switch: auto stays on the CPU here and says why; cpu is forced and shown", async () => {
+  // Default build: no WebGPU backend compiled in (web/Cargo.toml); a WebGPU build leaves
+  // SwiftShader (a software adapter) to the CPU. Forcing webgpu: tests/browser/webgpu.test.mjs.
   const note = () => page.textContent('[data-testid="backend-note"]');
-  await page.waitForFunction(() => /software/.test(document.querySelector('[data-testid="backend-note"]')?.textContent ?? ""));
+  await page.waitForFunction(() => /software|no WebGPU backend/.test(document.querySelector('[data-testid="backend-note"]')?.textContent ?? ""));
   assert.equal((await page.textContent('[data-testid="backend"]')).trim(), "cpu");
-  assert.match(await note(), /SwiftShader/i);
+  assert.match(await note(), /SwiftShader|no WebGPU backend/i);
   await page.selectOption('[data-testid="backend-select"]', "cpu");
   await page.waitForFunction(() => /as chosen/.test(document.querySelector('[data-testid="backend-note"]')?.textContent ?? ""));
   assert.equal((await page.textContent('[data-testid="backend"]')).trim(), "cpu");
   await page.selectOption('[data-testid="backend-select"]', "auto");
-  await page.waitForFunction(() => /software/.test(document.querySelector('[data-testid="backend-note"]')?.textContent ?? ""));
+  await page.waitForFunction(() => /software|no WebGPU backend/.test(document.querySelector('[data-testid="backend-note"]')?.textContent ?? ""));
 });
 
 test("no request leaves the page's origin and the CSP is not violated", async () => {

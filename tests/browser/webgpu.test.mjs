@@ -11,6 +11,7 @@ import { serve, launch, openApp, ROOT, ARTIFACTS } from "./harness.mjs";
 let server, context, page;
 
 before(async () => {
+  if (!process.env.BISELD_WEBGPU) return;
   server = await serve();
   context = await launch();
   page = await openApp(context, server.url);
@@ -40,7 +41,9 @@ async function analyse(file) {
   return { events, ranOn: await page.getAttribute('[data-testid="timing"]', "data-backend") };
 }
 
-test("forced webgpu runs the network on WebGPU (SwiftShader) and finds the CPU's events", { timeout: 600000 }, async () => {
+// Only for a WebGPU build (RUSTFLAGS='--cfg biseld_webgpu -C target-feature=+simd128' trunk
+// build; off by default, web/Cargo.toml): BISELD_WEBGPU=1 runs it.
+test("forced webgpu runs the network on WebGPU (SwiftShader) and finds the CPU's events", { timeout: 600000, skip: !process.env.BISELD_WEBGPU }, async () => {
   const golden = join(ROOT, "tests/data/golden.wav");
   await page.selectOption('[data-testid="backend-select"]', "cpu");
   await page.waitForFunction(() => /as chosen/.test(document.querySelector('[data-testid="backend-note"]')?.textContent ?? ""));

@@ -60,7 +60,30 @@ pub fn max_difference(a: &[f32], b: &[f32]) -> f32 {
 #[cfg(target_arch = "wasm32")]
 pub use browser::*;
 
-#[cfg(target_arch = "wasm32")]
+/// The default build: no WebGPU backend compiled in (see web/Cargo.toml: burn's `webgpu`
+/// feature slowed its flex backend in wasm ~80× on small windows). The adapter probe says
+/// so, and `decide` then keeps every choice on the CPU with that reason.
+#[cfg(all(target_arch = "wasm32", not(biseld_webgpu)))]
+mod browser {
+    use burn::tensor::Device;
+
+    use super::Adapter;
+    use crate::engine::Engine;
+
+    pub async fn probe_adapter() -> Result<Adapter, String> {
+        Err("this build has no WebGPU backend: build with RUSTFLAGS='--cfg biseld_webgpu -C target-feature=+simd128', docs/APP.md".into())
+    }
+
+    pub async fn init_device() -> Result<Device, String> {
+        Err("this build has no WebGPU backend".into())
+    }
+
+    pub async fn engine_on_gpu(_: &Engine, _: Device, _: &dyn Fn() -> f64) -> Result<(Engine, f64), String> {
+        Err("this build has no WebGPU backend".into())
+    }
+}
+
+#[cfg(all(target_arch = "wasm32", biseld_webgpu))]
 mod browser {
     use std::future::Future;
 

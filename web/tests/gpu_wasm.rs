@@ -4,9 +4,10 @@
 //! committed outputs (tests/data/golden_model_out.npy) within [`TOL`]; the worker's
 //! warm-up check ([`gpu::engine_on_gpu`]) passes; and the page's `auto` policy leaves this
 //! software adapter to the CPU.
-//! Run: `CHROMEDRIVER=$(command -v chromedriver) WASM_BINDGEN_TEST_TIMEOUT=600 cargo test -p
-//! biseld-web --target wasm32-unknown-unknown --test gpu_wasm`.
-#![cfg(target_arch = "wasm32")]
+//! Only in a WebGPU build (off by default, web/Cargo.toml). Run:
+//! `RUSTFLAGS='--cfg biseld_webgpu -C target-feature=+simd128' CHROMEDRIVER=$(command -v chromedriver)
+//! WASM_BINDGEN_TEST_TIMEOUT=600 cargo test -p biseld-web --target wasm32-unknown-unknown --test gpu_wasm`.
+#![cfg(all(target_arch = "wasm32", biseld_webgpu))]
 
 use biseld_web::engine::Engine;
 use biseld_web::gpu::{self, Decision};
