@@ -22,7 +22,9 @@ apt_need() { # apt_need PKG... : installs the packages that are not installed
 
 core() {
   command -v cargo >/dev/null || { echo "cargo not found: install Rust with rustup (stable >= 1.95) first" >&2; exit 1; }
-  apt_need libmysofa1 fonts-dejavu-core
+  # espeak-ng/flite: `biseld corpus build` makes its speech clips with them (and its kill test runs it);
+  # dpkg-dev's dpkg-deb ships with every Debian, listed for minimal images.
+  apt_need libmysofa1 fonts-dejavu-core espeak-ng flite dpkg
 }
 web() {
   # python3 runs trunk's post-build hook (scripts/strip_wasm_names.py).

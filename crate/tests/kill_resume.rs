@@ -4,7 +4,8 @@
 //! and build), and the per-epoch losses equal an uninterrupted run's. The checkpoint cadence
 //! (`--checkpoint-minutes`, default 10) bounds what a kill loses; here it is the minimum, 6 s.
 //! `biseld synth` is killed at random moments and rerun until it completes; its files are
-//! byte-identical to an uninterrupted run's.
+//! byte-identical to an uninterrupted run's. So is `biseld corpus build`, from a local
+//! package source (a Debian package built by the test, in the package cache).
 #![cfg(all(unix, feature = "model"))]
 #![allow(clippy::unwrap_used)]
 
@@ -224,6 +225,182 @@ fn synth_killed_at_random_moments_completes_with_identical_files() {
             assert_eq!(m["complete"], serde_json::json!(true), "{m}");
         } else {
             assert!(a == b, "{name} differs from the uninterrupted run");
+        }
+    }
+    let _ = std::fs::remove_dir_all(&d);
+}
+
+/// Writes a 16-bit WAV of `frames` frames, each channel a function of (frame, channel).
+fn write_wav(path: &Path, channels: u16, rate: u32, frames: usize, f: impl Fn(usize, usize) -> f32) {
+    let spec =
+        hound::WavSpec { channels, sample_rate: rate, bits_per_sample: 16, sample_format: hound::SampleFormat::Int };
+    let mut w = hound::WavWriter::create(path, spec).unwrap();
+    for i in 0..frames {
+        for c in 0..usize::from(channels) {
+            w.write_sample((f(i, c).clamp(-1.0, 1.0) * 16_000.0) as i16).unwrap();
+        }
+    }
+    w.finalize().unwrap();
+}
+
+/// A local package source for `biseld corpus build`: one Debian package, built here with
+/// `dpkg-deb --build`, holding two event recordings and one stereo ambience, placed in the
+/// package cache under the name the builder looks for; and a manifest listing its files.
+fn local_package_source(d: &Path) -> (std::path::PathBuf, std::path::PathBuf) {
+    let (pkg, ver) = ("biseld-test-sounds", "1.0-1");
+    let root = d.join("pkg");
+    let share = root.join("usr/share/biseld-test");
+    std::fs::create_dir_all(&share).unwrap();
+    std::fs::create_dir_all(root.join("DEBIAN")).unwrap();
+    std::fs::write(
+        root.join("DEBIAN/control"),
+        format!("Package: {pkg}\nVersion: {ver}\nArchitecture: all\nMaintainer: BiSELD tests <tests@example.invalid>\nDescription: test signals for the corpus kill test\n generated\n"),
+    )
+    .unwrap();
+    let tau = std::f32::consts::TAU;
+    let mut x = 0x9E37_79B9u32;
+    let mut noise = move || {
+        x ^= x << 13;
+        x ^= x >> 17;
+        x ^= x << 5;
+        (x >> 8) as f32 / 8_388_608.0 - 1.0
+    };
+    // (file, role, class, channels, rate, seconds, family)
+    let files: [(&str, &str, Option<usize>, u16, u32, f32, &str); 3] = [
+        ("alarm.wav", "event", Some(0), 1, 44_100, 2.0, "test-alarm"),
+        ("knock.wav", "event", Some(8), 1, 48_000, 1.0, "test-knock"),
+        ("room.wav", "background", None, 2, 48_000, 3.0, "test-room"),
+    ];
+    let mut entries = Vec::new();
+    for (name, role, class, ch, rate, secs, family) in files {
+        let path = share.join(name);
+        let n = (secs * rate as f32) as usize;
+        let r = rate as f32;
+        match name {
+            "alarm.wav" => write_wav(&path, ch, rate, n, |i, _| {
+                if (i * 10 / rate as usize) % 2 == 0 {
+                    0.5 * (tau * 2_000.0 * i as f32 / r).sin()
+                } else {
+                    0.0
+                }
+            }),
+            "knock.wav" => {
+                let v: Vec<f32> = (0..n).map(|i| noise() * (-((i % 12_000) as f32) / 600.0).exp()).collect();
+                write_wav(&path, ch, rate, n, |i, _| v[i]);
+            }
+            _ => {
+                let v: Vec<f32> = (0..n * 2).map(|_| 0.3 * noise()).collect();
+                write_wav(&path, ch, rate, n, |i, c| v[2 * i + c]);
+            }
+        }
+        let bytes = std::fs::read(&path).unwrap();
+        let mut e = serde_json::json!({
+            "package": pkg, "version": ver, "path": format!("usr/share/biseld-test/{name}"),
+            "sha256": biseld::corpus::manifest::sha256_hex(&bytes), "bytes": bytes.len(), "role": role,
+            "family": family, "licence": "CC0-1.0", "copyright": "none (generated test signal)",
+            "attribution": "BiSELD kill test", "sample_rate": rate, "channels": ch, "seconds": secs,
+        });
+        if let Some(c) = class {
+            e["class"] = serde_json::json!(c);
+        }
+        entries.push(e);
+    }
+    let cache = d.join("cache");
+    std::fs::create_dir_all(&cache).unwrap();
+    let out = Command::new("dpkg-deb")
+        .args(["--root-owner-group", "--build"])
+        .arg(&root)
+        .arg(cache.join(format!("{pkg}_{ver}.deb")))
+        .output()
+        .expect("dpkg-deb is needed (Debian's dpkg package; scripts/install-tools.sh installs it)");
+    assert!(out.status.success(), "dpkg-deb --build failed: {}", String::from_utf8_lossy(&out.stderr));
+    let manifest = d.join("manifest.json");
+    std::fs::write(
+        &manifest,
+        serde_json::to_vec_pretty(&serde_json::json!({ "version": 1, "files": entries })).unwrap(),
+    )
+    .unwrap();
+    (manifest, cache)
+}
+
+fn copy_dir(from: &Path, to: &Path) {
+    std::fs::create_dir_all(to).unwrap();
+    for e in std::fs::read_dir(from).unwrap().flatten() {
+        let p = e.path();
+        if p.is_dir() {
+            copy_dir(&p, &to.join(e.file_name()));
+        } else {
+            std::fs::copy(&p, to.join(e.file_name())).unwrap();
+        }
+    }
+}
+
+/// `biseld corpus build` from a local package source (the package cache filled beforehand,
+/// so nothing is downloaded) is SIGKILLed at random moments and rerun until it completes:
+/// every file equals an uninterrupted build's byte for byte (REPORT.md apart from its
+/// timings), nothing is left behind, and no folder without `corpus.json` is taken as done.
+#[test]
+fn corpus_build_killed_at_random_moments_completes_with_identical_files() {
+    for tool in ["espeak-ng", "flite"] {
+        assert!(
+            Command::new(tool).arg("--version").output().is_ok(),
+            "{tool} is needed for the corpus's speech clips: run scripts/install-tools.sh core (apt-get install espeak-ng flite)"
+        );
+    }
+    let d = std::env::temp_dir().join(format!("biseld-kill-corpus-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&d);
+    std::fs::create_dir_all(&d).unwrap();
+    let (manifest, cache) = local_package_source(&d);
+    let build = |out: &Path, log: &Path| {
+        let mut c = Command::new(BIN);
+        let log = std::fs::OpenOptions::new().create(true).append(true).open(log).unwrap();
+        c.args(["corpus", "build", "--out", out.to_str().unwrap(), "--manifest", manifest.to_str().unwrap()])
+            .args(["--cache", cache.to_str().unwrap(), "--per-class", "1", "--no-install"])
+            .stdout(Stdio::null())
+            .stderr(Stdio::from(log));
+        c
+    };
+    let (reference, killed) = (d.join("reference"), d.join("killed"));
+    let t0 = Instant::now();
+    let ok = build(&reference, &d.join("reference.log")).status().unwrap().success();
+    assert!(ok, "{}", std::fs::read_to_string(d.join("reference.log")).unwrap_or_default());
+    let full = t0.elapsed();
+    let nanos = std::time::SystemTime::now().duration_since(std::time::UNIX_EPOCH).unwrap().subsec_nanos();
+    // The killed builds run over a complete earlier build (as a rebuild does): once a build
+    // has started, that old corpus.json must be gone, so a killed rebuild never looks done.
+    copy_dir(&reference, &killed);
+    let log = d.join("killed.log");
+    let (mut kills, mut done) = (Vec::new(), false);
+    for k in 0..4u32 {
+        let frac = f64::from((nanos / (k + 1)) % 1000) / 1000.0;
+        let at = full.mul_f64(0.05 + 0.9 * frac);
+        done = run_or_kill(build(&killed, &log), "", at, &log);
+        if done {
+            break;
+        }
+        kills.push(at);
+        let started = std::fs::read_to_string(&log).unwrap_or_default().contains("corpus build →");
+        assert!(!(started && killed.join("corpus.json").exists()), "a build killed after {at:?} left a corpus.json");
+    }
+    println!("uninterrupted build {full:?}; killed after {kills:?}");
+    if !done {
+        assert!(build(&killed, &log).status().unwrap().success(), "{}", std::fs::read_to_string(&log).unwrap());
+    }
+    let text = std::fs::read_to_string(&log).unwrap_or_default();
+    assert!(!text.contains("panicked"), "{text}");
+    let (want, got) = (listing(&reference), listing(&killed));
+    let names = |l: &[(String, Vec<u8>)]| l.iter().map(|(n, _)| n.clone()).collect::<Vec<_>>();
+    assert_eq!(names(&got), names(&want), "the same files, no leftovers (.partial, .work.partial)");
+    assert!(names(&want).iter().any(|n| n.starts_with("events/")) && names(&want).contains(&"corpus.json".into()));
+    let untimed = |b: &[u8]| {
+        let s = String::from_utf8_lossy(b);
+        s.split("## Timings").next().unwrap_or_default().to_string()
+    };
+    for ((name, a), (_, b)) in got.iter().zip(&want) {
+        if name == "REPORT.md" {
+            assert_eq!(untimed(a), untimed(b), "REPORT.md differs beyond its timings");
+        } else {
+            assert!(a == b, "{name} differs from the uninterrupted build");
         }
     }
     let _ = std::fs::remove_dir_all(&d);

@@ -49,8 +49,9 @@ test(`the operator view runs on the live input for ${SOAK_S} s with flat memory`
   while (Date.now() - t0 < SOAK_S * 1000) {
     await page.waitForTimeout(Math.min(10000, SOAK_S * 1000 / 12));
     samples.push({ t: (Date.now() - t0) / 1000, ...(await sample()) });
+    // Written after every sample, so a long manual run that is cut short keeps its figures.
+    await writeFile(join(ARTIFACTS, "operator_memory.json"), JSON.stringify(samples, null, 1));
   }
-  await writeFile(join(ARTIFACTS, "operator_memory.json"), JSON.stringify(samples, null, 1));
   const first = samples[Math.floor(samples.length / 4)], last = samples[samples.length - 1];
   const mb = (b) => (b / 2 ** 20).toFixed(1);
   console.log(`operator: ${SOAK_S} s; heap ${mb(first.heap)} → ${mb(last.heap)} MB, app wasm ${mb(first.app)} → ${mb(last.app)} MB, worker wasm ${mb(first.worker)} → ${mb(last.worker)} MB; ${last.log} log entries, ${last.alerts} alerts`);
