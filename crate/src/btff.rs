@@ -506,6 +506,68 @@ fn power_db(p: f32) -> f32 {
 
 /// Both ears' blocks have the same length and only finite samples (`base`: index of the
 /// block's first sample in the stream, for the error).
+/// The BTFF of two-ear audio at any supported sample rate, as it arrives: the streaming
+/// resampler to 32 kHz ([`crate::audio::Resampler`], skipped at 32 kHz) feeding a
+/// [`BtffStream`]. Over a stream its frames equal [`Btff::compute`] of the whole recording
+/// resampled by [`crate::audio::resample`], whatever the block sizes (tested); a recording of
+/// `n` samples gives [`ResampledBtffStream::frames_for`]`(n)` frames.
+#[derive(Debug)]
+pub struct ResampledBtffStream {
+    resampler: Option<crate::audio::Resampler>,
+    btff: BtffStream,
+    rate: u32,
+}
+
+/// Errors of [`ResampledBtffStream`]: the resampler's or the extractor's.
+#[derive(Debug, thiserror::Error)]
+pub enum StreamError {
+    #[error(transparent)]
+    Audio(#[from] crate::AudioError),
+    #[error(transparent)]
+    Btff(#[from] BtffError),
+}
+
+impl ResampledBtffStream {
+    /// A stream of `rate`-Hz audio with the extractor configuration `config`.
+    pub fn new(config: BtffConfig, rate: u32) -> Result<Self, crate::AudioError> {
+        let resampler = if rate == crate::SAMPLE_RATE {
+            None
+        } else {
+            Some(crate::audio::Resampler::new(rate, crate::SAMPLE_RATE)?)
+        };
+        Ok(Self { resampler, btff: BtffStream::new(config), rate })
+    }
+
+    /// The frame count of a recording of `samples` samples per ear at the stream's rate:
+    /// the resampler gives `ceil(samples · 32000 / rate)` samples, the BTFF one frame per hop.
+    pub fn frames_for(&self, samples: u64) -> u64 {
+        let n32 = (u128::from(samples) * u128::from(crate::SAMPLE_RATE)).div_ceil(u128::from(self.rate));
+        (n32 as u64).div_ceil(self.btff.config().stft.hop as u64)
+    }
+
+    /// One block of both ears' samples at the stream's rate; returns the frames now final.
+    pub fn push(&mut self, left: &[f32], right: &[f32]) -> Result<Vec<BtffFrame>, StreamError> {
+        match &mut self.resampler {
+            Some(rs) => {
+                let (l, r) = rs.push(left, right)?;
+                Ok(self.btff.push(&l, &r)?)
+            }
+            None => Ok(self.btff.push(left, right)?),
+        }
+    }
+
+    /// Ends the input: the remaining frames.
+    pub fn finish(&mut self) -> Result<Vec<BtffFrame>, StreamError> {
+        let mut frames = Vec::new();
+        if let Some(rs) = &mut self.resampler {
+            let (l, r) = rs.finish()?;
+            frames = self.btff.push(&l, &r)?;
+        }
+        frames.extend(self.btff.finish());
+        Ok(frames)
+    }
+}
+
 fn check_block(left: &[f32], right: &[f32], base: u64) -> Result<(), BtffError> {
     if left.len() != right.len() {
         return Err(BtffError::LengthMismatch { left: left.len(), right: right.len() });

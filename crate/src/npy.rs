@@ -8,6 +8,18 @@ use crate::error::NpyError;
 /// Encodes `data` with `shape` as an NPY file (`<f4`, C order).
 pub fn write_f32(shape: &[usize], data: &[f32]) -> Vec<u8> {
     assert_eq!(shape.iter().product::<usize>(), data.len(), "NPY shape does not match the data");
+    let mut out = header_f32(shape);
+    out.reserve(data.len() * 4);
+    for v in data {
+        out.extend_from_slice(&v.to_le_bytes());
+    }
+    out
+}
+
+/// The preamble and header of an NPY file of float32 with `shape` (`<f4`, C order): the
+/// data, `shape.product()` little-endian floats, follows it (a writer that streams its data
+/// writes this first).
+pub fn header_f32(shape: &[usize]) -> Vec<u8> {
     let dims: Vec<String> = shape.iter().map(ToString::to_string).collect();
     let shape_txt = if dims.len() == 1 { format!("({},)", dims[0]) } else { format!("({})", dims.join(", ")) };
     let mut header = format!("{{'descr': '<f4', 'fortran_order': False, 'shape': {shape_txt}, }}");
@@ -15,13 +27,10 @@ pub fn write_f32(shape: &[usize], data: &[f32]) -> Vec<u8> {
     let total = 10 + header.len() + 1;
     header.push_str(&" ".repeat(total.next_multiple_of(64) - total));
     header.push('\n');
-    let mut out = Vec::with_capacity(10 + header.len() + data.len() * 4);
+    let mut out = Vec::with_capacity(10 + header.len());
     out.extend_from_slice(b"\x93NUMPY\x01\x00");
     out.extend_from_slice(&(header.len() as u16).to_le_bytes());
     out.extend_from_slice(header.as_bytes());
-    for v in data {
-        out.extend_from_slice(&v.to_le_bytes());
-    }
     out
 }
 

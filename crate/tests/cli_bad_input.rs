@@ -141,6 +141,44 @@ fn features_bad_input_matrix() {
     rejects(&["features", d.join("missing.wav").to_str().unwrap(), "--out", out.to_str().unwrap()], &["cannot read"]);
 }
 
+/// `biseld features` streams a WAV into its NPY (bounded memory); with `--png` it reads the
+/// file whole. Both give the same bytes: across the 1,024-frame flush of the streamed writer
+/// (25 s = 1,250 frames), with and without resampling, integer and float samples, a length
+/// that is no whole number of hops, and a channel pick.
+#[test]
+fn features_streamed_npy_equals_the_whole_file_npy() {
+    let d = dir("features_streamed");
+    let cases: [(&str, u16, u32, u16, bool, usize, Option<&str>); 4] = [
+        ("s48k16.wav", 2, 48_000, 16, false, 25 * 48_000 + 123, None),
+        ("s441k24.wav", 2, 44_100, 24, false, 3 * 44_100 + 7, None),
+        ("s32kf.wav", 2, 32_000, 32, true, 32_000 + 641, None),
+        ("s4ch.wav", 4, 32_000, 16, false, 21 * 32_000, Some("3,1")),
+    ];
+    for (name, ch, rate, bits, float, frames, pick) in cases {
+        let input = d.join(name);
+        wav(&input, ch, rate, bits, float, frames, |i, c| {
+            tone(i, c) + 0.1 * ((i * 7 + usize::from(c)) % 13) as f32 / 13.0
+        });
+        let (streamed, whole, png) = (d.join("streamed.npy"), d.join("whole.npy"), d.join("whole.png"));
+        let mut args = vec!["features", input.to_str().unwrap(), "--out", streamed.to_str().unwrap()];
+        if let Some(p) = pick {
+            args.extend(["--channels", p]);
+        }
+        let r = run(&args);
+        assert_eq!(r.code, Some(0), "{}", r.stderr);
+        assert!(r.stderr.contains("(streamed)"), "{name} was not streamed:\n{}", r.stderr);
+        args[3] = whole.to_str().unwrap();
+        args.extend(["--png", png.to_str().unwrap()]);
+        works(&args);
+        let (a, b) = (std::fs::read(&streamed).unwrap(), std::fs::read(&whole).unwrap());
+        let shape = finite_npy(&streamed);
+        let n32 = (frames as u64 * 32_000).div_ceil(u64::from(rate));
+        assert_eq!(shape, vec![8, n32.div_ceil(640) as usize, 64], "{name}");
+        assert!(a == b, "{name}: the streamed NPY differs from the whole-file NPY");
+        assert!(!d.join("streamed.npy.partial").exists());
+    }
+}
+
 /// The fuzzer's decoder reproducers (fuzz/regressions/decode_btff: a symphonia panic on a
 /// zero time base, allocation bombs) through the real binary: a clean refusal each, and no
 /// panic message on stderr (the panic symphonia raises is caught and kept quiet: main.rs).

@@ -53,13 +53,31 @@ pub fn load_model(path: &Path) -> anyhow::Result<biseld::model::Predictor> {
 
 /// Writes `bytes` to `path` atomically: to `path.partial` first, then renamed.
 pub fn write_atomic(path: &Path, bytes: &[u8]) -> anyhow::Result<()> {
+    write_atomic_with(path, |f| {
+        use std::io::Write as _;
+        Ok(f.write_all(bytes)?)
+    })
+}
+
+/// [`write_atomic`] for a file written piece by piece: `write` fills the temporary file
+/// (it may seek), which is renamed to `path` when `write` succeeds and removed when it fails.
+pub fn write_atomic_with(
+    path: &Path,
+    write: impl FnOnce(&mut std::fs::File) -> anyhow::Result<()>,
+) -> anyhow::Result<()> {
     if let Some(dir) = path.parent().filter(|d| !d.as_os_str().is_empty()) {
         std::fs::create_dir_all(dir).with_context(|| format!("cannot create folder {}", dir.display()))?;
     }
     let mut tmp = path.as_os_str().to_owned();
     tmp.push(".partial");
     let tmp = std::path::PathBuf::from(tmp);
-    std::fs::write(&tmp, bytes).with_context(|| format!("cannot write {}", tmp.display()))?;
+    let mut f = std::fs::File::create(&tmp).with_context(|| format!("cannot write {}", tmp.display()))?;
+    if let Err(e) = write(&mut f) {
+        drop(f);
+        let _ = std::fs::remove_file(&tmp);
+        return Err(e.context(format!("cannot write {}", path.display())));
+    }
+    drop(f);
     std::fs::rename(&tmp, path).with_context(|| format!("cannot rename {} to {}", tmp.display(), path.display()))
 }
 

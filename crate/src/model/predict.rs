@@ -130,14 +130,22 @@ pub enum StreamError {
     Chunk(#[from] ChunkError),
 }
 
+impl From<crate::btff::StreamError> for StreamError {
+    fn from(e: crate::btff::StreamError) -> Self {
+        match e {
+            crate::btff::StreamError::Audio(e) => Self::Audio(e),
+            crate::btff::StreamError::Btff(e) => Self::Btff(e),
+        }
+    }
+}
+
 /// A recording analysed as its samples arrive, in bounded memory: the streaming resampler
 /// (to 32 kHz), the streaming BTFF, standardization per frame, and the windows of
 /// [`crate::chunk::StreamChunker`]. Its outputs equal [`Predictor::outputs`] of the whole
 /// recording's BTFF bit for bit (tested), whatever the block sizes.
 pub struct PredictStream<'p> {
     pred: &'p Predictor,
-    resampler: Option<crate::audio::Resampler>,
-    btff: crate::btff::BtffStream,
+    btff: crate::btff::ResampledBtffStream,
     chunker: crate::chunk::StreamChunker,
     frame: Vec<f32>,
     /// Samples pushed, at the input rate.
@@ -154,15 +162,9 @@ impl std::fmt::Debug for PredictStream<'_> {
 impl<'p> PredictStream<'p> {
     /// A stream of `rate`-Hz two-ear audio for `pred`.
     pub fn new(pred: &'p Predictor, rate: u32, chunk: &ChunkConfig) -> Result<Self, StreamError> {
-        let resampler = if rate == crate::SAMPLE_RATE {
-            None
-        } else {
-            Some(crate::audio::Resampler::new(rate, crate::SAMPLE_RATE)?)
-        };
         Ok(Self {
             pred,
-            resampler,
-            btff: crate::btff::BtffStream::new(pred.btff_config()),
+            btff: crate::btff::ResampledBtffStream::new(pred.btff_config(), rate)?,
             chunker: crate::chunk::StreamChunker::new(chunk)?,
             frame: vec![0.0; N_CHANNELS * N_BANDS],
             samples_in: 0,
@@ -183,24 +185,13 @@ impl<'p> PredictStream<'p> {
     /// One block of both ears' samples at the stream's rate.
     pub fn push(&mut self, left: &[f32], right: &[f32]) -> Result<(), StreamError> {
         self.samples_in += left.len() as u64;
-        let frames = match &mut self.resampler {
-            Some(rs) => {
-                let (l, r) = rs.push(left, right)?;
-                self.btff.push(&l, &r)?
-            }
-            None => self.btff.push(left, right)?,
-        };
+        let frames = self.btff.push(left, right)?;
         self.feed(&frames)
     }
 
     /// Ends the stream: ACCDOA outputs `[ceil(T/5), 36]` and the feature frame count T.
     pub fn finish(mut self) -> Result<(Vec<f32>, usize), StreamError> {
-        if let Some(rs) = &mut self.resampler {
-            let (l, r) = rs.finish()?;
-            let frames = self.btff.push(&l, &r)?;
-            self.feed(&frames)?;
-        }
-        let frames = self.btff.finish();
+        let frames = self.btff.finish()?;
         self.feed(&frames)?;
         let t = self.chunker.frames_seen();
         let pred = self.pred;
