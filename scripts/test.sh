@@ -28,7 +28,8 @@ CHROMEDRIVER="${CHROMEDRIVER:-$(command -v chromedriver)}" WASM_BINDGEN_TEST_TIM
 phase "browser app build (trunk; dev profile, whose dependencies are optimized and shared with the wasm tests)"
 trunk build
 
-phase "browser end-to-end tests (headless Chromium)"
-(cd tests/browser && node --test --test-reporter=spec)
+phase "browser end-to-end tests (headless Chromium; the operator view's memory soak runs ${BISELD_SOAK_S:-600} s)"
+# Issues 6 and 8 ask for a 10-minute live session in the tests; BISELD_SOAK_S=120 shortens it.
+(cd tests/browser && BISELD_SOAK_S="${BISELD_SOAK_S:-600}" node --test --test-reporter=spec)
 
 phase "all tests passed"

@@ -90,6 +90,20 @@ impl ChannelPick {
     }
 }
 
+/// `L,R` (two 0-based indices, e.g. `2,5`) picks those channels; an empty text is
+/// [`ChannelPick::Stereo`]. The CLI's `--channels` and the page's ear-channel field use it.
+impl std::str::FromStr for ChannelPick {
+    type Err = String;
+    fn from_str(s: &str) -> Result<Self, Self::Err> {
+        if s.trim().is_empty() {
+            return Ok(ChannelPick::Stereo);
+        }
+        let bad = || format!("'{s}' is not two 0-based channel indices: write them as L,R, e.g. 0,1");
+        let (l, r) = s.split_once(',').ok_or_else(bad)?;
+        Ok(ChannelPick::Pair(l.trim().parse().map_err(|_| bad())?, r.trim().parse().map_err(|_| bad())?))
+    }
+}
+
 /// Decoded audio with all its channels (planar), before channel selection.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Decoded {
@@ -813,6 +827,17 @@ impl Resampler {
 
 #[cfg(test)]
 mod tests {
+    #[test]
+    fn channel_picks_parse_and_bad_ones_are_named() {
+        use super::ChannelPick;
+        assert_eq!("".parse::<ChannelPick>(), Ok(ChannelPick::Stereo));
+        assert_eq!(" 2, 5 ".parse::<ChannelPick>(), Ok(ChannelPick::Pair(2, 5)));
+        for bad in ["2", "a,b", "1,2,3", "-1,0"] {
+            let e = bad.parse::<ChannelPick>().unwrap_err();
+            assert!(e.contains(bad) && e.contains("L,R"), "{e}");
+        }
+    }
+
     use super::*;
 
     fn wav_bytes(spec: hound::WavSpec, frames: usize, f: impl Fn(usize, usize) -> f64) -> Vec<u8> {

@@ -17,7 +17,7 @@ pub enum AudioError {
         "the audio is mono (1 channel); BiSELD needs two ear signals (left, right): give a binaural stereo recording"
     )]
     Mono,
-    #[error("the audio has {channels} channels; BiSELD needs exactly two (left ear, right ear): pick two of them explicitly (CLI: --channels L,R, 0-based)")]
+    #[error("the audio has {channels} channels; BiSELD needs exactly two (left ear, right ear): pick two of them explicitly (0-based: --channels L,R in the CLI, the ear-channels field in the page)")]
     TooManyChannels { channels: usize },
     #[error("channel {index} was asked for but the audio has only {channels} channels (0-based indices 0..{last})", last = channels - 1)]
     NoSuchChannel { index: usize, channels: usize },

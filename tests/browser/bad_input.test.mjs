@@ -2,7 +2,8 @@
 // file is uploaded into a freshly loaded page. Files that must be refused end in
 // analysis-status "error" with a message in [data-testid="error"] that names the problem;
 // odd but valid files (8 kHz, 96 kHz, 24-bit, float, one sample, silence, clipping) end in
-// "done" with finite, drawn sub-maps of the expected frame count. Never a blank page.
+// "done" with finite, drawn sub-maps of the expected frame count. Never a blank page. An
+// 8-channel file works once the ear-channel field picks two channels.
 import { test, before, after } from "node:test";
 import assert from "node:assert/strict";
 import { writeFile, mkdtemp } from "node:fs/promises";
@@ -70,9 +71,10 @@ const works = [
 ];
 
 /** Uploads `bytes` as `name` into a freshly loaded page; resolves to the final status. */
-async function upload(name, bytes) {
+async function upload(name, bytes, channels = "") {
   await page.reload();
   await page.waitForSelector(IDLE, { timeout: 60000 });
+  if (channels) await page.fill('[data-testid="channels"]', channels);
   const file = join(dir, name.replace(/[^a-z0-9]+/gi, "_") + ".wav");
   await writeFile(file, bytes);
   await page.setInputFiles('[data-testid="upload"]', file);
@@ -108,3 +110,14 @@ for (const [name, spec] of works) {
     }
   });
 }
+
+test("an 8-channel file works once the ear-channel field picks two of its channels", async () => {
+  // Channels 2 and 5 carry a tone; the others are silent, so a wrong pick would give flat maps.
+  const spec = { channels: 8, frames: 32000, f: (i, c) => (c === 2 || c === 5 ? tone(32000)(i, c) : 0) };
+  assert.equal(await upload("8 channels, ears 2 and 5", wav(spec), "2,5"), "done");
+  assert.equal(await page.$eval('canvas[data-testid="btff-MS_L"]', (c) => c.width), btffFrames(32000, 32000));
+  assert.equal(await upload("8 channels, ears 2 and 9", wav(spec), "2,9"), "error");
+  assert.match(await page.textContent('[data-testid="error"]'), /channel 9 was asked for but the audio has only 8 channels/);
+  assert.equal(await upload("8 channels, bad pick", wav(spec), "left"), "error");
+  assert.match(await page.textContent('[data-testid="error"]'), /Ear channels: 'left' is not two 0-based channel indices/);
+});

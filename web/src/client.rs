@@ -233,14 +233,28 @@ impl Client {
         self.watch("explaining an event");
     }
 
-    /// Sends a file's bytes for analysis (transferred, not copied).
-    pub fn analyze(&self, name: &str, bytes: Vec<u8>) {
-        let arr = js_sys::Uint8Array::from(bytes.as_slice());
-        let buf = arr.buffer();
-        let msg = object(&[("kind", "analyze".into()), ("name", name.into()), ("bytes", buf.clone().into())]);
-        self.send(msg, js_sys::Array::of1(&buf));
+    /// Sends a recording for analysis; `channels` is the ear-channel pick `L,R` (empty: the
+    /// file must be stereo). Bytes are transferred, not copied; a File is handed over
+    /// unread: the worker reads it in slices, so a long upload never sits in the page.
+    pub fn analyze(&self, name: &str, input: Input, channels: &str) {
+        let (payload, transfer) = match input {
+            Input::Bytes(bytes) => {
+                let buf = js_sys::Uint8Array::from(bytes.as_slice()).buffer();
+                (("bytes", JsValue::from(buf.clone())), js_sys::Array::of1(&buf))
+            }
+            Input::File(file) => (("file", JsValue::from(file)), js_sys::Array::new()),
+        };
+        let msg = object(&[("kind", "analyze".into()), ("name", name.into()), payload, ("channels", channels.into())]);
+        self.send(msg, transfer);
         self.watch("analysing a file");
     }
+}
+
+/// A recording to analyse: bytes (a demo clip) or an uploaded file, read by the worker.
+#[derive(Debug)]
+pub enum Input {
+    Bytes(Vec<u8>),
+    File(web_sys::File),
 }
 
 /// Checks after `after_ms` whether request `ticket` was answered; while the worker keeps

@@ -13,7 +13,7 @@ use wasm_bindgen_futures::JsFuture;
 use web_sys::{CanvasRenderingContext2d, HtmlCanvasElement, HtmlInputElement, HtmlSelectElement, ImageData};
 use yew::prelude::*;
 
-use crate::client::{Client, FromWorker};
+use crate::client::{Client, FromWorker, Input};
 use crate::engine::{Analysis, ModelInfo};
 use crate::live_view::{LiveBuf, MicState};
 use crate::operator::Operator;
@@ -67,17 +67,15 @@ impl Status {
     }
 }
 
+/// What the ear-channel field is for (its tooltip).
+const CHANNELS_HELP: &str = "For a recording with more than two channels: which channels are the left and right ear, \
+0-based, as L,R (e.g. 2,5). Leave empty for a stereo file.";
+
 /// The result shown: analysis, features and the reference labels when known.
 #[derive(Clone, PartialEq)]
 struct Shown {
     analysis: Rc<Analysis>,
     features: Rc<Features>,
-}
-
-async fn read_file(file: web_sys::File) -> Result<Vec<u8>, String> {
-    let buf =
-        JsFuture::from(file.array_buffer()).await.map_err(|e| format!("the browser could not read the file: {e:?}"))?;
-    Ok(js_sys::Uint8Array::new(&buf).to_vec())
 }
 
 async fn fetch_bytes(url: &str) -> Result<Vec<u8>, String> {
@@ -123,6 +121,7 @@ pub fn App() -> Html {
     let vam = use_state(|| VamState::None);
     let operator = use_state(|| false);
     let explorer = use_state(|| false);
+    let channels = use_mut_ref(String::new);
     // The name of the file in analysis (the worker's progress messages do not repeat it).
     let current = use_mut_ref(String::new);
 
@@ -216,30 +215,30 @@ pub fn App() -> Html {
         });
     }
 
+    // `channels`: the ear-channel pick for a multichannel file (`L,R`; empty = stereo).
     let start = {
         let (status, client, current) = (status.clone(), client.clone(), current.clone());
-        Rc::new(move |name: String, bytes: Vec<u8>| {
+        Rc::new(move |name: String, input: Input, channels: String| {
+            if let Err(e) = channels.parse::<biseld::audio::ChannelPick>() {
+                status.set(Status::Error(format!("Ear channels: {e}")));
+                return;
+            }
             if let Some(c) = client.borrow().as_ref() {
                 *current.borrow_mut() = name.clone();
                 status.set(Status::Running { name: name.clone(), stage: "decode".into(), fraction: 0.0 });
-                c.analyze(&name, bytes);
+                c.analyze(&name, input, &channels);
             }
         })
     };
 
-    // Upload and drag-and-drop share this: read the file, then analyse it.
+    // Upload and drag-and-drop share this: hand the file to the worker.
     let open_file = {
-        let (status, reference, start) = (status.clone(), reference.clone(), start.clone());
+        let (reference, start, channels) = (reference.clone(), start.clone(), channels.clone());
         Rc::new(move |file: web_sys::File| {
             let name = file.name();
             reference.set(None);
-            let (status, start) = (status.clone(), start.clone());
-            wasm_bindgen_futures::spawn_local(async move {
-                match read_file(file).await {
-                    Ok(b) => start(name, b),
-                    Err(e) => status.set(Status::Error(e)),
-                }
-            });
+            // The worker reads the file itself, in slices (a long recording never sits here).
+            start(name, Input::File(file), channels.borrow().clone());
         })
     };
 
@@ -275,7 +274,7 @@ pub fn App() -> Html {
                 let rows = labels_text.ok().and_then(|b| labels::parse(&String::from_utf8_lossy(&b)).ok());
                 reference.set(rows.map(Rc::new));
                 match fetch_bytes(&format!("./demo/{}", d.file)).await {
-                    Ok(b) => start(d.file.clone(), b),
+                    Ok(b) => start(d.file.clone(), Input::Bytes(b), String::new()), // demo clips are stereo
                     Err(e) => status.set(Status::Error(format!("the demo clip could not be loaded: {e}"))),
                 }
             });
@@ -424,6 +423,16 @@ pub fn App() -> Html {
             <section class="controls" aria-label="input">
                 <label for="upload">{"Recording: "}</label>
                 <input id="upload" type="file" data-testid="upload" accept=".wav,.flac,.ogg,audio/*" onchange={on_file} disabled={busy} />
+                <label for="channels" title={CHANNELS_HELP}>{"ear channels "}</label>
+                <input id="channels" data-testid="channels" type="text" size="5" placeholder="L,R" title={CHANNELS_HELP}
+                    aria-label="ear channels of a multichannel file, L,R 0-based" oninput={
+                        let channels = channels.clone();
+                        Callback::from(move |e: InputEvent| {
+                            if let Some(i) = e.target().and_then(|t| t.dyn_into::<HtmlInputElement>().ok()) {
+                                *channels.borrow_mut() = i.value();
+                            }
+                        })
+                    } />
                 <label for="demo">{"Demo clip: "}</label>
                 <select id="demo" data-testid="demo" onchange={on_demo} disabled={busy}>
                     <option value="" selected=true>{"— choose —"}</option>

@@ -4,7 +4,7 @@
 
 use biseld::accdoa::{self, Event};
 use biseld::audio::{self, ChannelPick};
-use biseld::btff::{BtffConfig, Features};
+use biseld::btff::{BtffConfig, Features, N_BANDS, N_CHANNELS};
 use biseld::chunk::{ChunkConfig, ChunkError};
 use biseld::model::Predictor;
 use burn::tensor::Device;
@@ -83,8 +83,10 @@ struct Run {
     fallback: Option<String>,
 }
 
-/// A decoded recording's features and what its analysis has measured so far.
-struct Prepared {
+/// A decoded recording's features and what its analysis has measured so far: ready for
+/// the network.
+#[derive(Debug)]
+pub struct Prepared {
     feats: Features,
     duration_s: f64,
     decode_ms: f64,
@@ -151,9 +153,10 @@ impl Engine {
     }
 
     /// [`Engine::decode`] that frees the file's bytes before resampling
-    /// ([`audio::decode_32k_owned`]): a wasm32 worker has at most 4 GiB.
-    pub fn decode_owned(bytes: Vec<u8>) -> Result<(Vec<f32>, Vec<f32>), String> {
-        let a = audio::decode_32k_owned(bytes, ChannelPick::Stereo).map_err(|e| e.to_string())?;
+    /// ([`audio::decode_32k_owned`]: a wasm32 worker has at most 4 GiB), with the ears
+    /// picked by `pick`.
+    pub fn decode_owned(bytes: Vec<u8>, pick: ChannelPick) -> Result<(Vec<f32>, Vec<f32>), String> {
+        let a = audio::decode_32k_owned(bytes, pick).map_err(|e| e.to_string())?;
         Ok((a.left, a.right))
     }
 
@@ -161,17 +164,104 @@ impl Engine {
     fn prepare(
         &self,
         bytes: Vec<u8>,
+        pick: ChannelPick,
         clock: &dyn Fn() -> f64,
         progress: &mut dyn FnMut(&str, f64),
     ) -> Result<Prepared, String> {
         progress("decode", 0.0);
-        let (decoded, decode_ms) = timed(clock, || Self::decode_owned(bytes));
+        let (decoded, decode_ms) = timed(clock, || Self::decode_owned(bytes, pick));
         let (left, right) = decoded?;
         progress("features", 0.0);
         let (feats, btff_ms) = timed(clock, || self.btff_config().init().compute(&left, &right));
         let feats = feats.map_err(|e| e.to_string())?;
         let duration_s = left.len() as f64 / f64::from(biseld::SAMPLE_RATE);
         Ok(Prepared { feats, duration_s, decode_ms, btff_ms })
+    }
+
+    /// Decoding and the BTFF of a WAV read block by block ([`audio::WavBlocks`]: the worker
+    /// reads an uploaded file in slices, so the page holds one second of samples at a time
+    /// and the features, not the file). The features equal [`Engine::analyze`]'s on the whole
+    /// file's bytes (tested). `decode_ms` is the time spent reading and converting the
+    /// blocks, `btff_ms` the time in the resampler and BTFF.
+    pub fn prepare_blocks<R: std::io::Read>(
+        &self,
+        mut blocks: audio::WavBlocks<R>,
+        clock: &dyn Fn() -> f64,
+        progress: &mut dyn FnMut(&str, f64),
+    ) -> Result<Prepared, String> {
+        let (rate, total) = (blocks.sample_rate(), blocks.frames());
+        let mut stream = biseld::btff::ResampledBtffStream::new(self.btff_config(), rate).map_err(|e| e.to_string())?;
+        // The features are written straight into their [8, T, 64] layout (T is known from
+        // the header): one copy of them, not a list of frames and then the tensor.
+        let t = usize::try_from(stream.frames_for(total)).map_err(|_| "the recording is too long".to_string())?;
+        let mut data = Vec::new();
+        data.try_reserve_exact(N_CHANNELS * t * N_BANDS).map_err(|_| {
+            format!("a recording of {:.0} minutes needs more memory than this page has: analyse it in parts, or with the CLI (biseld infer)", total as f64 / f64::from(rate) / 60.0)
+        })?;
+        data.resize(N_CHANNELS * t * N_BANDS, 0.0);
+        let mut frame = 0usize;
+        let mut put = |got: Vec<biseld::btff::BtffFrame>| -> Result<(), String> {
+            for f in got {
+                if frame >= t {
+                    return Err(format!(
+                        "the BTFF gave more than the {t} frames the file's length implies (a bug: please report it)"
+                    ));
+                }
+                for (c, band) in f.0.iter().enumerate() {
+                    let at = (c * t + frame) * N_BANDS;
+                    data[at..at + N_BANDS].copy_from_slice(band);
+                }
+                frame += 1;
+            }
+            Ok(())
+        };
+        let (mut decode_ms, mut btff_ms, mut read, mut reported) = (0.0, 0.0, 0u64, 0.0);
+        progress("decode", 0.0);
+        loop {
+            let (block, ms) = timed(clock, || blocks.next_block(rate as usize));
+            decode_ms += ms;
+            let Some((l, r)) = block.map_err(|e| e.to_string())? else { break };
+            read += l.len() as u64;
+            let (got, ms) = timed(clock, || stream.push(&l, &r));
+            btff_ms += ms;
+            put(got.map_err(|e| e.to_string())?)?;
+            let fraction = read as f64 / total.max(1) as f64;
+            if fraction - reported >= 0.01 {
+                progress("decode", fraction);
+                reported = fraction;
+            }
+        }
+        let (got, ms) = timed(clock, || stream.finish());
+        put(got.map_err(|e| e.to_string())?)?;
+        if frame != t {
+            return Err(format!(
+                "the BTFF gave {frame} frames, not the {t} the file's length implies (a bug: please report it)"
+            ));
+        }
+        let feats = Features::from_raw(data).ok_or("the features have the wrong shape (a bug: please report it)")?;
+        // As the whole-file path: the length of the 32-kHz signal, ceil(n · 32000 / rate).
+        let n32 = (u128::from(total) * u128::from(biseld::SAMPLE_RATE)).div_ceil(u128::from(rate));
+        Ok(Prepared {
+            duration_s: n32 as f64 / f64::from(biseld::SAMPLE_RATE),
+            feats,
+            decode_ms,
+            btff_ms: btff_ms + ms,
+        })
+    }
+
+    /// The network, events and analysis of prepared features ([`Engine::prepare_blocks`]) on
+    /// the engine's backend, as [`Engine::analyze_async`] does for a file's bytes.
+    pub async fn analyze_prepared_async(
+        &self,
+        p: Prepared,
+        clock: &dyn Fn() -> f64,
+        progress: &mut dyn FnMut(&str, f64),
+    ) -> Result<(Features, Analysis), String> {
+        let t0 = clock();
+        let run = self.backend_outputs(&p.feats, progress).await?;
+        let done = self.finish(p, run, clock() - t0);
+        progress("done", 1.0);
+        Ok(done)
     }
 
     fn finish(&self, p: Prepared, run: Run, model_ms: f64) -> (Features, Analysis) {
@@ -192,15 +282,17 @@ impl Engine {
         accdoa::events(&accdoa::detections(outputs, 0, self.threshold), MAX_GAP_FRAMES)
     }
 
-    /// The whole pipeline on a file, on the CPU. `progress(stage, fraction)` is called as it
-    /// goes (stages `decode`, `features`, `model`, `done`); `clock` gives milliseconds.
+    /// The whole pipeline on a file, on the CPU; `pick` says which channels are the ears.
+    /// `progress(stage, fraction)` is called as it goes (stages `decode`, `features`,
+    /// `model`, `done`); `clock` gives milliseconds.
     pub fn analyze(
         &self,
         bytes: Vec<u8>,
+        pick: ChannelPick,
         clock: &dyn Fn() -> f64,
         progress: &mut dyn FnMut(&str, f64),
     ) -> Result<(Features, Analysis), String> {
-        let p = self.prepare(bytes, clock, progress)?;
+        let p = self.prepare(bytes, pick, clock, progress)?;
         let (outputs, model_ms) = timed(clock, || self.cpu_outputs(&p.feats, progress));
         let done = self.finish(p, Run { outputs: outputs?, backend: "cpu", fallback: None }, model_ms);
         progress("done", 1.0);
@@ -212,15 +304,12 @@ impl Engine {
     pub async fn analyze_async(
         &self,
         bytes: Vec<u8>,
+        pick: ChannelPick,
         clock: &dyn Fn() -> f64,
         progress: &mut dyn FnMut(&str, f64),
     ) -> Result<(Features, Analysis), String> {
-        let p = self.prepare(bytes, clock, progress)?;
-        let t0 = clock();
-        let run = self.backend_outputs(&p.feats, progress).await?;
-        let done = self.finish(p, run, clock() - t0);
-        progress("done", 1.0);
-        Ok(done)
+        let p = self.prepare(bytes, pick, clock, progress)?;
+        self.analyze_prepared_async(p, clock, progress).await
     }
 
     /// ACCDOA outputs `[ceil(T/5), 36]` of a recording's raw BTFF on the CPU, reporting the
@@ -393,6 +482,35 @@ mod tests {
 
     const MODEL: &[u8] = include_bytes!("../../models/biseld.biseld");
 
+    /// An uploaded WAV read block by block (as the worker reads a File in slices) gives the
+    /// features and duration of the whole-file path bit for bit, with and without
+    /// resampling, and reports its progress in order up to the end.
+    #[test]
+    fn a_wav_read_block_by_block_gives_the_whole_file_features() {
+        let e = Engine::from_bytes(MODEL).expect("model");
+        let clock = || 0.0;
+        let n = 48_000 * 5 / 2 + 77;
+        let tone = |k: f32| (0..n).map(|i| 0.3 * (i as f32 * k).sin()).collect::<Vec<f32>>();
+        let at_48k = audio::Stereo::new(tone(0.05), tone(0.031), 48_000).unwrap();
+        let demo = include_bytes!("../../public/demo/demo_test_00000.wav").to_vec();
+        for bytes in [audio::encode_wav_f32(&at_48k), demo] {
+            let whole = e.prepare(bytes.clone(), ChannelPick::Stereo, &clock, &mut |_, _| {}).unwrap();
+            let split = bytes.len().min(64 * 1024);
+            let rest = std::io::Cursor::new(bytes[split..].to_vec());
+            let blocks = audio::WavBlocks::new(bytes[..split].to_vec(), rest, ChannelPick::Stereo)
+                .unwrap()
+                .expect("a WAV of a common encoding");
+            let mut seen = Vec::new();
+            let p = e.prepare_blocks(blocks, &clock, &mut |_, f| seen.push(f)).unwrap();
+            assert!(p.feats == whole.feats, "the streamed features differ from the whole file's");
+            assert_eq!(p.duration_s, whole.duration_s);
+            assert!(
+                seen.windows(2).all(|w| w[0] <= w[1]) && seen.last().is_some_and(|f| (f - 1.0).abs() < 1e-9),
+                "{seen:?}"
+            );
+        }
+    }
+
     /// Live analysis of a 48-kHz stream in 20-ms blocks gives output frames at their own
     /// times, one hop after another, and feature frames at 50 per second.
     #[test]
@@ -425,7 +543,7 @@ mod tests {
         let e = Engine::from_bytes(MODEL).expect("model");
         let clock = || 0.0;
         let bytes = include_bytes!("../../public/demo/demo_test_00000.wav");
-        let (feats, a) = e.analyze(bytes.to_vec(), &clock, &mut |_, _| {}).unwrap();
+        let (feats, a) = e.analyze(bytes.to_vec(), ChannelPick::Stereo, &clock, &mut |_, _| {}).unwrap();
         let ev = a.events.first().expect("the demo clip has detections");
         let (start, end) = (ev.start as usize, ev.end as usize);
         let (info, map) = e.vam(&feats, usize::from(ev.class), start, end, &clock).unwrap();

@@ -3,7 +3,7 @@
 //! typed arrays.
 //!
 //! page → worker: `{kind: "load", url}` (fetch and load the model), `{kind: "analyze", name,
-//! bytes: ArrayBuffer}`, `{kind: "vam", class, start, end}` (VAM of the last analysed file),
+//! bytes: ArrayBuffer, channels}` (channels: the ear pick `L,R`, or empty for a stereo file), `{kind: "vam", class, start, end}` (VAM of the last analysed file),
 //! `{kind: "live-start", rate}`, `{kind: "live-chunk", left, right, t}`, `{kind: "live-stop"}`,
 //! `{kind: "backend", choice}` (`auto`, `webgpu` or `cpu`: see [`crate::gpu`]).
 //! worker → page: `{kind: "ready", info}` (info = JSON [`ModelInfo`](crate::engine::ModelInfo)),

@@ -13,11 +13,10 @@ pub struct ChannelArg(pub ChannelPick);
 impl std::str::FromStr for ChannelArg {
     type Err = String;
     fn from_str(s: &str) -> Result<Self, Self::Err> {
-        let bad = || format!("'{s}' is not two 0-based channel indices: write them as L,R, e.g. 0,1");
-        let (l, r) = s.split_once(',').ok_or_else(bad)?;
-        let l = l.trim().parse().map_err(|_| bad())?;
-        let r = r.trim().parse().map_err(|_| bad())?;
-        Ok(Self(ChannelPick::Pair(l, r)))
+        match s.parse()? {
+            ChannelPick::Stereo => Err("--channels needs two 0-based channel indices L,R, e.g. 0,1".into()),
+            pick => Ok(Self(pick)),
+        }
     }
 }
 

@@ -29,6 +29,68 @@ mod wasm {
         post(&object(&[("kind", "error".into()), ("during", during.into()), ("message", message.into())]));
     }
 
+    /// What an `analyze` message carries.
+    enum Input {
+        Bytes(Vec<u8>),
+        File(web_sys::Blob),
+    }
+
+    /// Reads a Blob (an uploaded File) in slices with the worker's synchronous FileReader.
+    struct BlobReader {
+        reader: web_sys::FileReaderSync,
+        blob: web_sys::Blob,
+        pos: f64,
+        size: f64,
+    }
+
+    fn js_text(e: &JsValue) -> String {
+        e.as_string()
+            .or_else(|| js_sys::Error::from(e.clone()).message().as_string())
+            .unwrap_or_else(|| format!("{e:?}"))
+    }
+
+    impl std::io::Read for BlobReader {
+        fn read(&mut self, buf: &mut [u8]) -> std::io::Result<usize> {
+            if self.pos >= self.size || buf.is_empty() {
+                return Ok(0);
+            }
+            let end = (self.pos + buf.len() as f64).min(self.size);
+            let io =
+                |e: JsValue| std::io::Error::other(format!("the browser could not read the file: {}", js_text(&e)));
+            let slice = self.blob.slice_with_f64_and_f64(self.pos, end).map_err(io)?;
+            let got: JsValue = self.reader.read_as_array_buffer(&slice).map_err(io)?.into();
+            let arr = js_sys::Uint8Array::new(&got);
+            let n = (arr.length() as usize).min(buf.len());
+            arr.subarray(0, n as u32).copy_to(&mut buf[..n]);
+            self.pos += n as f64;
+            Ok(n)
+        }
+    }
+
+    type BlobBlocks = biseld::audio::WavBlocks<std::io::Chain<std::io::Cursor<Vec<u8>>, BlobReader>>;
+
+    /// Opens an uploaded file for block-by-block reading when it is a WAV of a common
+    /// encoding (`None`: read it whole with [`read_blob`]).
+    fn open_blob(blob: &web_sys::Blob, pick: biseld::audio::ChannelPick) -> Result<Option<BlobBlocks>, String> {
+        let err = |e: JsValue| format!("the browser could not read the file: {}", js_text(&e));
+        let reader = web_sys::FileReaderSync::new().map_err(err)?;
+        let size = blob.size();
+        let head_len = size.min(64.0 * 1024.0);
+        let head = blob.slice_with_f64_and_f64(0.0, head_len).map_err(err)?;
+        let head: JsValue = reader.read_as_array_buffer(&head).map_err(err)?.into();
+        let head = js_sys::Uint8Array::new(&head).to_vec();
+        let rest = BlobReader { reader, blob: blob.clone(), pos: head_len, size };
+        biseld::audio::WavBlocks::new(head, rest, pick).map_err(|e| e.to_string())
+    }
+
+    /// A whole uploaded file's bytes.
+    fn read_blob(blob: &web_sys::Blob) -> Result<Vec<u8>, String> {
+        let err = |e: JsValue| format!("the browser could not read the file: {}", js_text(&e));
+        let reader = web_sys::FileReaderSync::new().map_err(err)?;
+        let buf: JsValue = reader.read_as_array_buffer(blob).map_err(err)?.into();
+        Ok(js_sys::Uint8Array::new(&buf).to_vec())
+    }
+
     fn now() -> f64 {
         js_sys::Reflect::get(&js_sys::global(), &"performance".into())
             .ok()
@@ -234,7 +296,17 @@ mod wasm {
                 }
                 "analyze" => {
                     let name = get_str(&msg, "name");
-                    let bytes = js_sys::Uint8Array::new(&get(&msg, "bytes")).to_vec();
+                    let pick = match get_str(&msg, "channels").parse::<biseld::audio::ChannelPick>() {
+                        Ok(p) => p,
+                        Err(e) => return post_error("analyze", &format!("{name}: ear channels {e}")),
+                    };
+                    // An uploaded file arrives as a File and is read in slices here; a demo
+                    // clip as its bytes.
+                    let file = get(&msg, "file");
+                    let input = match file.dyn_into::<web_sys::Blob>() {
+                        Ok(blob) => Input::File(blob),
+                        Err(_) => Input::Bytes(js_sys::Uint8Array::new(&get(&msg, "bytes")).to_vec()),
+                    };
                     let Some(e) = engine.borrow().clone() else {
                         return post_error("analyze", "the model is not loaded yet");
                     };
@@ -247,7 +319,23 @@ mod wasm {
                                 ("fraction", fraction.into()),
                             ]));
                         };
-                        match e.analyze_async(bytes, &now, &mut progress).await {
+                        let result = match input {
+                            Input::Bytes(bytes) => e.analyze_async(bytes, pick, &now, &mut progress).await,
+                            Input::File(blob) => match open_blob(&blob, pick) {
+                                // A WAV of a common encoding: a second at a time.
+                                Ok(Some(blocks)) => match e.prepare_blocks(blocks, &now, &mut progress) {
+                                    Ok(p) => e.analyze_prepared_async(p, &now, &mut progress).await,
+                                    Err(err) => Err(err),
+                                },
+                                // Anything else (FLAC, OGG, unusual WAV layouts, not audio): whole.
+                                Ok(None) => match read_blob(&blob) {
+                                    Ok(bytes) => e.analyze_async(bytes, pick, &now, &mut progress).await,
+                                    Err(err) => Err(err),
+                                },
+                                Err(err) => Err(err),
+                            },
+                        };
+                        match result {
                             Ok((feats, analysis)) => {
                                 if let Some(why) = &analysis.fallback {
                                     // WebGPU failed on a file: stay on the CPU from now on.
