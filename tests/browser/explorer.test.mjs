@@ -83,3 +83,28 @@ test("a file that is not an HRTF set is a clear error and the loaded set stays",
   await slide("explorer-azimuth", 90);
   await waitItd("v > 0.3", "still rendering with the bundled set");
 });
+
+test("let the model localize it: a class sound rendered here is analysed, its direction drawn as the reference", async () => {
+  await slide("explorer-elevation", 0);
+  await slide("explorer-azimuth", 90);
+  await waitItd("v > 0.3", "azimuth +90° before localizing");
+  await page.selectOption('[data-testid="explorer-class"]', "alarm");
+  await page.click('[data-testid="explorer-localize"]');
+  await page.waitForSelector('[data-testid="analysis-status"][data-state="done"]', { timeout: 120000 });
+  const status = await page.textContent('[data-testid="analysis-status"]');
+  assert.match(status, /explorer: alarm at azimuth 90°, elevation 0°/);
+  assert.match(await page.textContent("body"), /Reference labels \(of the demo clip, or the explorer's rendered direction\)/);
+  const events = await page.$$eval('[data-testid="event"]', (es) => es.map((e) => ({ ...e.dataset })));
+  // What the shipped model makes of it is a measurement, not an expectation (docs/MODEL.md):
+  // printed, with its angle to the truth.
+  const angle = (a1, e1, a2, e2) => {
+    const r = Math.PI / 180, v = (a, e) => [Math.cos(e * r) * Math.cos(a * r), Math.cos(e * r) * Math.sin(a * r), Math.sin(e * r)];
+    const [x, y] = [v(a1, e1), v(a2, e2)];
+    return Math.acos(Math.max(-1, Math.min(1, x[0] * y[0] + x[1] * y[1] + x[2] * y[2]))) / r;
+  };
+  for (const e of events) {
+    for (const k of ["azimuth", "elevation", "start", "end"]) assert.ok(Number.isFinite(Number(e[k])), `${k}=${e[k]}`);
+    console.log(`explorer localize: ${e.label} ${e.start}–${e.end} s at ${e.azimuth}°/${e.elevation}° (${angle(90, 0, Number(e.azimuth), Number(e.elevation)).toFixed(0)}° from the truth)`);
+  }
+  await page.screenshot({ path: join(ARTIFACTS, "app_explorer_localize.png"), fullPage: true });
+});

@@ -242,6 +242,16 @@ pub fn App() -> Html {
         })
     };
 
+    // The explorer's "let the model localize it": its rendered class sound is analysed as a
+    // file, with the direction it was rendered from as the reference.
+    let on_localize = {
+        let (reference, start) = (reference.clone(), start.clone());
+        Callback::from(move |l: crate::explorer::Localize| {
+            reference.set(Some(Rc::new(l.labels)));
+            start(l.name, Input::Bytes(l.wav), String::new());
+        })
+    };
+
     let on_file = {
         let open_file = open_file.clone();
         Callback::from(move |e: Event_| {
@@ -456,7 +466,7 @@ pub fn App() -> Html {
                     Callback::from(move |_: MouseEvent| explorer.set(!*explorer))
                 }>{"HRTF cue explorer"}</button>
             </section>
-            if *explorer { <crate::explorer::Explorer /> }
+            if *explorer { <crate::explorer::Explorer on_localize={on_localize} /> }
             if !backend_note.is_empty() { <p class="note" role="status" data-testid="backend-note">{(*backend_note).clone()}</p> }
             <p data-testid="analysis-status" data-state={status.state()} aria-live="polite">{msg}</p>
             if let Status::Running { fraction, .. } = &*status {
@@ -629,7 +639,7 @@ pub fn EventList(props: &AnalysisProps) -> Html {
                 }) }
                 </tbody>
             </table>
-            if props.reference.is_some() { <p class="muted">{"Reference labels of this demo clip are drawn in grey on the timeline and tracks."}</p> }
+            if props.reference.is_some() { <p class="muted">{"Reference labels (of the demo clip, or the explorer's rendered direction) are drawn in grey on the timeline and tracks."}</p> }
         </div>
     }
 }

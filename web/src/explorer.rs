@@ -8,9 +8,12 @@
 use std::rc::Rc;
 
 use biseld::btff::{self, BtffConfig, Features};
+use biseld::corpus::signal;
+use biseld::corpus::synth_sounds::SynthKind;
 use biseld::geometry::Direction;
 use biseld::hrtf::cues::{self, Notch};
 use biseld::hrtf::HrirSet;
+use biseld::labels::LabelRow;
 use wasm_bindgen::JsCast;
 use wasm_bindgen_futures::JsFuture;
 use web_sys::{CanvasRenderingContext2d as Ctx, HtmlCanvasElement, HtmlInputElement, HtmlSelectElement};
@@ -76,6 +79,46 @@ impl Source {
         let peak = x.iter().fold(0.0f32, |m, v| m.max(v.abs())).max(1e-9);
         x.iter().map(|v| v * 0.5 / peak).collect()
     }
+}
+
+/// A class sound rendered at a direction for the model to localize ("let the model localize
+/// it"): a binaural WAV to analyse as a file, and its reference labels — the sound's active
+/// 100-ms frames at the measured direction used — drawn in grey beside the estimate.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Localize {
+    pub name: String,
+    pub wav: Vec<u8>,
+    pub labels: Vec<LabelRow>,
+}
+
+/// `kind`'s procedural 5-s sound (the corpus's own CC0 generator, setting 1, variant 0, at
+/// the corpus's event level) from the set's direction nearest to (az, el).
+pub fn localize_render(set: &HrirSet, az: f32, el: f32, kind: SynthKind) -> Result<Localize, String> {
+    let mut x = kind.render(1, 0);
+    signal::normalize_level(&mut x);
+    let active = signal::activity(&x);
+    let (st, used) = biseld::render::render_mono(set, Direction::new(az, el), &x).map_err(|e| e.to_string())?;
+    let labels = (0..active.len())
+        .filter(|&f| active[f])
+        .map(|f| LabelRow::new(f as u32, kind.class() as u8, used.azimuth, used.elevation))
+        .collect();
+    Ok(Localize {
+        name: format!(
+            "explorer: {} at azimuth {:.0}°, elevation {:.0}°",
+            biseld::CLASS_NAMES[kind.class()],
+            used.azimuth,
+            used.elevation
+        ),
+        wav: biseld::audio::encode_wav_f32(&st),
+        labels,
+    })
+}
+
+/// The explorer's one output: a rendered class sound for the page to analyse.
+#[derive(Debug, Properties, PartialEq)]
+pub struct ExplorerProps {
+    #[prop_or_default]
+    pub on_localize: Callback<Localize>,
 }
 
 /// The cues of a whole set (computed once per set).
@@ -330,13 +373,14 @@ fn input_value(e: &InputEvent) -> Option<f32> {
 }
 
 #[component]
-pub fn Explorer() -> Html {
+pub fn Explorer(props: &ExplorerProps) -> Html {
     let set = use_state(|| None::<Rc<HrirSet>>);
     let set_name = use_state(|| "MIT KEMAR (bundled)".to_string());
     let error = use_state(String::new);
     let az = use_state(|| 60.0f32);
     let el = use_state(|| 0.0f32);
     let source = use_state(|| Source::Noise);
+    let class = use_state(|| SynthKind::Alarm);
     let (itd_ref, ild_ref, notch_ref) = (use_node_ref(), use_node_ref(), use_node_ref());
     // Load the bundled set once.
     {
@@ -432,6 +476,27 @@ pub fn Explorer() -> Html {
             }
         })
     };
+    let on_class = {
+        let class = class.clone();
+        Callback::from(move |e: Event| {
+            let v = e.target().and_then(|t| t.dyn_into::<HtmlSelectElement>().ok()).map(|s| s.value());
+            if let Some(k) = v.and_then(|v| SynthKind::ALL.into_iter().find(|k| k.name() == v)) {
+                class.set(k);
+            }
+        })
+    };
+    let on_localize = {
+        let (set, class, error, emit) = (set.clone(), class.clone(), error.clone(), props.on_localize.clone());
+        let (az, el) = (*az, *el);
+        Callback::from(move |_: MouseEvent| {
+            if let Some(s) = (*set).as_ref() {
+                match localize_render(s, az, el, *class) {
+                    Ok(l) => emit.emit(l),
+                    Err(e) => error.set(format!("The class sound could not be rendered: {e}")),
+                }
+            }
+        })
+    };
     let readout = match rendered.as_ref() {
         Some(Ok(r)) => html! {
             <p class="readout">
@@ -466,6 +531,16 @@ pub fn Explorer() -> Html {
                 </select></label>
                 <button data-testid="explorer-play" onclick={on_play}>{"▶ hear it (headphones)"}</button>
                 <label>{"own HRTF (SOFA): "}<input type="file" accept=".sofa,.hrir" data-testid="explorer-sofa" onchange={on_sofa} /></label>
+            </div>
+            <div class="controls">
+                <label>{"class sound "}<select data-testid="explorer-class" onchange={on_class}>
+                    { for SynthKind::ALL.iter().map(|k| html! {
+                        <option value={k.name()} selected={*k == *class}>{biseld::CLASS_NAMES[k.class()].replace('_', " ")}</option>
+                    }) }
+                </select></label>
+                <button data-testid="explorer-localize" onclick={on_localize}>{"let the model localize it"}</button>
+                <span class="muted">{"5 s of the class's procedural sound from this direction, analysed as a file: \
+                    the model's events appear below (list, sphere, tracks), the truth in grey beside them."}</span>
             </div>
             if !error.is_empty() { <p class="error" role="alert" data-testid="explorer-error">{(*error).clone()}</p> }
             {readout}
@@ -502,6 +577,27 @@ async fn fetch(url: &str) -> Result<Vec<u8>, String> {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// The class sound for the model: a stereo 32-kHz WAV from the measured direction used,
+    /// louder in the ear of its side, with reference rows of its class at that direction.
+    #[test]
+    fn a_localize_render_is_a_labelled_binaural_clip_from_the_direction() {
+        let set = parse_hrtf(include_bytes!("../../public/hrtf/mit_kemar.hrir")).unwrap();
+        let l = localize_render(&set, 60.0, 0.0, SynthKind::Phone).unwrap();
+        let st = biseld::audio::decode(&l.wav, biseld::audio::ChannelPick::Stereo).unwrap();
+        assert_eq!(st.sample_rate, biseld::SAMPLE_RATE);
+        let rms = |x: &[f32]| x.iter().map(|v| v * v).sum::<f32>().sqrt();
+        assert!(rms(&st.right) > 2.0 * rms(&st.left), "a source at +60° is louder on the right");
+        assert!(!l.labels.is_empty() && l.labels.len() <= 50);
+        assert!(
+            l.labels.iter().all(|r| usize::from(r.class) == SynthKind::Phone.class()
+                && (r.azimuth - 60).abs() <= 5
+                && r.elevation.abs() <= 5),
+            "{:?}",
+            l.labels
+        );
+        assert!(l.name.contains("phone at azimuth"), "{}", l.name);
+    }
 
     fn kemar() -> HrirSet {
         biseld::hrtf::format::from_bytes(include_bytes!("../../public/hrtf/mit_kemar.hrir")).unwrap()
