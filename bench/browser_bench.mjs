@@ -227,7 +227,7 @@ const appInst = (p) => p.inst.find((x) => x.start >= 0)?.ms ?? NaN;
 const wk = (w, name) => w.find((e) => e.name.endsWith(name));
 const workerTimes = loads.map((l) => {
   const { worker } = l;
-  const wasm = wk(worker, "/worker_bg.wasm"), model = wk(worker, "/models/biseld.biseld");
+  const wasm = wk(worker, "/worker_bg.wasm"), model = wk(worker, "/models/biseld.f16.biseld");
   return { wasm_end: wasm?.end, model_start: model?.start, model_end: model?.end, ready_at: l.probe.ready?.at, worker_load_ms: l.probe.ready?.load_ms };
 });
 const runs = await analysis60(server);

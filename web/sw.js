@@ -4,7 +4,7 @@
 const VERSION = 'biseld-v2';
 const FILES = [
   './', './index.html', './boot.js', './style.css', './app.js', './app_bg.wasm', './worker.js',
-  './worker_bg.wasm', './worker_loader.js', './models/biseld.biseld', './demo/index.json', './ATTRIBUTION.md',
+  './worker_bg.wasm', './worker_loader.js', './models/biseld.f16.biseld', './demo/index.json', './ATTRIBUTION.md',
   './mic-worklet.js', './hrtf/mit_kemar.hrir',
 ];
 

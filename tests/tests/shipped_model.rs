@@ -59,6 +59,30 @@ fn golden_outputs_of_the_shipped_model() {
     assert!(worst < TOL, "max |native − golden| = {worst}");
 }
 
+/// The page loads `models/biseld.f16.biseld`: it must be `biseld half` of the shipped model
+/// (same header and size, and bit for bit the outputs of a fresh conversion, so it is remade
+/// whenever the model is; the bytes differ only in burn's random parameter ids), and its
+/// outputs on the golden clip stay within float16 rounding of the float32 model's (the
+/// test-split scores of both are in models/README.md).
+#[test]
+fn the_float16_copy_the_page_loads_is_the_shipped_model_halved() {
+    const F16: &[u8] = include_bytes!("../../models/biseld.f16.biseld");
+    let stale = "models/biseld.f16.biseld is stale: rerun `biseld half --model models/biseld.biseld --out models/biseld.f16.biseld`";
+    let fresh = ModelFile::from_bytes(MODEL).unwrap().to_f16(&Device::flex()).expect("converts").to_bytes();
+    let p32 = Predictor::from_bytes(MODEL, Device::flex()).unwrap();
+    let p16 = Predictor::from_bytes(F16, Device::flex()).unwrap();
+    let pfresh = Predictor::from_bytes(&fresh, Device::flex()).unwrap();
+    assert_eq!(p16.file.header, pfresh.file.header, "{stale}");
+    assert_eq!(F16.len(), fresh.len(), "{stale}");
+    let x = features(GOLDEN_WAV);
+    let (a, b) = (p32.outputs(&x, &ChunkConfig::default()).unwrap(), p16.outputs(&x, &ChunkConfig::default()).unwrap());
+    assert!(b == pfresh.outputs(&x, &ChunkConfig::default()).unwrap(), "{stale}");
+    let worst = a.iter().zip(&b).map(|(p, q)| (p - q).abs()).fold(0.0f32, f32::max);
+    println!("float16 weights: max output change {worst:.2e} on the golden clip");
+    assert!(worst < 1e-2, "float16 weights changed an output by {worst}");
+    assert_eq!(p16.threshold(), p32.threshold());
+}
+
 /// The demo clips of the app: every reference event is found (same class, overlapping in
 /// time) at the right direction (≤ 20°), in at least MIN_FOUND of the clips' events.
 #[test]

@@ -21,7 +21,9 @@ use crate::vam_view::{VamPanel, VamState};
 use crate::views::{self, Camera};
 
 /// Where the app finds its model and demo clips (copied into the site by trunk).
-pub const MODEL_URL: &str = "./models/biseld.biseld";
+/// The page loads the float16 copy of the shipped model (`biseld half`: half the download,
+/// the same scores; models/README.md).
+pub const MODEL_URL: &str = "./models/biseld.f16.biseld";
 pub const DEMO_INDEX_URL: &str = "./demo/index.json";
 
 /// The model to load: `?model=PATH` (a same-origin relative path, for trying another model

@@ -68,6 +68,10 @@ pub enum Command {
     /// Choose the activity threshold on the validation split and store it in the model file.
     #[cfg(feature = "model")]
     TuneThreshold(tune::Args),
+    /// Write a copy of a model with float16 weights (about half the bytes; loaded as
+    /// float32: docs/BENCHMARKS.md has its accuracy against the float32 model).
+    #[cfg(feature = "model")]
+    Half(tune::HalfArgs),
     /// What the network looked at: the vector activation map (VAM, Grad-CAM for ACCDOA) of
     /// one class over a span of output frames, on the input's [T, 64] grid.
     ///
@@ -97,6 +101,8 @@ pub fn run(cli: Cli) -> anyhow::Result<()> {
         Command::Infer(a) => infer::run(a),
         #[cfg(feature = "model")]
         Command::TuneThreshold(a) => tune::run(a),
+        #[cfg(feature = "model")]
+        Command::Half(a) => tune::run_half(a),
         #[cfg(feature = "model")]
         Command::Vam(a) => vam::run_vam(a),
         #[cfg(feature = "model")]

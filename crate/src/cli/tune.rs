@@ -82,3 +82,29 @@ pub fn run(a: Args) -> anyhow::Result<()> {
     println!("chosen threshold {:.2} (validation SELD error {:.4}); wrote {}", best.1, best.0, a.out.display());
     Ok(())
 }
+
+/// `biseld half`: the model with float16 weights (a smaller download for the browser).
+#[derive(Debug, clap::Args)]
+pub struct HalfArgs {
+    /// Model file (float32 weights).
+    #[arg(long)]
+    pub model: PathBuf,
+    /// Where to write the float16 copy (the header, threshold included, is kept).
+    #[arg(long)]
+    pub out: PathBuf,
+}
+
+pub fn run_half(a: HalfArgs) -> anyhow::Result<()> {
+    let pred = load_model(&a.model)?;
+    let half = pred.file.to_f16(&burn::tensor::Device::flex()).context("cannot convert the weights to float16")?;
+    let bytes = half.to_bytes();
+    write_atomic(&a.out, &bytes)?;
+    eprintln!(
+        "{} → {}: {} → {} bytes (weights float16; they load as float32)",
+        a.model.display(),
+        a.out.display(),
+        pred.file.to_bytes().len(),
+        bytes.len()
+    );
+    Ok(())
+}

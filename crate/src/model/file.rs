@@ -280,6 +280,31 @@ impl ModelFile {
     }
 }
 
+impl ModelFile {
+    /// This file with its parameters stored as float16: about half the bytes (the browser's
+    /// download), the same header. Every loader casts them back to float32
+    /// ([`ModelFile::load_unchecked`]), so inference runs in float32 on weights rounded to
+    /// float16. Batch-norm running statistics are not parameters and stay float32.
+    pub fn to_f16(&self, device: &Device) -> Result<Self, ModelFileError> {
+        let net = self.build(device)?.map(&mut ToDType(burn::tensor::DType::F16));
+        let bytes = net.into_record().into_bytes().map_err(|e| ModelFileError::Weights(e.to_string()))?;
+        Ok(Self { header: self.header.clone(), weights: bytes.to_vec() })
+    }
+}
+
+/// Casts every float parameter of a module to one dtype.
+struct ToDType(burn::tensor::DType);
+
+impl burn::module::ModuleMapper for ToDType {
+    fn map_float<const D: usize>(
+        &mut self,
+        param: burn::module::Param<burn::tensor::Tensor<D>>,
+    ) -> burn::module::Param<burn::tensor::Tensor<D>> {
+        let dtype = self.0;
+        param.map(|t| t.cast(dtype))
+    }
+}
+
 /// Counts parameter values that are NaN or infinite.
 #[derive(Debug, Default)]
 struct FiniteParams {
@@ -333,6 +358,24 @@ mod tests {
         // Saving the reloaded model again gives a file of the same size and header.
         let again = ModelFile::from_model(back.header.clone(), &net2).unwrap();
         assert_eq!((again.header, again.weights.len()), (file.header, file.weights.len()));
+    }
+
+    /// float16 weights: the file shrinks to about half, loads (cast back to float32), and
+    /// gives the float32 model's outputs within float16's rounding.
+    #[test]
+    fn float16_weights_halve_the_file_and_keep_the_outputs() {
+        let dev = Device::flex();
+        let net = header().model.init(&dev);
+        let file = ModelFile::from_model(header(), &net).unwrap();
+        let half = ModelFile::from_bytes(&file.to_f16(&dev).unwrap().to_bytes()).unwrap();
+        let ratio = half.weights.len() as f64 / file.weights.len() as f64;
+        assert!((0.45..0.6).contains(&ratio), "float16 weights are {ratio:.3} of float32");
+        let net16 = half.build(&dev).unwrap();
+        let x = Tensor::<4>::random([1, 8, 25, 64], Distribution::Normal(0.0, 1.0), &dev);
+        let a: Vec<f32> = net.forward(x.clone()).into_data().try_into_vec().unwrap();
+        let b: Vec<f32> = net16.forward(x).into_data().try_into_vec().unwrap();
+        let worst = a.iter().zip(&b).map(|(p, q)| (p - q).abs()).fold(0.0f32, f32::max);
+        assert!(worst > 0.0 && worst < 1e-2, "largest output change {worst}");
     }
 
     #[test]
