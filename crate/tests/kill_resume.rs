@@ -173,6 +173,69 @@ fn listing(dir: &Path) -> Vec<(String, Vec<u8>)> {
     v
 }
 
+/// The crash test of a job that reruns to completion (`synth`, `corpus build`): runs `job`
+/// uninterrupted into `DIR/reference`, calls `setup(killed)`, then runs it into
+/// `DIR/killed`, SIGKILLing it at up to `kills` moments spread over `spread` (fractions of
+/// the uninterrupted run's length, seeded by the clock) and calling `after_kill(moment, log)`
+/// after each (at least one kill happens: a run that finishes first is started over with
+/// earlier moments), and reruns it until it completes. Then both folders must hold the same
+/// files, no leftovers, no "panicked" in the log, and each file the same bytes or, for
+/// `lenient(name, killed, reference)` = true, whatever that function asserted itself.
+/// Returns the uninterrupted run's length and the kill moments.
+fn killed_runs_match_an_uninterrupted_one(
+    d: &Path,
+    job: &dyn Fn(&Path, &Path) -> Command,
+    kills: u32,
+    spread: (f64, f64),
+    setup: &dyn Fn(&Path),
+    after_kill: &dyn Fn(Duration, &Path, &Path),
+    lenient: &dyn Fn(&str, &[u8], &[u8]) -> bool,
+) -> (Duration, Vec<Duration>) {
+    let (reference, killed) = (d.join("reference"), d.join("killed"));
+    let t0 = Instant::now();
+    let ok = job(&reference, &d.join("reference.log")).status().unwrap().success();
+    assert!(ok, "{}", std::fs::read_to_string(d.join("reference.log")).unwrap_or_default());
+    let full = t0.elapsed();
+    setup(&killed);
+    let nanos = std::time::SystemTime::now().duration_since(std::time::UNIX_EPOCH).unwrap().subsec_nanos();
+    let log = d.join("killed.log");
+    let (mut moments, mut done, mut shrink) = (Vec::new(), false, 1.0);
+    let mut k = 0;
+    while k < kills {
+        let frac = f64::from((nanos / (k + 1)) % 1000) / 1000.0;
+        let at = full.mul_f64((spread.0 + (spread.1 - spread.0) * frac) * shrink);
+        done = run_or_kill(job(&killed, &log), "", at, &log);
+        if done && moments.is_empty() && shrink > 0.05 {
+            // It finished before its first kill (this run was faster than the reference):
+            // start over, earlier, so that at least one kill is tested.
+            let _ = std::fs::remove_dir_all(&killed);
+            setup(&killed);
+            shrink /= 2.0;
+            continue;
+        }
+        if done {
+            break;
+        }
+        moments.push(at);
+        after_kill(at, &killed, &log);
+        k += 1;
+    }
+    assert!(!moments.is_empty(), "no run was killed (each finished before its kill moment)");
+    println!("uninterrupted run {full:?}; killed after {moments:?}");
+    if !done {
+        assert!(job(&killed, &log).status().unwrap().success(), "{}", std::fs::read_to_string(&log).unwrap());
+    }
+    let text = std::fs::read_to_string(&log).unwrap_or_default();
+    assert!(!text.contains("panicked"), "{text}");
+    let (want, got) = (listing(&reference), listing(&killed));
+    let names = |l: &[(String, Vec<u8>)]| l.iter().map(|(n, _)| n.clone()).collect::<Vec<_>>();
+    assert_eq!(names(&got), names(&want), "the same files, no leftovers (.partial)");
+    for ((name, a), (_, b)) in got.iter().zip(&want) {
+        assert!(lenient(name, a, b) || a == b, "{name} differs from the uninterrupted run");
+    }
+    (full, moments)
+}
+
 #[test]
 fn synth_killed_at_random_moments_completes_with_identical_files() {
     let d = std::env::temp_dir().join(format!("biseld-kill-synth-{}", std::process::id()));
@@ -192,41 +255,14 @@ fn synth_killed_at_random_moments_completes_with_identical_files() {
             .stderr(Stdio::from(log));
         c
     };
-    let (reference, killed) = (d.join("reference"), d.join("killed"));
-    let t0 = Instant::now();
-    assert!(synth(&reference, &d.join("reference.log")).status().unwrap().success());
-    let full = t0.elapsed();
-    // Kill moments spread over an uninterrupted run's length, seeded by the clock.
-    let nanos = std::time::SystemTime::now().duration_since(std::time::UNIX_EPOCH).unwrap().subsec_nanos();
-    let log = d.join("killed.log");
-    let (mut kills, mut done) = (Vec::new(), false);
-    for k in 0..6u32 {
-        let frac = f64::from((nanos / (k + 1)) % 1000) / 1000.0;
-        let at = full.mul_f64(0.1 + 0.8 * frac);
-        done = run_or_kill(synth(&killed, &log), "", at, &log);
-        if done {
-            break;
-        }
-        kills.push(at);
-    }
-    println!("uninterrupted run {full:?}; killed after {kills:?}");
-    if !done {
-        assert!(synth(&killed, &log).status().unwrap().success(), "{}", std::fs::read_to_string(&log).unwrap());
-    }
-    let text = std::fs::read_to_string(&log).unwrap_or_default();
-    assert!(!text.contains("panicked"), "{text}");
-    let (want, got) = (listing(&reference), listing(&killed));
-    let names = |l: &[(String, Vec<u8>)]| l.iter().map(|(n, _)| n.clone()).collect::<Vec<_>>();
-    assert_eq!(names(&got), names(&want), "the same files, no leftovers (.partial)");
-    for ((name, a), (_, b)) in got.iter().zip(&want) {
-        if name == "meta.json" {
-            // Timings and the achieved-SNR summary of a resumed run differ; completeness not.
+    killed_runs_match_an_uninterrupted_one(&d, &synth, 6, (0.1, 0.9), &|_| {}, &|_, _, _| {}, &|name, a, _| {
+        // Timings and the achieved-SNR summary of a resumed run differ; completeness not.
+        name == "meta.json" && {
             let m: serde_json::Value = serde_json::from_slice(a).unwrap();
             assert_eq!(m["complete"], serde_json::json!(true), "{m}");
-        } else {
-            assert!(a == b, "{name} differs from the uninterrupted run");
+            true
         }
-    }
+    });
     let _ = std::fs::remove_dir_all(&d);
 }
 
@@ -360,48 +396,31 @@ fn corpus_build_killed_at_random_moments_completes_with_identical_files() {
             .stderr(Stdio::from(log));
         c
     };
-    let (reference, killed) = (d.join("reference"), d.join("killed"));
-    let t0 = Instant::now();
-    let ok = build(&reference, &d.join("reference.log")).status().unwrap().success();
-    assert!(ok, "{}", std::fs::read_to_string(d.join("reference.log")).unwrap_or_default());
-    let full = t0.elapsed();
-    let nanos = std::time::SystemTime::now().duration_since(std::time::UNIX_EPOCH).unwrap().subsec_nanos();
-    // The killed builds run over a complete earlier build (as a rebuild does): once a build
-    // has started, that old corpus.json must be gone, so a killed rebuild never looks done.
-    copy_dir(&reference, &killed);
-    let log = d.join("killed.log");
-    let (mut kills, mut done) = (Vec::new(), false);
-    for k in 0..4u32 {
-        let frac = f64::from((nanos / (k + 1)) % 1000) / 1000.0;
-        let at = full.mul_f64(0.05 + 0.9 * frac);
-        done = run_or_kill(build(&killed, &log), "", at, &log);
-        if done {
-            break;
-        }
-        kills.push(at);
-        let started = std::fs::read_to_string(&log).unwrap_or_default().contains("corpus build →");
-        assert!(!(started && killed.join("corpus.json").exists()), "a build killed after {at:?} left a corpus.json");
-    }
-    println!("uninterrupted build {full:?}; killed after {kills:?}");
-    if !done {
-        assert!(build(&killed, &log).status().unwrap().success(), "{}", std::fs::read_to_string(&log).unwrap());
-    }
-    let text = std::fs::read_to_string(&log).unwrap_or_default();
-    assert!(!text.contains("panicked"), "{text}");
-    let (want, got) = (listing(&reference), listing(&killed));
-    let names = |l: &[(String, Vec<u8>)]| l.iter().map(|(n, _)| n.clone()).collect::<Vec<_>>();
-    assert_eq!(names(&got), names(&want), "the same files, no leftovers (.partial, .work.partial)");
-    assert!(names(&want).iter().any(|n| n.starts_with("events/")) && names(&want).contains(&"corpus.json".into()));
-    let untimed = |b: &[u8]| {
-        let s = String::from_utf8_lossy(b);
-        s.split("## Timings").next().unwrap_or_default().to_string()
-    };
-    for ((name, a), (_, b)) in got.iter().zip(&want) {
-        if name == "REPORT.md" {
-            assert_eq!(untimed(a), untimed(b), "REPORT.md differs beyond its timings");
-        } else {
-            assert!(a == b, "{name} differs from the uninterrupted build");
-        }
-    }
+    let untimed = |b: &[u8]| String::from_utf8_lossy(b).split("## Timings").next().unwrap_or_default().to_string();
+    killed_runs_match_an_uninterrupted_one(
+        &d,
+        &build,
+        4,
+        (0.05, 0.95),
+        // The killed builds run over a complete earlier build (as a rebuild does): once a
+        // build has started, that old corpus.json must be gone, so a killed rebuild never
+        // looks done.
+        &|killed| copy_dir(&d.join("reference"), killed),
+        &|at, killed, log| {
+            let started = std::fs::read_to_string(log).unwrap_or_default().contains("corpus build →");
+            assert!(
+                !(started && killed.join("corpus.json").exists()),
+                "a build killed after {at:?} left a corpus.json"
+            );
+        },
+        &|name, a, b| {
+            name == "REPORT.md" && {
+                assert_eq!(untimed(a), untimed(b), "REPORT.md differs beyond its timings");
+                true
+            }
+        },
+    );
+    let files = listing(&d.join("killed"));
+    assert!(files.iter().any(|(n, _)| n.starts_with("events/")) && files.iter().any(|(n, _)| n == "corpus.json"));
     let _ = std::fs::remove_dir_all(&d);
 }

@@ -97,7 +97,8 @@ fn analysis_of(shown: &UseStateHandle<Option<Shown>>) -> Option<Rc<Analysis>> {
     (**shown).as_ref().map(|s| s.analysis.clone())
 }
 
-fn select_value(e: &Event_) -> Option<String> {
+/// The value of the `<select>` an event came from.
+pub(crate) fn select_value(e: &Event_) -> Option<String> {
     e.target().and_then(|t| t.dyn_into::<HtmlSelectElement>().ok()).map(|s| s.value())
 }
 type Event_ = web_sys::Event;

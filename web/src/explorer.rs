@@ -16,10 +16,10 @@ use biseld::hrtf::HrirSet;
 use biseld::labels::LabelRow;
 use wasm_bindgen::JsCast;
 use wasm_bindgen_futures::JsFuture;
-use web_sys::{CanvasRenderingContext2d as Ctx, HtmlCanvasElement, HtmlInputElement, HtmlSelectElement};
+use web_sys::{CanvasRenderingContext2d as Ctx, HtmlCanvasElement, HtmlInputElement};
 use yew::prelude::*;
 
-use crate::components::SubMap;
+use crate::components::{select_value, SubMap};
 
 /// The bundled HRTF set (copied into the site by trunk).
 pub const HRTF_URL: &str = "./hrtf/mit_kemar.hrir";
@@ -429,8 +429,7 @@ pub fn Explorer(props: &ExplorerProps) -> Html {
     let on_source = {
         let source = source.clone();
         Callback::from(move |e: Event| {
-            let v = e.target().and_then(|t| t.dyn_into::<HtmlSelectElement>().ok()).map(|s| s.value());
-            if let Some(s) = v.and_then(|v| Source::ALL.into_iter().find(|s| s.key() == v)) {
+            if let Some(s) = select_value(&e).and_then(|v| Source::ALL.into_iter().find(|s| s.key() == v)) {
                 source.set(s);
             }
         })
@@ -479,8 +478,7 @@ pub fn Explorer(props: &ExplorerProps) -> Html {
     let on_class = {
         let class = class.clone();
         Callback::from(move |e: Event| {
-            let v = e.target().and_then(|t| t.dyn_into::<HtmlSelectElement>().ok()).map(|s| s.value());
-            if let Some(k) = v.and_then(|v| SynthKind::ALL.into_iter().find(|k| k.name() == v)) {
+            if let Some(k) = select_value(&e).and_then(|v| SynthKind::ALL.into_iter().find(|k| k.name() == v)) {
                 class.set(k);
             }
         })
