@@ -179,8 +179,8 @@ impl Engine {
     }
 
     /// Decoding and the BTFF of a WAV read block by block ([`audio::WavBlocks`]: the worker
-    /// reads an uploaded file in slices, so the page holds one second of samples at a time
-    /// and the features, not the file). The features equal [`Engine::analyze`]'s on the whole
+    /// reads an uploaded file in slices, so it holds one second of samples at a time and the
+    /// features, never the whole file). The features equal [`Engine::analyze`]'s on the whole
     /// file's bytes (tested). `decode_ms` is the time spent reading and converting the
     /// blocks, `btff_ms` the time in the resampler and BTFF.
     pub fn prepare_blocks<R: std::io::Read>(
