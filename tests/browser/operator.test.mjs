@@ -55,10 +55,17 @@ test(`the operator view runs on the live input for ${SOAK_S} s with flat memory`
   const first = samples[Math.floor(samples.length / 4)], last = samples[samples.length - 1];
   const mb = (b) => (b / 2 ** 20).toFixed(1);
   console.log(`operator: ${SOAK_S} s; heap ${mb(first.heap)} → ${mb(last.heap)} MB, app wasm ${mb(first.app)} → ${mb(last.app)} MB, worker wasm ${mb(first.worker)} → ${mb(last.worker)} MB; ${last.log} log entries, ${last.alerts} alerts`);
-  // After the first quarter (warm-up), memory must not keep growing.
+  // After the first quarter (warm-up), memory must not keep growing. wasm memory never
+  // shrinks, so its last value is its peak; the JS heap swings with the collector even right
+  // after gc() (the 2-hour run saw single samples of 9–19 MB among 3–7 MB), so its test
+  // compares medians: the last quarter's against the second quarter's.
   assert.ok(last.app - first.app <= 2 * 2 ** 20, "app wasm memory is flat");
   assert.ok(last.worker - first.worker <= 4 * 2 ** 20, "worker wasm memory is flat");
-  if (Number.isFinite(first.heap)) assert.ok(last.heap <= first.heap * 1.5 + 8 * 2 ** 20, "JS heap is flat");
+  const median = (xs) => [...xs].sort((a, b) => a - b)[Math.floor(xs.length / 2)];
+  const n = samples.length;
+  const early = median(samples.slice(Math.floor(n / 4), Math.max(Math.floor(n / 2), Math.floor(n / 4) + 1)).map((x) => x.heap));
+  const late = median(samples.slice(Math.floor((3 * n) / 4)).map((x) => x.heap));
+  if (Number.isFinite(early)) assert.ok(late <= early * 1.5 + 8 * 2 ** 20, `JS heap is flat (median ${mb(early)} → ${mb(late)} MB)`);
   assert.ok(last.log <= 200, "the log is bounded");
   if (last.log > 0) {
     // The banner is re-mounted for every new alert (so its flash restarts): wait for it to
