@@ -285,7 +285,14 @@ fn model_commands_bad_input_matrix() {
         let m = m.to_str().unwrap();
         rejects(&["infer", g, "--model", m, "--out", csv], names);
         rejects(&["vam", g, "--model", m, "--class", "0", "--out", npy], names);
+        let half = d.join("half.biseld");
+        rejects(&["half", "--model", m, "--out", half.to_str().unwrap()], names);
+        assert!(!half.exists(), "a failed conversion left {}", half.display());
     }
+    // `half` of the shipped model gives a model that infer takes.
+    let half = d.join("half.biseld");
+    works(&["half", "--model", model, "--out", half.to_str().unwrap()]);
+    works(&["infer", g, "--model", half.to_str().unwrap(), "--out", csv]);
     // Every audio input of the matrix through infer and vam with the shipped model.
     for (input, ok, names) in audio_inputs(&d) {
         let i = input.to_str().unwrap();
