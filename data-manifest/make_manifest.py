@@ -29,6 +29,8 @@ PKG = {  # package: (version, default licence, copyright line, attribution)
     "supertux-data": ("0.6.3-2", "GPL-3.0-or-later", "2003-2021 SuperTux Devel Team", "SuperTux 2 game data: sounds"),
     "megaglest-data": ("3.13.0-3", "CC-BY-SA-3.0", "2001-2008, The Glest Team; MegaGlest team and contributors",
                 "MegaGlest game data: unit and tileset sounds"),
+    "klettres-data": ("4:22.12.3-1", "GPL-2.0-or-later", "2001-2011, Anne-Marie Mahfouf <annma@kde.org> and the KLettres contributors",
+                "KLettres (KDE Education) letter and syllable recordings"),
 }
 SPDX = {"GPL-2+": "GPL-2.0-or-later", "GPL-2": "GPL-2.0-only", "CC-BY-SA-3.0": "CC-BY-SA-3.0", "CC-BY-3.0": "CC-BY-3.0",
         "CC-BY-4.0": "CC-BY-4.0", "CC0-1.0": "CC0-1.0"}
@@ -181,6 +183,29 @@ for r in rels(M, "usr/share/games/megaglest/tilesets/*/sounds/*.ogg"):
         d = sf.info(f"{EX}/{M}/{r}").duration
         if d >= 7.0:
             add(M, r, "background", None, "megaglest-" + r.split("/")[-3] + "-" + n)
+
+# KLettres: one recorded speaker per language saying letters and syllables (44.1 kHz). The
+# languages whose speaker measures as an adult female voice, full band (speaker_f0.py; its
+# table is in docs/DATA.md). One speaker = one family; her recordings are joined in file order
+# into groups that fit one 5-s sample (0.25-s gaps, as the builder joins them).
+K = "klettres-data"
+KLETTRES_FEMALE = ["cs", "it", "nb", "ru", "uk"]
+K_GROUPS = 6
+for lang in KLETTRES_FEMALE:
+    group, length, made = [], 0.0, 0
+    for r in rels(K, f"usr/share/klettres/{lang}/alpha/*.ogg") + rels(K, f"usr/share/klettres/{lang}/syllab/*.ogg"):
+        d = sf.info(f"{EX}/{K}/{r}").duration
+        if d > 4.0:
+            continue
+        if group and length + 0.25 + d > 5.0:
+            for g in group:
+                add(K, g, "event", 6, f"klettres-{lang}-speech", group=f"klettres-{lang}-{made}")
+            made += 1
+            group, length = [], 0.0
+            if made == K_GROUPS:
+                break
+        length += (0.25 if group else 0.0) + d
+        group.append(r)
 
 json.dump({"version": 1, "files": entries}, sys.stdout, indent=1, ensure_ascii=False)
 print()

@@ -65,12 +65,21 @@ fn every_class_has_a_source_and_real_recordings_where_promised() {
     for c in [0, 1, 2, 3, 4, 5, 6, 7, 9, 10, 11] {
         assert!(real[c] > 0, "class {} has no recording", biseld::CLASS_NAMES[c]);
     }
-    // Full-band recordings (> 16 kHz sample rate) exist in every class with recordings
-    // except female speech, whose full-band share comes from espeak-ng (22.05 kHz).
-    for c in [0, 1, 2, 3, 4, 5, 7, 9, 10, 11] {
+    // Full-band recordings (> 16 kHz sample rate) exist in every class with recordings,
+    // female speech included (KLettres speakers since manifest v2; before, its recordings
+    // were 8-kHz telephone prompts only). Several speakers: a speaker is a family, and
+    // valid and test need one each.
+    for c in [0, 1, 2, 3, 4, 5, 6, 7, 9, 10, 11] {
         let wide = m.files.iter().filter(|f| f.class == Some(c) && f.sample_rate.is_some_and(|r| r > 16_000)).count();
         assert!(wide > 0, "class {} has only band-limited recordings", biseld::CLASS_NAMES[c]);
     }
+    let wide_female_speakers: BTreeSet<&str> = m
+        .files
+        .iter()
+        .filter(|f| f.class == Some(6) && f.sample_rate.is_some_and(|r| r > 16_000))
+        .map(|f| f.family.as_str())
+        .collect();
+    assert!(wide_female_speakers.len() >= 3, "full-band female speakers: {wide_female_speakers:?}");
     assert!(m.files.iter().any(|f| f.role == Role::Background), "no background recordings");
 }
 

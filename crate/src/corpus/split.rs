@@ -4,7 +4,8 @@
 //! recordings joined into a sample), one TTS voice, one synthesis setting. Whole families
 //! go to one split, so no source, speaker or setting leaks across splits.
 //!
-//! Method, per class and separately for real and for synthetic families: the families are
+//! Method, per class and separately for each pool of families (the corpus builder pools
+//! recorded vs generated and, within each, full-band vs band-limited families): the families are
 //! put in a seeded pseudo-random order (a hash of seed and name). With 3 or more
 //! families the smallest one goes to valid and the next smallest to test (ties: hash
 //! order); then each next family goes to the split furthest below its 14:3:3 share of the

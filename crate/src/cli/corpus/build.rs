@@ -316,37 +316,9 @@ pub fn run(a: BuildArgs) -> anyhow::Result<()> {
     samples.extend(synth.into_iter().flatten());
     let ev_s = t_ev.elapsed().as_secs_f64();
 
-    // 6. Splits, per class; real and generated families separately.
-    let mut split_of: HashMap<String, Split> = HashMap::new();
-    let mut split_notes: Vec<String> = Vec::new();
+    // 6. Splits (`assign_splits`), then the band-limitation rule per class.
+    let (split_of, split_notes) = assign_splits(&samples, a.seed)?;
     for class in 0..CLASS_NAMES.len() {
-        for real in [true, false] {
-            let mut fams: BTreeMap<String, usize> = BTreeMap::new();
-            for s in samples.iter().filter(|s| s.class == class && (s.origin == Origin::Recorded) == real) {
-                *fams.entry(s.family.clone()).or_insert(0) += 1;
-            }
-            let list: Vec<(String, usize)> = fams.into_iter().collect();
-            let assign = split::assign(&list, a.seed ^ if real { 0 } else { 0xA5A5 } ^ class as u64);
-            let c = split::counts(&list, &assign);
-            if real && c.iter().sum::<usize>() < 20 {
-                split_notes.push(format!(
-                    "{}: {} recorded samples from {} source families → train {}, valid {}, test {} (rule for small sets: see docs/DATA.md)",
-                    CLASS_NAMES[class],
-                    c.iter().sum::<usize>(),
-                    list.len(),
-                    c[0],
-                    c[1],
-                    c[2]
-                ));
-            }
-            for (fam, sp) in assign {
-                if let Some(prev) = split_of.insert(fam.clone(), sp) {
-                    if prev != sp {
-                        bail!("family {fam} appears in two classes with different splits; make family names unique per class in the manifest");
-                    }
-                }
-            }
-        }
         let rates: Vec<u32> = samples.iter().filter(|s| s.class == class).map(|s| s.rate_orig).collect();
         if let Err((narrow, total)) = signal::check_band_mix(&rates) {
             bail!(
@@ -585,6 +557,58 @@ pub fn run(a: BuildArgs) -> anyhow::Result<()> {
 
 /// Deletes files under events/ and background/ that the new index does not list (and
 /// leftover `.partial` files). Returns how many were removed.
+/// Splits the samples' families, per class: recorded and generated families separately,
+/// and within each, full-band and band-limited families separately (so that valid and
+/// test get full-band recordings wherever a class has them, not only the small
+/// telephone-band families the split rule hands them first). A family is band-limited when
+/// any of its samples comes from a band-limited source. Returns each family's split and
+/// the report's notes on small recorded pools.
+fn assign_splits(samples: &[Sample], seed: u64) -> anyhow::Result<(HashMap<String, Split>, Vec<String>)> {
+    let mut narrow_family: HashMap<&str, bool> = HashMap::new();
+    for s in samples {
+        *narrow_family.entry(s.family.as_str()).or_insert(false) |= signal::is_narrowband(s.rate_orig);
+    }
+    let mut split_of: HashMap<String, Split> = HashMap::new();
+    let mut split_notes: Vec<String> = Vec::new();
+    for class in 0..CLASS_NAMES.len() {
+        for (real, narrow) in [(true, false), (true, true), (false, false), (false, true)] {
+            let mut fams: BTreeMap<String, usize> = BTreeMap::new();
+            for s in samples.iter().filter(|s| {
+                s.class == class && (s.origin == Origin::Recorded) == real && narrow_family[s.family.as_str()] == narrow
+            }) {
+                *fams.entry(s.family.clone()).or_insert(0) += 1;
+            }
+            if fams.is_empty() {
+                continue;
+            }
+            let list: Vec<(String, usize)> = fams.into_iter().collect();
+            let key = if real { 0 } else { 0xA5A5 } ^ if narrow { 0x5A00 } else { 0 };
+            let assign = split::assign(&list, seed ^ key ^ class as u64);
+            let c = split::counts(&list, &assign);
+            if real && c.iter().sum::<usize>() < 20 {
+                split_notes.push(format!(
+                    "{}: {} {} recorded samples from {} source families → train {}, valid {}, test {} (rule for small sets: see docs/DATA.md)",
+                    CLASS_NAMES[class],
+                    if narrow { "band-limited" } else { "full-band" },
+                    c.iter().sum::<usize>(),
+                    list.len(),
+                    c[0],
+                    c[1],
+                    c[2]
+                ));
+            }
+            for (fam, sp) in assign {
+                if let Some(prev) = split_of.insert(fam.clone(), sp) {
+                    if prev != sp {
+                        bail!("family {fam} appears in two classes with different splits; make family names unique per class in the manifest");
+                    }
+                }
+            }
+        }
+    }
+    Ok((split_of, split_notes))
+}
+
 fn remove_stale(out: &Path, expected: &BTreeSet<PathBuf>) -> anyhow::Result<usize> {
     fn walk(dir: &Path, files: &mut Vec<PathBuf>) {
         if let Ok(rd) = std::fs::read_dir(dir) {
@@ -712,4 +736,66 @@ fn render_report(
         let _ = writeln!(s, "- {k}: {v:.1}");
     }
     s
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn sample(class: usize, family: &str, k: usize, origin: Origin, rate: u32) -> Sample {
+        Sample {
+            id: format!("{family}-{k}"),
+            class,
+            family: family.into(),
+            origin,
+            source: String::new(),
+            licence: String::new(),
+            rate_orig: rate,
+            audio: Vec::new(),
+            active: Vec::new(),
+            bw99: 0.0,
+            edge: 0.0,
+        }
+    }
+
+    /// Female speech as the session-7 manifest has it: ten one-sample telephone prompts and
+    /// five six-sample full-band speakers. Pooled, the prompts (the smallest families) would
+    /// take valid's and test's places; split by band, every split gets both kinds.
+    #[test]
+    fn full_band_and_band_limited_families_reach_every_split_of_their_own() {
+        let mut samples = Vec::new();
+        for f in 0..10 {
+            samples.push(sample(6, &format!("prompt-{f}"), 0, Origin::Recorded, 8000));
+        }
+        for f in 0..5 {
+            for k in 0..6 {
+                samples.push(sample(6, &format!("speaker-{f}"), k, Origin::Recorded, 44_100));
+            }
+        }
+        for f in 0..12 {
+            for k in 0..4 {
+                samples.push(sample(6, &format!("tts-{f}"), k, Origin::Tts, 22_050));
+            }
+        }
+        for seed in [1, 2024, 77] {
+            let (split_of, notes) = assign_splits(&samples, seed).expect("splits");
+            for s in Split::ALL {
+                for (prefix, what) in
+                    [("prompt-", "telephone prompt"), ("speaker-", "full-band speaker"), ("tts-", "TTS voice")]
+                {
+                    assert!(
+                        split_of.iter().any(|(f, &sp)| sp == s && f.starts_with(prefix)),
+                        "seed {seed}: no {what} in {}: {split_of:?}",
+                        s.name()
+                    );
+                }
+            }
+            assert!(notes.iter().any(|n| n.contains("band-limited 10 recorded samples")), "{notes:?}");
+        }
+        // A family mixing a band-limited and a full-band sample counts as band-limited.
+        let mixed =
+            vec![sample(2, "mixed", 0, Origin::Recorded, 11_025), sample(2, "mixed", 1, Origin::Recorded, 44_100)];
+        let (_, notes) = assign_splits(&mixed, 1).unwrap();
+        assert!(notes.iter().any(|n| n.starts_with("cough: band-limited 2")), "{notes:?}");
+    }
 }
