@@ -5,7 +5,9 @@
 //! (`--checkpoint-minutes`, default 10) bounds what a kill loses; here it is the minimum, 6 s.
 //! `biseld synth` is killed at random moments and rerun until it completes; its files are
 //! byte-identical to an uninterrupted run's. So is `biseld corpus build`, from a local
-//! package source (a Debian package built by the test, in the package cache).
+//! package source (a Debian package built by the test, in the package cache). The same
+//! source checks the build's manifest integrity: a file with another sha256, or missing
+//! from its package, stops the build with a message that names it.
 #![cfg(all(unix, feature = "model"))]
 #![allow(clippy::unwrap_used)]
 
@@ -422,5 +424,50 @@ fn corpus_build_killed_at_random_moments_completes_with_identical_files() {
     );
     let files = listing(&d.join("killed"));
     assert!(files.iter().any(|(n, _)| n.starts_with("events/")) && files.iter().any(|(n, _)| n == "corpus.json"));
+    let _ = std::fs::remove_dir_all(&d);
+}
+
+/// Manifest integrity at build time: a file whose content differs from the manifest's
+/// sha256, and a file the package does not have, each stop `corpus build` with a message
+/// naming the package, the file and what to do — and leave no `corpus.json` behind.
+#[test]
+fn a_tampered_or_missing_package_file_stops_the_corpus_build_clearly() {
+    let d = std::env::temp_dir().join(format!("biseld-corpus-integrity-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&d);
+    std::fs::create_dir_all(&d).unwrap();
+    let (manifest, cache) = local_package_source(&d);
+    let good: serde_json::Value = serde_json::from_slice(&std::fs::read(&manifest).unwrap()).unwrap();
+    let bad_hash = "0".repeat(64);
+    let cases: [(&str, Box<dyn Fn(&mut serde_json::Value)>, Vec<String>); 2] = [
+        (
+            "tampered",
+            Box::new(|m| m["files"][0]["sha256"] = serde_json::json!(bad_hash.clone())),
+            vec!["usr/share/biseld-test/alarm.wav".into(), bad_hash.clone(), "sha256".into()],
+        ),
+        (
+            "missing",
+            Box::new(|m| m["files"][1]["path"] = serde_json::json!("usr/share/biseld-test/gone.wav")),
+            vec!["usr/share/biseld-test/gone.wav".into()],
+        ),
+    ];
+    for (what, edit, must_name) in cases {
+        let mut m = good.clone();
+        edit(&mut m);
+        let path = d.join(format!("{what}.json"));
+        std::fs::write(&path, serde_json::to_vec_pretty(&m).unwrap()).unwrap();
+        let out_dir = d.join(format!("out-{what}"));
+        let out = Command::new(BIN)
+            .args(["corpus", "build", "--out", out_dir.to_str().unwrap(), "--manifest", path.to_str().unwrap()])
+            .args(["--cache", cache.to_str().unwrap(), "--per-class", "1", "--no-install"])
+            .output()
+            .unwrap();
+        let err = String::from_utf8_lossy(&out.stderr);
+        assert!(!out.status.success(), "{what}: the build succeeded:\n{err}");
+        assert!(!err.contains("panicked"), "{what}: {err}");
+        for s in must_name.iter().map(String::as_str).chain(["biseld-test-sounds"]) {
+            assert!(err.contains(s), "{what}: the error does not name {s}:\n{err}");
+        }
+        assert!(!out_dir.join("corpus.json").exists(), "{what}: a corpus.json was written");
+    }
     let _ = std::fs::remove_dir_all(&d);
 }
