@@ -138,11 +138,20 @@ async function analysis60(server, { runs: nRuns = RUNS, backend = null } = {}) {
   if (backend) {
     const t = Date.now();
     await page.selectOption('[data-testid="backend-select"]', backend);
-    await page.waitForFunction((b) => {
+    // The switch ends with the backend the page could get (a build without WebGPU, or
+    // no adapter, stays on the CPU and says why): wait for the end, not for the name.
+    await page.waitForFunction(() => {
       const e = document.querySelector('[data-testid="backend"]');
-      return e?.textContent.trim() === b && e.dataset.pending === "false";
-    }, backend, { timeout: 600000 });
-    console.error(`switched to ${backend} in ${Date.now() - t} ms: ${await page.textContent('[data-testid="backend-note"]')}`);
+      return e && e.dataset.pending === "false";
+    }, null, { timeout: 600000 });
+    const got = (await page.textContent('[data-testid="backend"]')).trim();
+    const note = await page.textContent('[data-testid="backend-note"]');
+    if (got !== backend) {
+      console.error(`${backend} asked for, the page stayed on ${got}: ${note}`);
+      await context.close();
+      return { runs: [], unavailable: note.trim() };
+    }
+    console.error(`switched to ${backend} in ${Date.now() - t} ms: ${note}`);
   }
   await page.evaluate((done) => {
     window.__an = {};
@@ -171,7 +180,7 @@ async function analysis60(server, { runs: nRuns = RUNS, backend = null } = {}) {
     console.error(`60-s clip run ${i + 1} (${ranOn}): ${f0(t1 - t0)} ms (${text.trim()})`);
   }
   await context.close();
-  return runs;
+  return backend ? { runs } : runs;
 }
 
 /** Fake microphone playing the 60-s clip; every new data-ms value for LIVE_S seconds. */
@@ -233,7 +242,8 @@ const workerTimes = loads.map((l) => {
 const runs = await analysis60(server);
 // WebGPU, forced (headless Chromium here has only SwiftShader, which `auto` leaves to the
 // CPU): WEBGPU_RUNS (default 1; 0 skips it).
-const gpuRuns = Number(process.env.WEBGPU_RUNS ?? 1) > 0 ? await analysis60(server, { runs: Number(process.env.WEBGPU_RUNS ?? 1), backend: "webgpu" }) : [];
+const gpu = Number(process.env.WEBGPU_RUNS ?? 1) > 0 ? await analysis60(server, { runs: Number(process.env.WEBGPU_RUNS ?? 1), backend: "webgpu" }) : { runs: [] };
+const gpuRuns = gpu.runs;
 const liveLoad = loadavg()[0];
 // A live run that cannot start (e.g. a saturated machine) is reported, not fatal: the other
 // figures still print.
@@ -254,7 +264,7 @@ const result = {
   app_wasm_instantiate_ms: { runs: loads.map((l) => appInst(l.probe)), median: median(loads.map((l) => appInst(l.probe))) },
   worker_timeline_ms: workerTimes,
   analysis_60s: { runs, median_ms: median(an) },
-  analysis_60s_webgpu: { runs: gpuRuns, median_ms: gpuRuns.length ? median(gpuRuns.map((r) => r.ms)) : null },
+  analysis_60s_webgpu: { runs: gpuRuns, median_ms: gpuRuns.length ? median(gpuRuns.map((r) => r.ms)) : null, unavailable: gpu.unavailable ?? null },
   live_latency_ms: { samples: lat.length, seconds: LIVE_S, median: median(lat), p95: pct(lat, 95), max: Math.max(...lat), values: lat,
     load_at_start: liveLoad, main_thread_long_tasks: { count: long.length, total_ms: long.reduce((a, b) => a + b, 0), max_ms: Math.max(0, ...long) } },
 };
@@ -273,6 +283,7 @@ const rows = [
   ["worker timeline (run 1, ms after navigation)", `worker_bg.wasm loaded ${f0(wt.wasm_end)}, model fetch ${f0(wt.model_start)}–${f0(wt.model_end)}, "ready" on the page ${f0(wt.ready_at)} (worker's load_ms ${f0(wt.worker_load_ms)}: fetch + Engine::from_bytes), idle ${f0(idleAt)}`, ""],
   ["**60-s clip analysis** (upload → done, CPU flex-wasm)", `median **${f0(median(an))} ms** (runs ${an.map(f0).join(", ")})`, "< 3 s"],
   ["  of which (worker's own timings, median)", `decode ${f0(med("decode_ms"))} ms, BTFF ${f0(med("btff_ms"))} ms, model ${f0(med("model_ms"))} ms; ${runs[0]?.events} events`, ""],
+  ...(gpu.unavailable ? [["60-s clip analysis, WebGPU forced", `not available: ${gpu.unavailable}`, ""]] : []),
   ...gpuRuns.map((r, i) => [`**60-s clip analysis, WebGPU forced** (SwiftShader, run ${i + 1})`, `**${f0(r.ms)} ms** (network ${f0(r.model_ms)} ms; ran on ${r.backend}; ${r.events} events)`, ""]),
   ["**live latency** (fake mic, " + LIVE_S + " s)", `${lat.length} samples: median **${f1(median(lat))} ms**, p95 ${f1(pct(lat, 95))} ms, max ${f1(Math.max(...lat))} ms (${f1(lat.length / LIVE_S)} results/s, 10 expected; load average ${liveLoad.toFixed(2)} at its start)`, "< 250 ms"],
   ["  main thread while live", `${long.length} long tasks (> 50 ms), ${f0(long.reduce((a, b) => a + b, 0))} ms in all (${f0((100 * long.reduce((a, b) => a + b, 0)) / (LIVE_S * 1000))} % of the time), longest ${f0(Math.max(0, ...long))} ms`, ""],

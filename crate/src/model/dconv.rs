@@ -1,11 +1,14 @@
 //! D-Conv (thesis Fig. 5.8(c), SPEC §4): depthwise 3×3 convolution (one kernel per input
 //! channel, same padding, no bias) → pointwise 1×1 convolution (no bias: the batch norm's β
-//! takes that role) → batch norm → ReLU.
+//! takes that role) → batch norm → ReLU. In inference the batch norm is folded into the
+//! pointwise convolution ([`pointwise_norm`]).
 
 use burn::module::Module;
 use burn::nn::conv::{Conv2d, Conv2dConfig};
 use burn::nn::{BatchNorm, BatchNormConfig, PaddingConfig2d};
 use burn::tensor::activation::relu;
+use burn::tensor::module::conv2d;
+use burn::tensor::ops::ConvOptions;
 use burn::tensor::{Device, Tensor};
 
 /// A depthwise separable convolution block.
@@ -44,6 +47,58 @@ pub struct DConv {
 impl DConv {
     /// `[B, C_in, T, F]` → `[B, C_out, T, F]`.
     pub fn forward(&self, x: Tensor<4>) -> Tensor<4> {
-        relu(self.norm.forward(self.pointwise.forward(self.depthwise.forward(x))))
+        relu(pointwise_norm(&self.pointwise, &self.norm, self.depthwise.forward(x)))
+    }
+}
+
+/// `norm(conv(x))` for a bias-free 1×1 convolution followed by batch norm. When the norm
+/// uses its running statistics (no autodiff, or the layer not training — what the batch
+/// norm's own forward decides) it is folded into the convolution: weights × γ/√(σ² + ε) per
+/// output channel, bias β − μ·γ/√(σ² + ε). One convolution with a bias instead of a
+/// convolution and the four elementwise passes of burn's default batch norm (subtract,
+/// divide, multiply, add: 7 % of the shipped network's time, issue 7). Equal up to
+/// rounding (`tests::folded_batch_norm_equals_conv_then_norm`). Other convolutions, and
+/// training, take the unfused path.
+pub fn pointwise_norm(conv: &Conv2d, norm: &BatchNorm, x: Tensor<4>) -> Tensor<4> {
+    let training = x.device().is_autodiff() && norm.training.is_enabled();
+    let pointwise = conv.kernel_size == [1, 1] && conv.stride == [1, 1] && conv.groups == 1 && conv.bias.is_none();
+    if training || !pointwise {
+        return norm.forward(conv.forward(x));
+    }
+    let device = x.device();
+    let std = norm.running_var.value().to_device(&device).add_scalar(norm.epsilon).sqrt();
+    let scale = norm.gamma.val() / std;
+    let shift = norm.beta.val() - norm.running_mean.value().to_device(&device) * scale.clone();
+    let [o, _, _, _] = conv.weight.dims();
+    let weight = conv.weight.val() * scale.reshape([o, 1, 1, 1]);
+    conv2d(x, weight, Some(shift), ConvOptions::new([1, 1], [0, 0], [1, 1], 1))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use burn::tensor::Distribution;
+
+    /// The folded inference path equals the unfused one (a trained-looking norm: nonzero
+    /// running statistics, γ ≠ 1, β ≠ 0).
+    #[test]
+    fn folded_batch_norm_equals_conv_then_norm() {
+        let device = Device::flex();
+        let mut m = DConvConfig::new(6, 10).init(&device);
+        let stats = |lo: f64, hi: f64| Tensor::<1>::random([10], Distribution::Uniform(lo, hi), &device);
+        m.norm.gamma = burn::module::Param::from_tensor(stats(0.5, 2.0));
+        m.norm.beta = burn::module::Param::from_tensor(stats(-1.0, 1.0));
+        m.norm.running_mean = burn::module::RunningState::new(stats(-0.5, 0.5));
+        m.norm.running_var = burn::module::RunningState::new(stats(0.1, 3.0));
+        let x = Tensor::<4>::random([2, 6, 7, 5], Distribution::Normal(0.0, 1.0), &device);
+        let h = m.depthwise.forward(x);
+        let unfused = m.norm.forward(m.pointwise.forward(h.clone()));
+        let folded = pointwise_norm(&m.pointwise, &m.norm, h);
+        let a = unfused.into_data().try_into_vec::<f32>().unwrap();
+        let b = folded.into_data().try_into_vec::<f32>().unwrap();
+        assert_eq!(a.len(), 2 * 10 * 7 * 5);
+        let worst = a.iter().zip(&b).map(|(p, q)| (p - q).abs()).fold(0.0f32, f32::max);
+        let scale = a.iter().fold(0.0f32, |m, v| m.max(v.abs()));
+        assert!(worst <= 1e-5 * scale.max(1.0), "max |folded − unfused| = {worst} (outputs up to {scale})");
     }
 }
