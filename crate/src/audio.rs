@@ -642,8 +642,15 @@ pub fn encode_wav_f32(audio: &Stereo) -> Vec<u8> {
     cursor.into_inner()
 }
 
+/// How many samples a recording of `samples` samples at `from` Hz has after resampling to
+/// `to` Hz: `ceil(samples · to / from)`, what [`resample`] and [`Resampler`] give.
+pub fn resampled_len(samples: u64, from: u32, to: u32) -> u64 {
+    (u128::from(samples) * u128::from(to)).div_ceil(u128::from(from.max(1))) as u64
+}
+
 /// Resamples a whole stereo signal (band-limited). The output has
-/// `ceil(len · to / from)` samples, aligned with the input (the resampler's delay removed).
+/// `ceil(len · to / from)` samples ([`resampled_len`]), aligned with the input (the
+/// resampler's delay removed).
 pub fn resample(audio: &Stereo, to: u32) -> Result<Stereo, AudioError> {
     if audio.sample_rate == to {
         return Ok(audio.clone());
@@ -652,7 +659,7 @@ pub fn resample(audio: &Stereo, to: u32) -> Result<Stereo, AudioError> {
     // Fed a second at a time: `push` copies what it is given into its pending buffer, so one
     // push of a whole hour held a second copy of the input (1.4 GB at 48 kHz). The output is
     // the same either way (`streaming_resampler_equals_whole_buffer`).
-    let n_out = (audio.len() as u64 * u64::from(to)).div_ceil(u64::from(audio.sample_rate)) as usize;
+    let n_out = resampled_len(audio.len() as u64, audio.sample_rate, to) as usize;
     let (mut left, mut right) = (Vec::with_capacity(n_out), Vec::with_capacity(n_out));
     let block = audio.sample_rate as usize;
     for (l, r) in audio.left.chunks(block).zip(audio.right.chunks(block)) {
@@ -740,7 +747,7 @@ impl Resampler {
 
     /// Output samples owed for the input consumed so far: ceil(consumed · to / from).
     fn owed(&self) -> u64 {
-        (self.consumed * u64::from(self.to)).div_ceil(u64::from(self.from))
+        resampled_len(self.consumed, self.from, self.to)
     }
 
     fn emit(&mut self, mut out: Vec<Vec<f32>>, limit: Option<u64>) -> (Vec<f32>, Vec<f32>) {
@@ -991,6 +998,7 @@ mod tests {
             let out = resample(&st, 32_000).unwrap();
             let expect = (n as u64 * 32_000).div_ceil(u64::from(from)) as usize;
             assert_eq!(out.len(), expect, "length from {from} Hz, {n} samples");
+            assert_eq!(resampled_len(n as u64, from, 32_000), expect as u64);
             assert!(out.left.iter().all(|v| v.is_finite()));
             if n >= 4000 {
                 // Away from the edges, the output is the same 1 kHz sine at 32 kHz: unit

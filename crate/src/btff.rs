@@ -541,8 +541,8 @@ impl ResampledBtffStream {
     /// The frame count of a recording of `samples` samples per ear at the stream's rate:
     /// the resampler gives `ceil(samples · 32000 / rate)` samples, the BTFF one frame per hop.
     pub fn frames_for(&self, samples: u64) -> u64 {
-        let n32 = (u128::from(samples) * u128::from(crate::SAMPLE_RATE)).div_ceil(u128::from(self.rate));
-        (n32 as u64).div_ceil(self.btff.config().stft.hop as u64)
+        let n32 = crate::audio::resampled_len(samples, self.rate, crate::SAMPLE_RATE);
+        n32.div_ceil(self.btff.config().stft.hop as u64)
     }
 
     /// One block of both ears' samples at the stream's rate; returns the frames now final.

@@ -240,7 +240,7 @@ impl Engine {
         }
         let feats = Features::from_raw(data).ok_or("the features have the wrong shape (a bug: please report it)")?;
         // As the whole-file path: the length of the 32-kHz signal, ceil(n · 32000 / rate).
-        let n32 = (u128::from(total) * u128::from(biseld::SAMPLE_RATE)).div_ceil(u128::from(rate));
+        let n32 = biseld::audio::resampled_len(total, rate, biseld::SAMPLE_RATE);
         Ok(Prepared {
             duration_s: n32 as f64 / f64::from(biseld::SAMPLE_RATE),
             feats,

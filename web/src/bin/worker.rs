@@ -49,17 +49,31 @@ mod wasm {
             .unwrap_or_else(|| format!("{e:?}"))
     }
 
+    fn read_error(e: &JsValue) -> String {
+        format!("the browser could not read the file: {}", js_text(e))
+    }
+
+    /// The bytes of `blob` from `start` to `end` (a whole blob when `None`).
+    fn read_bytes(
+        reader: &web_sys::FileReaderSync,
+        blob: &web_sys::Blob,
+        range: Option<(f64, f64)>,
+    ) -> Result<js_sys::Uint8Array, String> {
+        let part = match range {
+            Some((start, end)) => blob.slice_with_f64_and_f64(start, end).map_err(|e| read_error(&e))?,
+            None => blob.clone(),
+        };
+        let buf: JsValue = reader.read_as_array_buffer(&part).map_err(|e| read_error(&e))?.into();
+        Ok(js_sys::Uint8Array::new(&buf))
+    }
+
     impl std::io::Read for BlobReader {
         fn read(&mut self, buf: &mut [u8]) -> std::io::Result<usize> {
             if self.pos >= self.size || buf.is_empty() {
                 return Ok(0);
             }
             let end = (self.pos + buf.len() as f64).min(self.size);
-            let io =
-                |e: JsValue| std::io::Error::other(format!("the browser could not read the file: {}", js_text(&e)));
-            let slice = self.blob.slice_with_f64_and_f64(self.pos, end).map_err(io)?;
-            let got: JsValue = self.reader.read_as_array_buffer(&slice).map_err(io)?.into();
-            let arr = js_sys::Uint8Array::new(&got);
+            let arr = read_bytes(&self.reader, &self.blob, Some((self.pos, end))).map_err(std::io::Error::other)?;
             let n = (arr.length() as usize).min(buf.len());
             arr.subarray(0, n as u32).copy_to(&mut buf[..n]);
             self.pos += n as f64;
@@ -72,23 +86,18 @@ mod wasm {
     /// Opens an uploaded file for block-by-block reading when it is a WAV of a common
     /// encoding (`None`: read it whole with [`read_blob`]).
     fn open_blob(blob: &web_sys::Blob, pick: biseld::audio::ChannelPick) -> Result<Option<BlobBlocks>, String> {
-        let err = |e: JsValue| format!("the browser could not read the file: {}", js_text(&e));
-        let reader = web_sys::FileReaderSync::new().map_err(err)?;
+        let reader = web_sys::FileReaderSync::new().map_err(|e| read_error(&e))?;
         let size = blob.size();
         let head_len = size.min(64.0 * 1024.0);
-        let head = blob.slice_with_f64_and_f64(0.0, head_len).map_err(err)?;
-        let head: JsValue = reader.read_as_array_buffer(&head).map_err(err)?.into();
-        let head = js_sys::Uint8Array::new(&head).to_vec();
+        let head = read_bytes(&reader, blob, Some((0.0, head_len)))?.to_vec();
         let rest = BlobReader { reader, blob: blob.clone(), pos: head_len, size };
         biseld::audio::WavBlocks::new(head, rest, pick).map_err(|e| e.to_string())
     }
 
     /// A whole uploaded file's bytes.
     fn read_blob(blob: &web_sys::Blob) -> Result<Vec<u8>, String> {
-        let err = |e: JsValue| format!("the browser could not read the file: {}", js_text(&e));
-        let reader = web_sys::FileReaderSync::new().map_err(err)?;
-        let buf: JsValue = reader.read_as_array_buffer(blob).map_err(err)?.into();
-        Ok(js_sys::Uint8Array::new(&buf).to_vec())
+        let reader = web_sys::FileReaderSync::new().map_err(|e| read_error(&e))?;
+        Ok(read_bytes(&reader, blob, None)?.to_vec())
     }
 
     fn now() -> f64 {
