@@ -116,8 +116,50 @@ pub struct Chunked<'a> {
     /// Windows handed out so far, and the size of the batch awaiting its outputs.
     next: usize,
     pending: usize,
+    n_out: usize,
+    outputs: OverlapSum,
+}
+
+/// The outputs of overlapping windows, summed per output frame and averaged at the end
+/// (shared by [`Chunked`] and [`StreamChunker`], so both average alike, bit for bit).
+#[derive(Debug, Default)]
+struct OverlapSum {
     sum: Vec<f32>,
     count: Vec<u32>,
+}
+
+impl OverlapSum {
+    /// Adds one window's output rows (`rows.len() / 36` of them), the first at output frame
+    /// `first`.
+    fn add(&mut self, first: usize, rows: &[f32]) {
+        let need = first + rows.len() / N_OUTPUTS;
+        if self.count.len() < need {
+            self.count.resize(need, 0);
+            self.sum.resize(need * N_OUTPUTS, 0.0);
+        }
+        for (t, src) in rows.chunks_exact(N_OUTPUTS).enumerate() {
+            let j = first + t;
+            for (d, v) in self.sum[j * N_OUTPUTS..(j + 1) * N_OUTPUTS].iter_mut().zip(src) {
+                *d += *v;
+            }
+            self.count[j] += 1;
+        }
+    }
+
+    /// The first `n_out` frames' averaged outputs, row-major (rows past the recording's end,
+    /// from its zero-padded last window, are dropped).
+    fn finish(mut self, n_out: usize) -> Vec<f32> {
+        self.sum.resize(n_out * N_OUTPUTS, 0.0);
+        self.count.resize(n_out, 0);
+        for (j, &n) in self.count.iter().enumerate() {
+            if n > 1 {
+                for v in &mut self.sum[j * N_OUTPUTS..(j + 1) * N_OUTPUTS] {
+                    *v /= n as f32;
+                }
+            }
+        }
+        self.sum
+    }
 }
 
 impl<'a> Chunked<'a> {
@@ -128,7 +170,6 @@ impl<'a> Chunked<'a> {
         if features.len() != want {
             return Err(ChunkError::FeatureShape { got: features.len(), frames, want });
         }
-        let n_out = config.output_frames(frames);
         Ok(Self {
             features,
             frames,
@@ -136,8 +177,8 @@ impl<'a> Chunked<'a> {
             starts: config.window_starts(frames),
             next: 0,
             pending: 0,
-            sum: vec![0.0; n_out * N_OUTPUTS],
-            count: vec![0; n_out],
+            n_out: config.output_frames(frames),
+            outputs: OverlapSum::default(),
         })
     }
 
@@ -171,32 +212,16 @@ impl<'a> Chunked<'a> {
         if out.len() != want || n == 0 {
             return Err(ChunkError::OutputShape { got: out.len(), windows: n, want, per });
         }
-        let n_out = self.count.len();
         for (i, &s) in self.starts[self.next - n..self.next].iter().enumerate() {
-            let first = s / self.config.ratio;
-            for t in 0..per.min(n_out.saturating_sub(first)) {
-                let j = first + t;
-                let src = &out[(i * per + t) * N_OUTPUTS..(i * per + t + 1) * N_OUTPUTS];
-                for (d, v) in self.sum[j * N_OUTPUTS..(j + 1) * N_OUTPUTS].iter_mut().zip(src) {
-                    *d += *v;
-                }
-                self.count[j] += 1;
-            }
+            self.outputs.add(s / self.config.ratio, &out[i * per * N_OUTPUTS..(i + 1) * per * N_OUTPUTS]);
         }
         self.pending = 0;
         Ok(())
     }
 
     /// `ceil(frames / ratio) × 36` outputs, row-major (overlapping windows averaged).
-    pub fn finish(mut self) -> Vec<f32> {
-        for (j, &n) in self.count.iter().enumerate() {
-            if n > 1 {
-                for v in &mut self.sum[j * N_OUTPUTS..(j + 1) * N_OUTPUTS] {
-                    *v /= n as f32;
-                }
-            }
-        }
-        self.sum
+    pub fn finish(self) -> Vec<f32> {
+        self.outputs.finish(self.n_out)
     }
 }
 
@@ -216,8 +241,7 @@ pub struct StreamChunker {
     /// Windows cut and waiting for a full batch: their starts and their data.
     batch_starts: Vec<usize>,
     batch: Vec<f32>,
-    sum: Vec<f32>,
-    count: Vec<u32>,
+    outputs: OverlapSum,
 }
 
 impl StreamChunker {
@@ -231,8 +255,7 @@ impl StreamChunker {
             next_start: 0,
             batch_starts: Vec::new(),
             batch: Vec::new(),
-            sum: Vec::new(),
-            count: Vec::new(),
+            outputs: OverlapSum::default(),
         })
     }
 
@@ -271,17 +294,7 @@ impl StreamChunker {
             self.cut(model)?;
         }
         self.run_batch(model)?;
-        let n_out = self.config.output_frames(self.seen);
-        self.sum.resize(n_out * N_OUTPUTS, 0.0);
-        self.count.resize(n_out, 0);
-        for (j, &n) in self.count.iter().enumerate() {
-            if n > 1 {
-                for v in &mut self.sum[j * N_OUTPUTS..(j + 1) * N_OUTPUTS] {
-                    *v /= n as f32;
-                }
-            }
-        }
-        Ok(self.sum)
+        Ok(self.outputs.finish(self.config.output_frames(self.seen)))
     }
 
     /// Cuts the window at `next_start` (zero beyond the frames seen) into the batch.
@@ -327,20 +340,7 @@ impl StreamChunker {
             return Err(ChunkError::OutputShape { got: out.len(), windows: n, want, per });
         }
         for (i, &s) in self.batch_starts.iter().enumerate() {
-            let first = s / self.config.ratio;
-            let need = first + per;
-            if self.count.len() < need {
-                self.count.resize(need, 0);
-                self.sum.resize(need * N_OUTPUTS, 0.0);
-            }
-            for t in 0..per {
-                let j = first + t;
-                let src = &out[(i * per + t) * N_OUTPUTS..(i * per + t + 1) * N_OUTPUTS];
-                for (d, v) in self.sum[j * N_OUTPUTS..(j + 1) * N_OUTPUTS].iter_mut().zip(src) {
-                    *d += *v;
-                }
-                self.count[j] += 1;
-            }
+            self.outputs.add(s / self.config.ratio, &out[i * per * N_OUTPUTS..(i + 1) * per * N_OUTPUTS]);
         }
         self.batch_starts.clear();
         self.batch.clear();
