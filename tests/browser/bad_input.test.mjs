@@ -6,7 +6,7 @@
 // 8-channel file works once the ear-channel field picks two channels.
 import { test, before, after } from "node:test";
 import assert from "node:assert/strict";
-import { writeFile, mkdtemp } from "node:fs/promises";
+import { writeFile, mkdtemp, rm } from "node:fs/promises";
 import { join } from "node:path";
 import { tmpdir } from "node:os";
 import { serve, launch, openApp, IDLE } from "./harness.mjs";
@@ -23,6 +23,7 @@ before(async () => {
 after(async () => {
   await context?.close();
   await server?.close();
+  if (dir) await rm(dir, { recursive: true, force: true });
 });
 
 /** A WAV file: PCM 16/24-bit or 32-bit float (format 3), `f(frame, channel)` in ±1. */

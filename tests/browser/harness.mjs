@@ -1,7 +1,7 @@
 // Shared harness for the browser tests: a static file server on 127.0.0.1 (loopback only)
 // for the trunk build in dist/, and Debian's Chromium with the flags of shared/TOOLCHAIN.md.
 import { createServer } from "node:http";
-import { readFile, stat, mkdtemp, mkdir } from "node:fs/promises";
+import { readFile, stat, mkdtemp, mkdir, rm } from "node:fs/promises";
 import { extname, join, normalize, resolve } from "node:path";
 import { tmpdir } from "node:os";
 import { chromium } from "playwright-core";
@@ -50,6 +50,8 @@ export async function launch(extraArgs = []) {
     executablePath: process.env.CHROMIUM ?? "/usr/bin/chromium", headless: true, args,
     viewport: { width: 1300, height: 1000 },
   });
+  // Each profile is ≈ 120 MB; left behind, a few CI runs filled the disk (session 7).
+  context.on("close", () => rm(userDataDir, { recursive: true, force: true, maxRetries: 5, retryDelay: 200 }).catch(() => {}));
   await mkdir(ARTIFACTS, { recursive: true });
   return context;
 }
