@@ -555,8 +555,6 @@ pub fn run(a: BuildArgs) -> anyhow::Result<()> {
     Ok(())
 }
 
-/// Deletes files under events/ and background/ that the new index does not list (and
-/// leftover `.partial` files). Returns how many were removed.
 /// Splits the samples' families, per class: recorded and generated families separately,
 /// and within each, full-band and band-limited families separately (so that valid and
 /// test get full-band recordings wherever a class has them, not only the small
@@ -609,6 +607,8 @@ fn assign_splits(samples: &[Sample], seed: u64) -> anyhow::Result<(HashMap<Strin
     Ok((split_of, split_notes))
 }
 
+/// Deletes files under events/ and background/ that the new index does not list (and
+/// leftover `.partial` files). Returns how many were removed.
 fn remove_stale(out: &Path, expected: &BTreeSet<PathBuf>) -> anyhow::Result<usize> {
     fn walk(dir: &Path, files: &mut Vec<PathBuf>) {
         if let Ok(rd) = std::fs::read_dir(dir) {
