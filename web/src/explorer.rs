@@ -372,6 +372,26 @@ fn input_value(e: &InputEvent) -> Option<f32> {
     e.target().and_then(|t| t.dyn_into::<HtmlInputElement>().ok()).and_then(|i| i.value().parse().ok())
 }
 
+/// A slider's callback: sets `state` to its value, clamped to `lo ..= hi` (non-numbers ignored).
+fn slider_setter(state: &UseStateHandle<f32>, lo: f32, hi: f32) -> Callback<InputEvent> {
+    let state = state.clone();
+    Callback::from(move |e: InputEvent| {
+        if let Some(v) = input_value(&e).filter(|v| v.is_finite()) {
+            state.set(v.clamp(lo, hi));
+        }
+    })
+}
+
+/// A `<select>`'s callback: sets `state` to the option `find` names (unknown values ignored).
+fn select_setter<T: 'static>(state: &UseStateHandle<T>, find: fn(&str) -> Option<T>) -> Callback<Event> {
+    let state = state.clone();
+    Callback::from(move |e: Event| {
+        if let Some(v) = select_value(&e).and_then(|v| find(&v)) {
+            state.set(v);
+        }
+    })
+}
+
 #[component]
 pub fn Explorer(props: &ExplorerProps) -> Html {
     let set = use_state(|| None::<Rc<HrirSet>>);
@@ -410,30 +430,9 @@ pub fn Explorer(props: &ExplorerProps) -> Html {
             }
         });
     }
-    let on_az = {
-        let az = az.clone();
-        Callback::from(move |e: InputEvent| {
-            if let Some(v) = input_value(&e).filter(|v| v.is_finite()) {
-                az.set(v.clamp(-180.0, 180.0));
-            }
-        })
-    };
-    let on_el = {
-        let el = el.clone();
-        Callback::from(move |e: InputEvent| {
-            if let Some(v) = input_value(&e).filter(|v| v.is_finite()) {
-                el.set(v.clamp(-90.0, 90.0));
-            }
-        })
-    };
-    let on_source = {
-        let source = source.clone();
-        Callback::from(move |e: Event| {
-            if let Some(s) = select_value(&e).and_then(|v| Source::ALL.into_iter().find(|s| s.key() == v)) {
-                source.set(s);
-            }
-        })
-    };
+    let on_az = slider_setter(&az, -180.0, 180.0);
+    let on_el = slider_setter(&el, -90.0, 90.0);
+    let on_source = select_setter(&source, |v| Source::ALL.into_iter().find(|s| s.key() == v));
     let on_sofa = {
         let (set, set_name, error) = (set.clone(), set_name.clone(), error.clone());
         Callback::from(move |e: Event| {
@@ -475,14 +474,7 @@ pub fn Explorer(props: &ExplorerProps) -> Html {
             }
         })
     };
-    let on_class = {
-        let class = class.clone();
-        Callback::from(move |e: Event| {
-            if let Some(k) = select_value(&e).and_then(|v| SynthKind::ALL.into_iter().find(|k| k.name() == v)) {
-                class.set(k);
-            }
-        })
-    };
+    let on_class = select_setter(&class, |v| SynthKind::ALL.into_iter().find(|k| k.name() == v));
     let on_localize = {
         let (set, class, error, emit) = (set.clone(), class.clone(), error.clone(), props.on_localize.clone());
         let (az, el) = (*az, *el);
