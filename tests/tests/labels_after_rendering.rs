@@ -7,7 +7,7 @@
 //! dry labels, and bounds it:
 //! - delay and smear: frame-aligned noise bursts at all 710 directions (the worst case:
 //!   full level up to a frame's last sample) gain exactly the one frame after each run,
-//!   holding ≤ 1.5 ms of the sound (≤ 2.3 ms spills past the slot into the next one);
+//!   holding ≤ 1.8 ms of the sound (as much spills past the slot into the next one);
 //!   never a frame lost.
 //! - colouring: for the procedural corpus sounds, whose frames differ in spectrum (an
 //!   impact and its decay, a siren's two tones), the HRIR's frequency response changes
@@ -26,19 +26,6 @@ const KEMAR: &[u8] = include_bytes!("../../public/hrtf/mit_kemar.hrir");
 /// The most of an event's sound that rendering may move into a frame its dry labels call
 /// inactive (ms of its mean active power): 3 % of a 100-ms frame.
 const MAX_SMEAR_MS: f64 = 3.0;
-
-/// Seeded white noise in −1 … 1 (xorshift).
-fn noise(n: usize, seed: u64) -> Vec<f32> {
-    let mut s = seed | 1;
-    (0..n)
-        .map(|_| {
-            s ^= s << 13;
-            s ^= s >> 7;
-            s ^= s << 17;
-            (s >> 40) as f32 / (1u64 << 23) as f32 - 1.0
-        })
-        .collect()
-}
 
 /// A dry clip as the corpus stores it: level-normalized, with its activity.
 fn dry(mut x: Vec<f32>) -> (Vec<f32>, Vec<bool>) {
@@ -76,12 +63,18 @@ fn check(set: &HrirSet, clips: &[(String, Vec<f32>, Vec<bool>)], every: usize) -
     let mut conv = Convolver::new(set.filter_len());
     let mut out = Outcome { loudest_lost_db: -200.0, ..Outcome::default() };
     let ms = 1000.0 / f64::from(biseld::SAMPLE_RATE);
+    let dry_levels: Vec<(Vec<f32>, f32)> = clips
+        .iter()
+        .map(|(_, x, _)| {
+            let levels = signal::frame_levels_db(x, FRAME_SAMPLES);
+            let max = levels.iter().cloned().fold(-200.0f32, f32::max);
+            (levels, max)
+        })
+        .collect();
     for d in (0..set.len()).step_by(every) {
         let (hl, hr) = set.pair(d).expect("pair");
         let (sl, sr) = (conv.spectrum(hl), conv.spectrum(hr));
-        for (name, x, act) in clips {
-            let dry_levels = signal::frame_levels_db(x, FRAME_SAMPLES);
-            let dry_max = dry_levels.iter().cloned().fold(-200.0f32, f32::max);
+        for ((name, x, act), (dry_levels, dry_max)) in clips.iter().zip(&dry_levels) {
             // The slot plus one frame after it, as in a file (the next slot starts there).
             let mut l = vec![0.0f32; EVENT_SAMPLES + FRAME_SAMPLES];
             let mut r = l.clone();
@@ -145,7 +138,7 @@ fn labels_from_the_dry_clip_stay_true_after_rendering_with_the_shipped_hrtf() {
     let mut clips = Vec::new();
     for (k, (a, b)) in [(10usize, 30usize), (0, 50), (23, 24), (40, 50)].into_iter().enumerate() {
         let mut x = vec![0.0f32; EVENT_SAMPLES];
-        let n = noise((b - a) * FRAME_SAMPLES, 7 + k as u64);
+        let n = biseld_tests::gaussian_noise((b - a) * FRAME_SAMPLES, 0.3, 7 + k as u64);
         x[a * FRAME_SAMPLES..b * FRAME_SAMPLES].copy_from_slice(&n);
         let (x, act) = dry(x);
         assert_eq!(act.iter().filter(|&&v| v).count(), b - a, "the burst's own activity");
