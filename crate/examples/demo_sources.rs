@@ -43,15 +43,16 @@ fn run() -> Result<(), String> {
     let index: u64 = a[4].parse().map_err(|_| format!("file index {} is not a number", a[4]))?;
     let seconds: f64 = a.get(5).map_or(Ok(60.0), |s| s.parse().map_err(|_| format!("seconds {s} is not a number")))?;
     let planner = Planner::new(&corpus, &hrtf, &cfg).map_err(|e| e.to_string())?;
+    let slot_s = biseld::corpus::EVENT_SAMPLES / biseld::SAMPLE_RATE as usize;
     let mut events = planner.plan(split, index).events;
     events.sort_by_key(|e| e.slot);
-    for e in events.iter().filter(|e| (e.slot as f64) * 5.0 < seconds) {
+    for e in events.iter().filter(|e| ((e.slot * slot_s) as f64) < seconds) {
         let c = &corpus.clips[e.clip];
         let d = hrtf.directions()[e.direction];
         println!(
             "- {}–{} s, {} at {:.0}°/{:.0}°: `{}` — {} ({})",
-            e.slot * 5,
-            e.slot * 5 + 5,
+            e.slot * slot_s,
+            (e.slot + 1) * slot_s,
             biseld::CLASS_NAMES[e.class],
             d.azimuth,
             d.elevation,
