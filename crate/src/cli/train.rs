@@ -40,6 +40,13 @@ pub struct Args {
     /// the other options, except --epochs, --patience and --max-minutes).
     #[arg(long)]
     pub resume: Option<PathBuf>,
+    /// Warm start: a new run that begins from this model file's weights and standardization
+    /// statistics, with a fresh Adam state (e.g. a lower learning rate after a first run).
+    /// The network is the file's (--model is ignored); its features must be this run's.
+    /// Validation of the starting weights is listed as epoch 0, and best.biseld is only
+    /// replaced by an epoch that beats them.
+    #[arg(long, conflicts_with = "resume")]
+    pub init: Option<PathBuf>,
     /// Adam learning rate.
     #[arg(long, default_value_t = 1e-3)]
     pub lr: f64,
@@ -272,9 +279,13 @@ pub fn run(a: Args) -> anyhow::Result<()> {
             (r.clone(), cfg, true)
         }
         (None, Some(o)) => {
-            let model = ModelConfig::preset(&a.model)
-                .with_context(|| format!("unknown model '{}': choose one of {}", a.model, PRESETS.join(", ")))?;
+            let model = match &a.init {
+                Some(p) => read_init(p)?.header.model,
+                None => ModelConfig::preset(&a.model)
+                    .with_context(|| format!("unknown model '{}': choose one of {}", a.model, PRESETS.join(", ")))?,
+            };
             let cfg = TrainConfig {
+                init: a.init.as_ref().map(|p| p.display().to_string()),
                 lr: a.lr,
                 batch: a.batch,
                 max_epochs: a.epochs,
@@ -292,6 +303,14 @@ pub fn run(a: Args) -> anyhow::Result<()> {
     }
     std::fs::create_dir_all(&run_dir).with_context(|| format!("cannot create {}", run_dir.display()))?;
     let btff = BtffConfig::default().with_sc_scale(a.sc_scale.into());
+    let init = match &config.init {
+        Some(p) => {
+            let f = read_init(Path::new(p))?;
+            f.check_btff(&btff).with_context(|| format!("--init {p}: its features differ from this run's"))?;
+            Some(f)
+        }
+        None => None,
+    };
 
     // Data: features (cached), standardization, sequences.
     if let Ok(meta) = std::fs::read_to_string(a.data.join("meta.json")) {
@@ -346,7 +365,27 @@ pub fn run(a: Args) -> anyhow::Result<()> {
         t0.elapsed().as_secs_f64(),
         run_dir.join("cache").display()
     );
-    let stats = Standardization::fit(train_feats.iter().map(|f| (f.as_slice(), f.frames())));
+    let fitted = Standardization::fit(train_feats.iter().map(|f| (f.as_slice(), f.frames())));
+    let stats = match &init {
+        // The weights were trained on inputs standardized with the file's statistics: keep them.
+        // How far this data's own statistics are from them says whether it is the same data.
+        Some(f) => {
+            let st = f.header.standardization.clone();
+            let dev = st
+                .mean
+                .iter()
+                .zip(&fitted.mean)
+                .zip(st.std.iter().zip(&fitted.std))
+                .map(|((m0, m1), (s0, s1))| ((m0 - m1).abs() / s0.max(1e-6)).max((s1 / s0.max(1e-6) - 1.0).abs()))
+                .fold(0.0f32, f32::max);
+            eprintln!(
+                "standardization: the --init file's (this data's own differ by at most {:.2} % of a std)",
+                100.0 * dev
+            );
+            st
+        }
+        None => fitted,
+    };
     let mut data: Vec<Sequence> = Vec::new();
     for (f, it) in
         train_feats.iter().zip(&train_items).map(|(f, it)| (f, &it.labels)).chain(noisy.iter().map(|(f, l)| (f, l)))
@@ -375,7 +414,11 @@ pub fn run(a: Args) -> anyhow::Result<()> {
         eprintln!("resuming {} at epoch {} batch {}", run_dir.display(), ck.state.epoch + 1, ck.state.batch_in_epoch);
         Trainer::resume(config.clone(), device, &ck)?
     } else {
-        Trainer::new(config.clone(), device)?
+        let mut t = Trainer::new(config.clone(), device)?;
+        if let Some(f) = &init {
+            t.load_weights(&f.weights).context("--init: the file's weights do not fit its own network")?;
+        }
+        t
     };
     let header = |tr: &Trainer| {
         let mut h = ModelHeader::new(config.model.clone(), btff, stats.clone());
@@ -385,6 +428,10 @@ pub fn run(a: Args) -> anyhow::Result<()> {
             "lr": config.lr, "batch": config.batch, "seed": config.seed, "training_s": tr.state.elapsed_s,
             "command": std::env::args().collect::<Vec<_>>().join(" "),
         });
+        if let Some(f) = &init {
+            // What the starting weights had been through (their own `training` notes).
+            h.training["init"] = serde_json::json!({ "file": config.init, "training": f.header.training });
+        }
         h
     };
     eprintln!(
@@ -419,6 +466,28 @@ pub fn run(a: Args) -> anyhow::Result<()> {
             &csv_path,
             "epoch,train_loss,ER20,F20,LE_CD,LR_CD,SED_error,DOA_error,SELD_error,epoch_s,total_s\n",
         )?;
+    }
+    if let (Some(_), false) = (&init, resuming) {
+        // Epoch 0: the starting weights, so the first epochs are judged against them.
+        let s = trainer.evaluate(&valid, MetricsConfig::default()).joint;
+        trainer.record_validation(s.seld_error);
+        eprintln!(
+            "epoch    0 (--init weights)  val ER {:.3} F {:.1}% LE {:.1}° LR {:.1}% SELD {:.4}",
+            s.er,
+            100.0 * s.f,
+            s.le,
+            100.0 * s.lr,
+            s.seld_error
+        );
+        let line = format!(
+            "0,,{:.6},{:.6},{:.4},{:.6},{:.6},{:.6},{:.6},0,0\n",
+            s.er, s.f, s.le, s.lr, s.sed_error, s.doa_error, s.seld_error
+        );
+        use std::io::Write as _;
+        std::fs::OpenOptions::new().append(true).open(&csv_path)?.write_all(line.as_bytes())?;
+        let file = ModelFile::from_model(header(&trainer), &trainer.inference_model())?;
+        write_atomic(&run_dir.join("best.biseld"), &file.to_bytes())?;
+        write_checkpoint(&run_dir, &trainer.checkpoint()?)?;
     }
     let ck_every = a.checkpoint_minutes.max(0.1) * 60.0;
     let mut last_ck = Instant::now();
@@ -496,6 +565,13 @@ pub fn run(a: Args) -> anyhow::Result<()> {
     Ok(())
 }
 
+/// The `--init` model file, parsed (not built: its weights go into the trainer).
+fn read_init(path: &Path) -> anyhow::Result<ModelFile> {
+    let bytes = std::fs::read(path).with_context(|| format!("cannot read the --init model file {}", path.display()))?;
+    ModelFile::from_bytes(&bytes)
+        .with_context(|| format!("--init: {} is not a usable BiSELD model file", path.display()))
+}
+
 /// Training curve: train loss and validation SELD error per epoch.
 fn plot_curve(csv: &Path, png: &Path) -> anyhow::Result<()> {
     use plotters::prelude::*;
@@ -503,8 +579,9 @@ fn plot_curve(csv: &Path, png: &Path) -> anyhow::Result<()> {
     let rows: Vec<Vec<f64>> = text
         .lines()
         .skip(1)
-        .map(|l| l.split(',').filter_map(|v| v.parse().ok()).collect())
-        .filter(|r: &Vec<f64>| r.len() >= 9)
+        // Positional: an `--init` run's epoch 0 has no train loss (an empty field → NaN).
+        .map(|l| l.split(',').map(|v| v.parse().unwrap_or(f64::NAN)).collect())
+        .filter(|r: &Vec<f64>| r.len() >= 9 && r[0].is_finite() && r[8].is_finite())
         .collect();
     if rows.is_empty() {
         return Ok(());
@@ -518,17 +595,23 @@ fn plot_curve(csv: &Path, png: &Path) -> anyhow::Result<()> {
         let root = BitMapBackend::with_buffer(buf, (w, h)).into_drawing_area();
         root.fill(&WHITE).map_err(|e| e.to_string())?;
         let max_e = rows.last().map_or(1.0, |r| r[0]).max(1.0);
-        let l0 = rows[0][1].max(1e-12);
-        let max_y = rows.iter().flat_map(|r| [r[1] / l0, r[8]]).fold(0.0f64, f64::max).max(1e-3) * 1.05;
+        let l0 = rows.iter().map(|r| r[1]).find(|l| l.is_finite()).unwrap_or(1.0).max(1e-12);
+        let max_y =
+            rows.iter().flat_map(|r| [r[1] / l0, r[8]]).filter(|v| v.is_finite()).fold(0.0f64, f64::max).max(1e-3)
+                * 1.05;
         let mut chart = ChartBuilder::on(&root)
-            .caption("training: loss relative to epoch 1 (blue), validation SELD error (orange)", ("sans-serif", 18))
+            .caption(
+                "training: loss relative to the first epoch (blue), validation SELD error (orange)",
+                ("sans-serif", 18),
+            )
             .margin(10)
             .x_label_area_size(30)
             .y_label_area_size(50)
             .build_cartesian_2d(0.0..max_e, 0.0..max_y)
             .map_err(|e| e.to_string())?;
         chart.configure_mesh().x_desc("epoch").draw().map_err(|e| e.to_string())?;
-        chart.draw_series(LineSeries::new(rows.iter().map(|r| (r[0], r[1] / l0)), &BLUE)).map_err(|e| e.to_string())?;
+        let losses = rows.iter().filter(|r| r[1].is_finite()).map(|r| (r[0], r[1] / l0));
+        chart.draw_series(LineSeries::new(losses, &BLUE)).map_err(|e| e.to_string())?;
         chart
             .draw_series(LineSeries::new(rows.iter().map(|r| (r[0], r[8])), &RGBColor(230, 120, 0)))
             .map_err(|e| e.to_string())?;

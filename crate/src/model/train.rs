@@ -37,6 +37,10 @@ pub struct TrainConfig {
     pub window: usize,
     /// Activity threshold used for validation decoding.
     pub threshold: f32,
+    /// Warm start: the model file whose weights and standardization the run started from
+    /// (`biseld train --init`); its network configuration is this run's.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub init: Option<String>,
 }
 
 impl TrainConfig {
@@ -50,6 +54,7 @@ impl TrainConfig {
             seed: 1,
             window: 250,
             threshold: accdoa::DEFAULT_THRESHOLD,
+            init: None,
         }
     }
 }
@@ -208,6 +213,25 @@ impl Trainer {
         t.optim = AdamConfig::new().init().from_bytes(Bytes::from_bytes_vec(ck.optimizer.clone())).map_err(bad)?;
         t.state = ck.state.clone();
         Ok(t)
+    }
+
+    /// Replaces the network's weights with a saved record (a model file's weights, as
+    /// [`super::ModelFile`] stores them): a warm start. The Adam state stays fresh.
+    pub fn load_weights(&mut self, weights: &[u8]) -> Result<(), TrainError> {
+        let bad = |e: burn::store::RecordError| TrainError::Checkpoint(e.to_string());
+        let record =
+            ModuleRecord::from_bytes(Bytes::from_bytes_vec(weights.to_vec())).map_err(bad)?.cast_to_module_dtype();
+        let model = self.model.take().ok_or_else(|| TrainError::Checkpoint("no model".into()))?;
+        match model.clone().try_load_record(record) {
+            Ok(m) => {
+                self.model = Some(m);
+                Ok(())
+            }
+            Err(e) => {
+                self.model = Some(model);
+                Err(bad(e))
+            }
+        }
     }
 
     fn net(&self) -> &BiseldNet {
@@ -434,6 +458,45 @@ mod tests {
         // Same seed → same batch order; another epoch → another order.
         assert_eq!(a.epoch_order(3, 10), b.epoch_order(3, 10));
         assert_ne!(a.epoch_order(3, 10), a.epoch_order(4, 10));
+    }
+
+    /// The inference outputs of a trainer's current weights on the first toy sequence.
+    fn outputs(t: &Trainer, s: &Sequence) -> Vec<f32> {
+        let dev = Device::flex();
+        let x = Tensor::<4>::from_data(TensorData::new(s.features.clone(), [1, N_CHANNELS, 25, N_BANDS]), &dev);
+        t.inference_model().forward(x).into_data().try_into_vec().unwrap()
+    }
+
+    #[test]
+    fn a_warm_start_takes_a_model_files_weights() {
+        let data = toy(16, 3);
+        let mut a = Trainer::new(tiny(), Device::flex()).unwrap();
+        a.run_epoch(&data, |_, _, _| {}).unwrap();
+        let header = crate::model::ModelHeader::new(
+            tiny().model,
+            crate::btff::BtffConfig::default(),
+            crate::model::Standardization::default(),
+        );
+        let file = crate::model::ModelFile::from_model(header, &a.inference_model()).unwrap();
+        let file = crate::model::ModelFile::from_bytes(&file.to_bytes()).unwrap();
+        let mut b = Trainer::new(TrainConfig { seed: 99, ..tiny() }, Device::flex()).unwrap();
+        assert_ne!(outputs(&a, &data[0]), outputs(&b, &data[0]), "another seed, other weights");
+        b.load_weights(&file.weights).unwrap();
+        let (oa, ob) = (outputs(&a, &data[0]), outputs(&b, &data[0]));
+        assert!(oa.iter().zip(&ob).all(|(x, y)| (x - y).abs() < 1e-6), "{oa:?} vs {ob:?}");
+        // It trains on from there (fresh Adam state).
+        let before = b.run_epoch(&data, |_, _, _| {}).unwrap();
+        assert!(before.is_finite());
+
+        // Weights of another network are refused, and the trainer keeps its own.
+        let mut other = tiny();
+        if let ModelConfig::Trinity(c) = &mut other.model {
+            c.gru = vec![20];
+        }
+        let mut c = Trainer::new(other, Device::flex()).unwrap();
+        let own = outputs(&c, &data[0]);
+        assert!(matches!(c.load_weights(&file.weights), Err(TrainError::Checkpoint(_))));
+        assert_eq!(outputs(&c, &data[0]), own);
     }
 
     #[test]
