@@ -221,17 +221,9 @@ impl Trainer {
         let bad = |e: burn::store::RecordError| TrainError::Checkpoint(e.to_string());
         let record =
             ModuleRecord::from_bytes(Bytes::from_bytes_vec(weights.to_vec())).map_err(bad)?.cast_to_module_dtype();
-        let model = self.model.take().ok_or_else(|| TrainError::Checkpoint("no model".into()))?;
-        match model.clone().try_load_record(record) {
-            Ok(m) => {
-                self.model = Some(m);
-                Ok(())
-            }
-            Err(e) => {
-                self.model = Some(model);
-                Err(bad(e))
-            }
-        }
+        // Into a fresh network, so a record that does not fit leaves the current one untouched.
+        self.model = Some(self.config.model.init(&self.device).try_load_record(record).map_err(bad)?);
+        Ok(())
     }
 
     fn net(&self) -> &BiseldNet {
