@@ -452,7 +452,7 @@ mod tests {
         assert_ne!(a.epoch_order(3, 10), a.epoch_order(4, 10));
     }
 
-    /// The inference outputs of a trainer's current weights on the first toy sequence.
+    /// The inference outputs of a trainer's current weights on one toy sequence.
     fn outputs(t: &Trainer, s: &Sequence) -> Vec<f32> {
         let dev = Device::flex();
         let x = Tensor::<4>::from_data(TensorData::new(s.features.clone(), [1, N_CHANNELS, 25, N_BANDS]), &dev);
