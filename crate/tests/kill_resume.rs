@@ -154,6 +154,37 @@ fn training_killed_at_random_moments_resumes_and_completes() {
     let want = std::fs::read_to_string(reference.join("metrics.csv")).unwrap();
     assert_eq!(losses(&csv), losses(&want), "epoch losses differ from an uninterrupted run");
     println!("{}", std::fs::read_to_string(&log).unwrap_or_default());
+
+    // A warm start (`--init`) from the uninterrupted run's last model: epoch 0 validates the
+    // starting weights (no loss) and gives that model's own last validation, one trained
+    // epoch follows, and the new model's notes keep the first run's.
+    let warm = d.join("warm");
+    let init = reference.join("last.biseld");
+    let args = [
+        "--data",
+        data.to_str().unwrap(),
+        "--init",
+        init.to_str().unwrap(),
+        "--out",
+        warm.to_str().unwrap(),
+        "--batch",
+        "4",
+        "--epochs",
+        "1",
+    ];
+    let status = train(&args, &d.join("warm.log")).status().unwrap();
+    assert!(status.success(), "{}", std::fs::read_to_string(d.join("warm.log")).unwrap_or_default());
+    let rows = |csv: &str| -> Vec<Vec<String>> {
+        csv.lines().skip(1).map(|l| l.split(',').map(str::to_string).collect()).collect()
+    };
+    let got = rows(&std::fs::read_to_string(warm.join("metrics.csv")).unwrap());
+    let first = rows(&want);
+    assert_eq!(got.iter().map(|r| r[0].as_str()).collect::<Vec<_>>(), ["0", "1"], "{got:?}");
+    assert!(got[0][1].is_empty() && !got[1][1].is_empty(), "epoch 0 has no loss, epoch 1 has one: {got:?}");
+    assert_eq!(got[0][2..9], first[EPOCHS - 1][2..9], "epoch 0 scores the --init model as its own run did");
+    let best = biseld::model::ModelFile::from_bytes(&std::fs::read(warm.join("best.biseld")).unwrap()).unwrap();
+    assert_eq!(best.header.training["init"]["training"]["epochs"].as_u64(), Some(EPOCHS as u64));
+    assert!(warm.join("last.biseld").exists() && warm.join("ckpt/state.json").exists());
     let _ = std::fs::remove_dir_all(&d);
 }
 

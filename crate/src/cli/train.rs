@@ -14,7 +14,7 @@ use std::time::Instant;
 use anyhow::{bail, Context as _};
 use biseld::btff::{BtffConfig, Features};
 use biseld::labels::{self, LabelRow};
-use biseld::metrics::MetricsConfig;
+use biseld::metrics::{JointScores, MetricsConfig};
 use biseld::model::config::{ModelConfig, PRESETS};
 use biseld::model::train::{
     sequences, Checkpoint, EvalRecording, Sequence, SplitMix, TrainConfig, TrainState, Trainer,
@@ -270,6 +270,11 @@ fn parse_range(s: &str) -> anyhow::Result<(f64, f64)> {
 
 pub fn run(a: Args) -> anyhow::Result<()> {
     let started = Instant::now();
+    // The `--init` file of a new run, read once (a resumed run reads its config's below).
+    let mut init = match (&a.resume, &a.init) {
+        (None, Some(p)) => Some(read_init(p)?),
+        _ => None,
+    };
     let (run_dir, mut config, resuming) = match (&a.resume, &a.out) {
         (Some(r), _) => {
             let cfg: TrainConfig = serde_json::from_slice(
@@ -279,8 +284,8 @@ pub fn run(a: Args) -> anyhow::Result<()> {
             (r.clone(), cfg, true)
         }
         (None, Some(o)) => {
-            let model = match &a.init {
-                Some(p) => read_init(p)?.header.model,
+            let model = match &init {
+                Some(f) => f.header.model.clone(),
                 None => ModelConfig::preset(&a.model)
                     .with_context(|| format!("unknown model '{}': choose one of {}", a.model, PRESETS.join(", ")))?,
             };
@@ -303,14 +308,12 @@ pub fn run(a: Args) -> anyhow::Result<()> {
     }
     std::fs::create_dir_all(&run_dir).with_context(|| format!("cannot create {}", run_dir.display()))?;
     let btff = BtffConfig::default().with_sc_scale(a.sc_scale.into());
-    let init = match &config.init {
-        Some(p) => {
-            let f = read_init(Path::new(p))?;
-            f.check_btff(&btff).with_context(|| format!("--init {p}: its features differ from this run's"))?;
-            Some(f)
-        }
-        None => None,
-    };
+    if let (None, Some(p)) = (&init, &config.init) {
+        init = Some(read_init(Path::new(p))?);
+    }
+    if let (Some(f), Some(p)) = (&init, &config.init) {
+        f.check_btff(&btff).with_context(|| format!("--init {p}: its features differ from this run's"))?;
+    }
 
     // Data: features (cached), standardization, sequences.
     if let Ok(meta) = std::fs::read_to_string(a.data.join("meta.json")) {
@@ -467,27 +470,53 @@ pub fn run(a: Args) -> anyhow::Result<()> {
             "epoch,train_loss,ER20,F20,LE_CD,LR_CD,SED_error,DOA_error,SELD_error,epoch_s,total_s\n",
         )?;
     }
-    if let (Some(_), false) = (&init, resuming) {
-        // Epoch 0: the starting weights, so the first epochs are judged against them.
-        let s = trainer.evaluate(&valid, MetricsConfig::default()).joint;
-        trainer.record_validation(s.seld_error);
+    // Ends an epoch (epoch 0: the `--init` weights, not trained, so no loss or time): the
+    // progress line, the `metrics.csv` row, `best.biseld` if it is the best so far,
+    // `last.biseld` after a trained epoch, and the checkpoint.
+    let end_epoch = |trainer: &Trainer, s: &JointScores, trained: Option<(f64, f64)>, best: bool| {
+        let (what, tail) = match trained {
+            Some((loss, epoch_s)) => (
+                format!("loss {loss:.5}"),
+                format!("  ({epoch_s:.0} s, {} batches)", data.len().div_ceil(config.batch)),
+            ),
+            None => ("(--init weights)".to_string(), String::new()),
+        };
         eprintln!(
-            "epoch    0 (--init weights)  val ER {:.3} F {:.1}% LE {:.1}° LR {:.1}% SELD {:.4}",
+            "epoch {:>4}  {what}  val ER {:.3} F {:.1}% LE {:.1}° LR {:.1}% SELD {:.4}{}{tail}",
+            trainer.state.epoch,
             s.er,
             100.0 * s.f,
             s.le,
             100.0 * s.lr,
-            s.seld_error
+            s.seld_error,
+            if best { " *best*" } else { "" },
         );
+        let (loss, epoch_s) = match trained {
+            Some((loss, epoch_s)) => (format!("{loss:.6}"), epoch_s),
+            None => (String::new(), 0.0),
+        };
         let line = format!(
-            "0,,{:.6},{:.6},{:.4},{:.6},{:.6},{:.6},{:.6},0,0\n",
-            s.er, s.f, s.le, s.lr, s.sed_error, s.doa_error, s.seld_error
+            "{},{loss},{:.6},{:.6},{:.4},{:.6},{:.6},{:.6},{:.6},{epoch_s:.2},{:.1}\n",
+            trainer.state.epoch, s.er, s.f, s.le, s.lr, s.sed_error, s.doa_error, s.seld_error, trainer.state.elapsed_s
         );
         use std::io::Write as _;
         std::fs::OpenOptions::new().append(true).open(&csv_path)?.write_all(line.as_bytes())?;
-        let file = ModelFile::from_model(header(&trainer), &trainer.inference_model())?;
-        write_atomic(&run_dir.join("best.biseld"), &file.to_bytes())?;
+        let file = ModelFile::from_model(header(trainer), &trainer.inference_model())?.to_bytes();
+        if best {
+            write_atomic(&run_dir.join("best.biseld"), &file)?;
+        }
+        if trained.is_some() {
+            write_atomic(&run_dir.join("last.biseld"), &file)?;
+        }
         write_checkpoint(&run_dir, &trainer.checkpoint()?)?;
+        let _ = plot_curve(&csv_path, &run_dir.join("curve.png"));
+        anyhow::Ok(())
+    };
+    if init.is_some() && !resuming {
+        // Epoch 0: the starting weights, so the first epochs are judged against them.
+        let s = trainer.evaluate(&valid, MetricsConfig::default()).joint;
+        let best = trainer.record_validation(s.seld_error);
+        end_epoch(&trainer, &s, None, best)?;
     }
     let ck_every = a.checkpoint_minutes.max(0.1) * 60.0;
     let mut last_ck = Instant::now();
@@ -521,34 +550,8 @@ pub fn run(a: Args) -> anyhow::Result<()> {
         session_start_elapsed = trainer.state.elapsed_s;
         let s = trainer.evaluate(&valid, MetricsConfig::default()).joint;
         let best = trainer.record_validation(s.seld_error);
-        let epoch_s = e0.elapsed().as_secs_f64();
-        eprintln!(
-            "epoch {:>4}  loss {:.5}  val ER {:.3} F {:.1}% LE {:.1}° LR {:.1}% SELD {:.4}{}  ({:.0} s, {} batches)",
-            trainer.state.epoch,
-            loss,
-            s.er,
-            100.0 * s.f,
-            s.le,
-            100.0 * s.lr,
-            s.seld_error,
-            if best { " *best*" } else { "" },
-            epoch_s,
-            data.len().div_ceil(config.batch)
-        );
-        let line = format!(
-            "{},{loss:.6},{:.6},{:.6},{:.4},{:.6},{:.6},{:.6},{:.6},{epoch_s:.2},{:.1}\n",
-            trainer.state.epoch, s.er, s.f, s.le, s.lr, s.sed_error, s.doa_error, s.seld_error, trainer.state.elapsed_s
-        );
-        use std::io::Write as _;
-        std::fs::OpenOptions::new().append(true).open(&csv_path)?.write_all(line.as_bytes())?;
-        let file = ModelFile::from_model(header(&trainer), &trainer.inference_model())?;
-        if best {
-            write_atomic(&run_dir.join("best.biseld"), &file.to_bytes())?;
-        }
-        write_atomic(&run_dir.join("last.biseld"), &file.to_bytes())?;
-        write_checkpoint(&run_dir, &trainer.checkpoint()?)?;
+        end_epoch(&trainer, &s, Some((loss, e0.elapsed().as_secs_f64())), best)?;
         last_ck = Instant::now();
-        let _ = plot_curve(&csv_path, &run_dir.join("curve.png"));
         if a.max_minutes.is_some_and(|m| started.elapsed().as_secs_f64() >= m * 60.0) {
             eprintln!("--max-minutes reached: stopping; continue with --resume {}", run_dir.display());
             return Ok(());
