@@ -22,8 +22,10 @@ phase "core library builds for wasm32 (no I/O, no CLI; with and without the mode
 cargo check -p biseld --no-default-features --target wasm32-unknown-unknown
 cargo check -p biseld --no-default-features --features model --target wasm32-unknown-unknown
 
-phase "wasm tests (native equals wasm): the golden BTFF and the shipped model (flex; WebGPU only in a --cfg biseld_webgpu build) in headless Chromium via chromedriver, the unit tests under Node.js"
-CHROMEDRIVER="${CHROMEDRIVER:-$(command -v chromedriver)}" WASM_BINDGEN_TEST_TIMEOUT="${WASM_BINDGEN_TEST_TIMEOUT:-600}" cargo test -p biseld-web --target wasm32-unknown-unknown
+phase "wasm tests (native equals wasm): the golden BTFF and the shipped model on flex and on WebGPU (SwiftShader) in headless Chromium via chromedriver, the unit tests under Node.js"
+export CHROMEDRIVER="${CHROMEDRIVER:-$(command -v chromedriver)}" WASM_BINDGEN_TEST_TIMEOUT="${WASM_BINDGEN_TEST_TIMEOUT:-600}"
+cargo test -p biseld-web --target wasm32-unknown-unknown
+cargo test -p biseld-web-gpu --target wasm32-unknown-unknown
 
 phase "browser app build (trunk; dev profile, whose dependencies are optimized and shared with the wasm tests)"
 trunk build

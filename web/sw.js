@@ -1,7 +1,9 @@
 // Offline support: the app's files are cached on install; requests are answered from the
 // cache first, then from the network (and cached). Same origin only — nothing else is
-// ever fetched. Bump VERSION when the file list changes.
-const VERSION = 'biseld-v2';
+// ever fetched. Bump VERSION when the file list or the app changes. The WebGPU worker
+// (gpu_worker*.js/.wasm, ≈ 5 MB gzipped) is not in the list: it is fetched, and then cached
+// by the fetch handler, only when file analysis first runs on WebGPU.
+const VERSION = 'biseld-v3';
 const FILES = [
   './', './index.html', './boot.js', './style.css', './app.js', './app_bg.wasm', './worker.js',
   './worker_bg.wasm', './worker_loader.js', './models/biseld.f16.biseld', './demo/index.json', './ATTRIBUTION.md',

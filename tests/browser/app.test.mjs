@@ -133,17 +133,19 @@ test("explain on a detected event draws its VAM over the SC-map, computed in the
 });
 
 test("the backend switch: auto stays on the CPU here and says why; cpu is forced and shown", async () => {
-  // Default build: no WebGPU backend compiled in (web/Cargo.toml); a WebGPU build leaves
-  // SwiftShader (a software adapter) to the CPU. Forcing webgpu: tests/browser/webgpu.test.mjs.
+  // Headless Chromium here has only SwiftShader, a software adapter, which `auto` leaves to
+  // the CPU; the WebGPU worker (burn's wgpu runtime) is then never even fetched. Forcing
+  // webgpu: tests/browser/webgpu.test.mjs.
   const note = () => page.textContent('[data-testid="backend-note"]');
-  await page.waitForFunction(() => /software|no WebGPU backend/.test(document.querySelector('[data-testid="backend-note"]')?.textContent ?? ""));
+  await page.waitForFunction(() => /software/.test(document.querySelector('[data-testid="backend-note"]')?.textContent ?? ""));
   assert.equal((await page.textContent('[data-testid="backend"]')).trim(), "cpu");
-  assert.match(await note(), /SwiftShader|no WebGPU backend/i);
+  assert.match(await note(), /SwiftShader/i);
+  assert.deepEqual(server.requests.filter((u) => /gpu_worker/.test(u)), [], "auto on a software adapter loads no WebGPU code");
   await page.selectOption('[data-testid="backend-select"]', "cpu");
   await page.waitForFunction(() => /as chosen/.test(document.querySelector('[data-testid="backend-note"]')?.textContent ?? ""));
   assert.equal((await page.textContent('[data-testid="backend"]')).trim(), "cpu");
   await page.selectOption('[data-testid="backend-select"]', "auto");
-  await page.waitForFunction(() => /software|no WebGPU backend/.test(document.querySelector('[data-testid="backend-note"]')?.textContent ?? ""));
+  await page.waitForFunction(() => /software/.test(document.querySelector('[data-testid="backend-note"]')?.textContent ?? ""));
 });
 
 test("no request leaves the page's origin and the CSP is not violated", async () => {

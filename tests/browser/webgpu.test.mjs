@@ -1,7 +1,9 @@
 // Forcing WebGPU in real Chromium: headless Chromium here has only SwiftShader (a software
-// adapter), which `auto` leaves to the CPU. Forced, the worker starts burn's WebGPU device,
-// checks a warm-up window against the CPU, and analyses a file with the network on WebGPU;
-// the events equal the CPU's. Kept to the 1-s golden clip: SwiftShader is slow.
+// adapter), which `auto` leaves to the CPU. Forced, the analysis worker starts the WebGPU
+// worker (web/gpu: burn's WebGPU device and the model on it), checks a warm-up window against
+// its own CPU, and analyses a file with the network on WebGPU; the events equal the CPU's.
+// Kept to one 5-s window (the first 4 s of a demo clip, where the shipped model detects
+// events, so the comparison is not vacuous): SwiftShader is slow.
 import { test, before, after } from "node:test";
 import assert from "node:assert/strict";
 import { readFile } from "node:fs/promises";
@@ -11,7 +13,6 @@ import { serve, launch, openApp, ROOT, ARTIFACTS } from "./harness.mjs";
 let server, context, page;
 
 before(async () => {
-  if (!process.env.BISELD_WEBGPU) return;
   server = await serve();
   context = await launch();
   page = await openApp(context, server.url);
@@ -24,12 +25,35 @@ after(async () => {
 
 const DONE = '[data-testid="analysis-status"][data-state="done"]';
 
-/** Uploads `file` (under a new name each time, so the page sees a new file) and waits for
+/** The first `seconds` of a PCM WAV file, as a WAV file (its fmt chunk kept, the data cut). */
+function firstSeconds(wav, seconds) {
+  let at = 12, fmt = null;
+  while (at + 8 <= wav.length) {
+    const id = wav.toString("ascii", at, at + 4), size = wav.readUInt32LE(at + 4);
+    if (id === "fmt ") fmt = wav.subarray(at, at + 8 + size);
+    if (id === "data") {
+      const byteRate = fmt.readUInt32LE(8 + 8), align = fmt.readUInt16LE(8 + 12);
+      const n = Math.min(size, Math.floor((seconds * byteRate) / align) * align);
+      const head = Buffer.alloc(12);
+      head.write("RIFF", 0, "ascii");
+      head.writeUInt32LE(4 + fmt.length + 8 + n, 4);
+      head.write("WAVE", 8, "ascii");
+      const data = Buffer.alloc(8);
+      data.write("data", 0, "ascii");
+      data.writeUInt32LE(n, 4);
+      return Buffer.concat([head, fmt, data, wav.subarray(at + 8, at + 8 + n)]);
+    }
+    at += 8 + size + (size % 2);
+  }
+  throw new Error("not a WAV file with fmt and data chunks");
+}
+
+/** Uploads `bytes` (under a new name each time, so the page sees a new file) and waits for
  * the analysis of that name to finish. */
 let uploads = 0;
-async function analyse(file) {
-  const name = `golden_${++uploads}.wav`;
-  await page.setInputFiles('[data-testid="upload"]', { name, mimeType: "audio/wav", buffer: await readFile(file) });
+async function analyse(bytes) {
+  const name = `clip_${++uploads}.wav`;
+  await page.setInputFiles('[data-testid="upload"]', { name, mimeType: "audio/wav", buffer: bytes });
   await page.waitForFunction((n) => {
     const s = document.querySelector('[data-testid="analysis-status"]');
     return s?.dataset.state === "done" && s.textContent.includes(n);
@@ -41,14 +65,14 @@ async function analyse(file) {
   return { events, ranOn: await page.getAttribute('[data-testid="timing"]', "data-backend") };
 }
 
-// Only for a WebGPU build (RUSTFLAGS='--cfg biseld_webgpu -C target-feature=+simd128' trunk
-// build; off by default, web/Cargo.toml): BISELD_WEBGPU=1 runs it.
-test("forced webgpu runs the network on WebGPU (SwiftShader) and finds the CPU's events", { timeout: 600000, skip: !process.env.BISELD_WEBGPU }, async () => {
-  const golden = join(ROOT, "tests/data/golden.wav");
+test("forced webgpu runs the network on WebGPU (SwiftShader) and finds the CPU's events", { timeout: 600000 }, async () => {
+  const clip = firstSeconds(await readFile(join(ROOT, "public/demo/demo_test_h_00000.wav")), 4);
   await page.selectOption('[data-testid="backend-select"]', "cpu");
   await page.waitForFunction(() => /as chosen/.test(document.querySelector('[data-testid="backend-note"]')?.textContent ?? ""));
-  const cpu = await analyse(golden);
+  const cpu = await analyse(clip);
   assert.equal(cpu.ranOn, "cpu");
+  assert.ok(cpu.events.length > 0, "the CPU finds events in the clip, so the comparison means something");
+  assert.deepEqual(server.requests.filter((u) => /gpu_worker/.test(u)), [], "no WebGPU code is fetched before WebGPU is chosen");
 
   const t0 = Date.now();
   await page.selectOption('[data-testid="backend-select"]', "webgpu");
@@ -60,10 +84,12 @@ test("forced webgpu runs the network on WebGPU (SwiftShader) and finds the CPU's
   const note = await page.textContent('[data-testid="backend-note"]');
   assert.match(note, /WebGPU on .*software adapter/i);
   assert.match(note, /Warm-up window: \d+ ms/);
+  assert.ok(server.requests.some((u) => /gpu_worker_bg\.wasm/.test(u)), "the WebGPU worker was loaded for it");
+  assert.equal(await page.getAttribute('[data-testid="analysis-status"]', "data-state"), "done", "the warm-up window is no analysis of the page's");
 
   const t1 = Date.now();
-  const gpu = await analyse(golden);
-  console.log(`webgpu (SwiftShader): switch + warm-up ${switchMs} ms, golden clip ${Date.now() - t1} ms, ${gpu.events.length} events (cpu ${cpu.events.length}); ${note}`);
+  const gpu = await analyse(clip);
+  console.log(`webgpu (SwiftShader): switch + warm-up ${switchMs} ms, 4-s clip ${Date.now() - t1} ms, ${gpu.events.length} events (cpu ${cpu.events.length}); ${note}`);
   assert.equal(gpu.ranOn, "webgpu", "the analysis ran on WebGPU, not a silent CPU fallback");
   assert.equal(gpu.events.length, cpu.events.length, JSON.stringify({ cpu: cpu.events, gpu: gpu.events }));
   gpu.events.forEach((e, i) => {

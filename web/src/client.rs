@@ -3,7 +3,7 @@
 //! A worker that dies (a wasm trap, a failed script load) is reported as an error, and a
 //! request that gets no answer within [`ANALYSIS_TIMEOUT_MS`] too — never a silent hang.
 
-use std::cell::{Cell, RefCell};
+use std::cell::Cell;
 use std::rc::Rc;
 
 use biseld::btff::Features;
@@ -12,7 +12,7 @@ use wasm_bindgen::JsCast;
 use web_sys::{MessageEvent, Worker};
 
 use crate::engine::{Analysis, ModelInfo};
-use crate::protocol::{get, get_f64, get_str, object};
+use crate::protocol::{get, get_f64, get_str, object, Outbox};
 
 /// The worker script (trunk's loader shim for the `worker` binary).
 pub const WORKER_URL: &str = "./worker_loader.js";
@@ -102,10 +102,7 @@ pub fn parse(msg: &JsValue) -> Option<FromWorker> {
 
 /// The running worker and its callbacks (kept alive as long as the client).
 pub struct Client {
-    worker: Worker,
-    /// Messages sent before the worker's wasm is running (it would drop them), with their
-    /// transfer lists; flushed when it says `started`.
-    queue: Rc<RefCell<Option<Vec<(JsValue, js_sys::Array)>>>>,
+    outbox: Outbox,
     /// Increments with every answer; a timeout fires only if no answer came since.
     pending: Rc<Cell<u64>>,
     /// When (page clock, ms) the worker last sent anything (progress included): a slow
@@ -130,15 +127,12 @@ impl Client {
         let pending = Rc::new(Cell::new(0u64));
         let heard = Rc::new(Cell::new(crate::now_ms()));
         let (cb, p, h) = (on_msg.clone(), pending.clone(), heard.clone());
-        let queue: Rc<RefCell<Option<Vec<(JsValue, js_sys::Array)>>>> = Rc::new(RefCell::new(Some(Vec::new())));
-        let (q, w) = (queue.clone(), worker.clone());
+        let outbox = Outbox::new(worker.clone());
+        let o = outbox.clone();
         let on_message = Closure::<dyn FnMut(MessageEvent)>::new(move |ev: MessageEvent| {
             let data = ev.data();
             if get_str(&data, "kind") == "started" {
-                for (msg, transfer) in q.borrow_mut().take().unwrap_or_default() {
-                    let _ = w.post_message_with_transfer(&msg, &transfer);
-                }
-                return;
+                return o.started();
             }
             h.set(crate::now_ms());
             if let Some(m) = parse(&data) {
@@ -163,7 +157,7 @@ impl Client {
             });
         });
         worker.set_onerror(Some(on_error.as_ref().unchecked_ref()));
-        Ok(Self { worker, queue, pending, heard, on_msg, _on_message: on_message, _on_error: on_error })
+        Ok(Self { outbox, pending, heard, on_msg, _on_message: on_message, _on_error: on_error })
     }
 
     /// Reports an error if no answer arrives and the worker stays silent (no progress
@@ -181,12 +175,7 @@ impl Client {
 
     /// Posts now, or queues until the worker runs.
     fn send(&self, msg: JsValue, transfer: js_sys::Array) {
-        match self.queue.borrow_mut().as_mut() {
-            Some(q) => q.push((msg, transfer)),
-            None => {
-                let _ = self.worker.post_message_with_transfer(&msg, &transfer);
-            }
-        }
+        let _ = self.outbox.send(msg, transfer);
     }
 
     /// Asks the worker to fetch and load the model at `url`.

@@ -58,13 +58,12 @@ pub struct Analysis {
     pub fallback: Option<String>,
 }
 
-/// A loaded model plus the BTFF extractor it needs. File analysis runs on WebGPU when a
-/// device has been given ([`Engine::with_gpu`]), on the CPU (burn flex) otherwise; live
-/// analysis and VAM always run on the CPU (see docs/APP.md, "Backends").
+/// A loaded model (burn flex, the CPU) plus the BTFF extractor it needs. File analysis can
+/// hand the network to WebGPU ([`Engine::analyze_prepared`] with the WebGPU worker's
+/// outputs); live analysis and VAM always run here (see docs/APP.md, "Backends").
 #[derive(Debug, Clone)]
 pub struct Engine {
     predictor: Predictor,
-    gpu: Option<Predictor>,
     pub threshold: f32,
 }
 
@@ -100,30 +99,7 @@ impl Engine {
             format!("the model file cannot be used: {e}. Rebuild the app with a model from `biseld train`.")
         })?;
         let threshold = predictor.threshold();
-        Ok(Self { predictor, gpu: None, threshold })
-    }
-
-    /// This engine with file analysis on `device` (a WebGPU device), or back on the CPU
-    /// with `None`.
-    pub fn with_gpu(&self, device: Option<Device>) -> Result<Self, String> {
-        let gpu = match device {
-            Some(d) => Some(
-                self.predictor
-                    .on_device(d)
-                    .map_err(|e| format!("the model cannot be placed on the GPU device: {e}"))?,
-            ),
-            None => None,
-        };
-        Ok(Self { gpu, ..self.clone() })
-    }
-
-    /// Where file analysis runs: `webgpu` or `cpu` (the page's `data-testid="backend"`).
-    pub fn backend(&self) -> &'static str {
-        if self.gpu.is_some() {
-            "webgpu"
-        } else {
-            "cpu"
-        }
+        Ok(Self { predictor, threshold })
     }
 
     pub fn info(&self) -> ModelInfo {
@@ -160,8 +136,9 @@ impl Engine {
         Ok((a.left, a.right))
     }
 
-    /// Decoding and the BTFF: the part of an analysis that is the same on every backend.
-    fn prepare(
+    /// Decoding and the BTFF of a file held in memory: the part of an analysis that is the
+    /// same on every backend.
+    pub fn prepare(
         &self,
         bytes: Vec<u8>,
         pick: ChannelPick,
@@ -249,16 +226,39 @@ impl Engine {
         })
     }
 
-    /// The network, events and analysis of prepared features ([`Engine::prepare_blocks`]) on
-    /// the engine's backend, as [`Engine::analyze_async`] does for a file's bytes.
-    pub async fn analyze_prepared_async(
+    /// The network, events and analysis of prepared features ([`Engine::prepare`],
+    /// [`Engine::prepare_blocks`]). With `gpu` (the WebGPU worker's outputs of the features)
+    /// the network runs there; if that fails or gives unusable outputs (the wrong length, a
+    /// value that is not finite or outside tanh's [−1, 1]), the CPU analyses the same
+    /// features and [`Analysis::fallback`] says why, so no file is lost. Without it, the CPU.
+    pub async fn analyze_prepared<F, Fut>(
         &self,
         p: Prepared,
+        gpu: Option<F>,
         clock: &dyn Fn() -> f64,
         progress: &mut dyn FnMut(&str, f64),
-    ) -> Result<(Features, Analysis), String> {
+    ) -> Result<(Features, Analysis), String>
+    where
+        F: FnOnce(&Features) -> Fut,
+        Fut: std::future::Future<Output = Result<Vec<f32>, String>>,
+    {
         let t0 = clock();
-        let run = self.backend_outputs(&p.feats, progress).await?;
+        let run = match gpu {
+            None => Run { outputs: self.cpu_outputs(&p.feats, progress)?, backend: "cpu", fallback: None },
+            Some(on_gpu) => {
+                progress("model", 0.0);
+                let want = p.feats.frames().div_ceil(biseld::model::config::TIME_POOL) * accdoa::N_OUTPUTS;
+                let got = on_gpu(&p.feats).await.and_then(|o| usable_outputs(o, want));
+                match got {
+                    Ok(outputs) => Run { outputs, backend: "webgpu", fallback: None },
+                    Err(e) => Run {
+                        outputs: self.cpu_outputs(&p.feats, progress)?,
+                        backend: "cpu",
+                        fallback: Some(format!("WebGPU failed on this file ({e}); the CPU analysed it instead.")),
+                    },
+                }
+            }
+        };
         let done = self.finish(p, run, clock() - t0);
         progress("done", 1.0);
         Ok(done)
@@ -299,41 +299,12 @@ impl Engine {
         Ok(done)
     }
 
-    /// [`Engine::analyze`] on the engine's backend: WebGPU (asynchronous reads) when it has
-    /// a GPU device, the CPU otherwise.
-    pub async fn analyze_async(
-        &self,
-        bytes: Vec<u8>,
-        pick: ChannelPick,
-        clock: &dyn Fn() -> f64,
-        progress: &mut dyn FnMut(&str, f64),
-    ) -> Result<(Features, Analysis), String> {
-        let p = self.prepare(bytes, pick, clock, progress)?;
-        self.analyze_prepared_async(p, clock, progress).await
-    }
-
     /// ACCDOA outputs `[ceil(T/5), 36]` of a recording's raw BTFF on the CPU, reporting the
     /// fraction of windows done.
     fn cpu_outputs(&self, feats: &Features, progress: &mut dyn FnMut(&str, f64)) -> Result<Vec<f32>, String> {
         self.predictor
             .outputs_with_progress(feats, &ChunkConfig::default(), &mut |f| progress("model", f))
             .map_err(|e: ChunkError| e.to_string())
-    }
-
-    /// [`Engine::cpu_outputs`] on the engine's backend. When WebGPU fails, the CPU runs the
-    /// same windows and the run says why (the file is not lost).
-    async fn backend_outputs(&self, feats: &Features, progress: &mut dyn FnMut(&str, f64)) -> Result<Run, String> {
-        let Some(gpu) = &self.gpu else {
-            return Ok(Run { outputs: self.cpu_outputs(feats, progress)?, backend: "cpu", fallback: None });
-        };
-        match gpu.outputs_async(feats, &ChunkConfig::default(), &mut |f| progress("model", f)).await {
-            Ok(outputs) => Ok(Run { outputs, backend: "webgpu", fallback: None }),
-            Err(e) => Ok(Run {
-                outputs: self.cpu_outputs(feats, progress)?,
-                backend: "cpu",
-                fallback: Some(format!("WebGPU failed on this file ({e}); the CPU analysed it instead.")),
-            }),
-        }
     }
 
     /// Network outputs `[ceil(T/5), 36]` and events of a recording's raw BTFF on the CPU,
@@ -347,21 +318,18 @@ impl Engine {
         let events = self.events(&outputs);
         Ok((outputs, events))
     }
+}
 
-    /// [`Engine::infer`] on the engine's backend (WebGPU when it has a GPU device); an error,
-    /// not a CPU answer, when WebGPU fails (the warm-up check needs the GPU's own outputs).
-    pub async fn infer_async(
-        &self,
-        feats: &Features,
-        progress: &mut dyn FnMut(&str, f64),
-    ) -> Result<(Vec<f32>, Vec<Event>), String> {
-        let run = self.backend_outputs(feats, progress).await?;
-        if let Some(why) = run.fallback {
-            return Err(why);
-        }
-        let events = self.events(&run.outputs);
-        Ok((run.outputs, events))
+/// WebGPU's outputs if they can stand for the network's: `want` values, each finite and in
+/// tanh's [−1, 1].
+fn usable_outputs(outputs: Vec<f32>, want: usize) -> Result<Vec<f32>, String> {
+    if outputs.len() != want {
+        return Err(format!("it returned {} output values, not {want}", outputs.len()));
     }
+    if let Some(v) = outputs.iter().find(|v| !(v.is_finite() && v.abs() <= 1.0 + 1e-4)) {
+        return Err(format!("it returned the output value {v}, which tanh cannot give"));
+    }
+    Ok(outputs)
 }
 
 /// A VAM computed in the worker (SPEC §7), for the page's `canvas[data-testid="vam"]`.
@@ -552,6 +520,56 @@ mod tests {
         assert!(map.iter().all(|v| v.is_finite() && *v >= 0.0));
         let err = e.vam(&feats, 12, 0, 5, &clock).unwrap_err();
         assert!(err.contains("0–11"), "{err}");
+    }
+
+    /// A future that needs no waiting (the fake WebGPU answers below), run to its end.
+    fn run_now<T>(fut: impl std::future::Future<Output = T>) -> T {
+        let mut fut = std::pin::pin!(fut);
+        let mut cx = std::task::Context::from_waker(std::task::Waker::noop());
+        match fut.as_mut().poll(&mut cx) {
+            std::task::Poll::Ready(v) => v,
+            std::task::Poll::Pending => panic!("the analysis waited although nothing was pending"),
+        }
+    }
+
+    /// File analysis with the network handed to WebGPU: good outputs are used as they are
+    /// (and the analysis says `webgpu`); a failure, outputs of the wrong length, NaN or a
+    /// value tanh cannot give make the CPU analyse the same features, with the reason.
+    #[test]
+    fn webgpu_outputs_are_used_or_the_cpu_takes_over() {
+        let e = Engine::from_bytes(MODEL).expect("model");
+        let clock = || 0.0;
+        let bytes = include_bytes!("../../public/demo/demo_test_00000.wav").to_vec();
+        let (_, cpu) = e.analyze(bytes.clone(), ChannelPick::Stereo, &clock, &mut |_, _| {}).unwrap();
+        assert_eq!(cpu.backend, "cpu");
+        let analyse = |answer: Result<Vec<f32>, String>| {
+            let p = e.prepare(bytes.clone(), ChannelPick::Stereo, &clock, &mut |_, _| {}).unwrap();
+            let gpu = move |_: &Features| std::future::ready(answer);
+            run_now(e.analyze_prepared(p, Some(gpu), &clock, &mut |_, _| {})).unwrap().1
+        };
+        let mut shifted = cpu.outputs.clone();
+        shifted[0] = (shifted[0] + 0.25).clamp(-1.0, 1.0);
+        let on_gpu = analyse(Ok(shifted.clone()));
+        assert_eq!((on_gpu.backend.as_str(), &on_gpu.fallback, &on_gpu.outputs), ("webgpu", &None, &shifted));
+        let mut nan = cpu.outputs.clone();
+        nan[7] = f32::NAN;
+        let mut too_big = cpu.outputs.clone();
+        too_big[3] = 1.5;
+        for (answer, why) in [
+            (Err("the device was lost".to_string()), "the device was lost"),
+            (Ok(cpu.outputs[36..].to_vec()), "output values"),
+            (Ok(nan), "NaN"),
+            (Ok(too_big), "1.5"),
+        ] {
+            let a = analyse(answer);
+            assert_eq!(a.backend, "cpu");
+            assert!(a.fallback.as_deref().is_some_and(|f| f.contains(why) && f.contains("CPU")), "{:?}", a.fallback);
+            assert_eq!((a.outputs, a.events), (cpu.outputs.clone(), cpu.events.clone()));
+        }
+        let p = e.prepare(bytes, ChannelPick::Stereo, &clock, &mut |_, _| {}).unwrap();
+        let none: Option<fn(&Features) -> std::future::Ready<Result<Vec<f32>, String>>> = None;
+        let a = run_now(e.analyze_prepared(p, none, &clock, &mut |_, _| {})).unwrap().1;
+        assert_eq!((a.backend.as_str(), a.outputs), ("cpu", cpu.outputs));
     }
 
     #[test]

@@ -3,10 +3,11 @@
 //! Policy (issue 5, docs/APP.md "Backends"): `auto` uses WebGPU only on a hardware adapter
 //! (software adapters such as SwiftShader were measured about 400× slower than flex in wasm);
 //! `webgpu` uses any adapter, software ones too (and says so); `cpu` never touches WebGPU.
-//! burn's WebGPU device is initialized at most once per worker (a second init panics), every
-//! asynchronous step has a timeout, and before the device is used a warm-up window must give
-//! the CPU's outputs (within [`GPU_TOLERANCE`]); any failure leaves the analysis on the CPU
-//! with a note saying why.
+//! WebGPU runs in its own worker (`web/gpu`, started by the CPU worker through [`GpuWorker`]
+//! only when file analysis goes to WebGPU), which initializes burn's WebGPU device at most
+//! once (a second init panics). Every asynchronous step has a timeout, and before WebGPU is
+//! used a warm-up window must give the CPU's outputs (within [`GPU_TOLERANCE`]); any failure
+//! leaves the analysis on the CPU with a note saying why.
 
 /// What the browser's `navigator.gpu.requestAdapter()` gave.
 #[derive(Debug, Clone, PartialEq, Eq)]
@@ -57,54 +58,63 @@ pub fn max_difference(a: &[f32], b: &[f32]) -> f32 {
     a.iter().zip(b).map(|(x, y)| (x - y).abs()).fold(0.0, |m, d| if d.is_nan() { f32::INFINITY } else { m.max(d) })
 }
 
+/// The BTFF of one second of a tone moving between the ears: the warm-up window both
+/// backends run before WebGPU is used (a real input, not zeros, so the comparison exercises
+/// every layer).
+pub fn warmup_features(engine: &crate::engine::Engine) -> Result<biseld::btff::Features, String> {
+    let n = biseld::SAMPLE_RATE as usize;
+    let tone = |i: usize, lag: usize| (((i + lag) as f32) * 0.07).sin() * 0.2 * (1.0 + (i as f32 * 3e-4).sin());
+    let left: Vec<f32> = (0..n).map(|i| tone(i, 0)).collect();
+    let right: Vec<f32> = (0..n).map(|i| 0.6 * tone(i, 9)).collect();
+    engine.btff_config().init().compute(&left, &right).map_err(|e| e.to_string())
+}
+
+/// Whether WebGPU's outputs of the warm-up window may stand in for the CPU's.
+pub fn check_warmup(gpu: &[f32], cpu: &[f32]) -> Result<(), String> {
+    let d = max_difference(gpu, cpu);
+    if d > GPU_TOLERANCE {
+        return Err(format!(
+            "WebGPU's outputs differ from the CPU's by {d} on the warm-up window (tolerance {GPU_TOLERANCE})"
+        ));
+    }
+    Ok(())
+}
+
 #[cfg(target_arch = "wasm32")]
 pub use browser::*;
 
-/// The default build: no WebGPU backend compiled in (see web/Cargo.toml: burn's `webgpu`
-/// feature slowed its flex backend in wasm ~80× on small windows). The adapter probe says
-/// so, and `decide` then keeps every choice on the CPU with that reason.
-#[cfg(all(target_arch = "wasm32", not(biseld_webgpu)))]
+/// The browser side: the adapter probe and timeouts (both workers), and the CPU worker's
+/// handle on the WebGPU worker ([`GpuWorker`]).
+#[cfg(target_arch = "wasm32")]
 mod browser {
-    use burn::tensor::Device;
-
-    use super::Adapter;
-    use crate::engine::Engine;
-
-    pub async fn probe_adapter() -> Result<Adapter, String> {
-        Err("this build has no WebGPU backend: build with RUSTFLAGS='--cfg biseld_webgpu -C target-feature=+simd128', docs/APP.md".into())
-    }
-
-    pub async fn init_device() -> Result<Device, String> {
-        Err("this build has no WebGPU backend".into())
-    }
-
-    pub async fn engine_on_gpu(_: &Engine, _: Device, _: &dyn Fn() -> f64) -> Result<(Engine, f64), String> {
-        Err("this build has no WebGPU backend".into())
-    }
-}
-
-#[cfg(all(target_arch = "wasm32", biseld_webgpu))]
-mod browser {
+    use std::cell::{Cell, RefCell};
+    use std::collections::HashMap;
     use std::future::Future;
+    use std::rc::Rc;
 
-    use burn::tensor::Device;
     use futures_util::future::{select, Either};
     use js_sys::{Function, Promise, Reflect};
-    use wasm_bindgen::{JsCast, JsValue};
+    use wasm_bindgen::prelude::*;
+    use wasm_bindgen::JsCast;
     use wasm_bindgen_futures::JsFuture;
+    use web_sys::{MessageEvent, Worker};
 
-    use super::{max_difference, Adapter, GPU_TOLERANCE};
-    use crate::engine::Engine;
+    use super::Adapter;
+    use crate::protocol::{get, get_f64, get_str, object, Outbox};
 
-    /// Longest waits: the adapter, the device, and the warm-up window (SwiftShader compiles
-    /// its shaders on first use: ≈ 18 s measured for a small CRNN).
+    /// The WebGPU worker's script (trunk's loader shim of `web/gpu`'s `gpu_worker` binary),
+    /// relative to the CPU worker that starts it.
+    pub const GPU_WORKER_URL: &str = "./gpu_worker_loader.js";
+    /// Longest waits: the adapter; the WebGPU worker's script (≈ 5 MB gzipped), burn's
+    /// device and the model on it; and the warm-up window (SwiftShader compiles its shaders
+    /// on first use: ≈ 18 s measured for a small CRNN, 58 s for this model in session 5).
     pub const ADAPTER_TIMEOUT_MS: i32 = 10_000;
-    pub const DEVICE_TIMEOUT_MS: i32 = 20_000;
+    pub const START_TIMEOUT_MS: i32 = 60_000;
     pub const WARMUP_TIMEOUT_MS: i32 = 150_000;
 
     /// `fut`, or an error naming `what` after `ms` milliseconds.
     pub async fn with_timeout<T>(fut: impl Future<Output = T>, ms: i32, what: &str) -> Result<T, String> {
-        // `setTimeout` of whatever global this runs in (the worker; a page in the wasm tests).
+        // `setTimeout` of whatever global this runs in (a worker; a page in the wasm tests).
         let timer = JsFuture::from(Promise::new(&mut |resolve, _| {
             let global = js_sys::global();
             if let Ok(set) = field(&global, "setTimeout").dyn_into::<Function>() {
@@ -122,6 +132,13 @@ mod browser {
         Reflect::get(v, &JsValue::from_str(key)).unwrap_or(JsValue::UNDEFINED)
     }
 
+    /// A JS exception or rejection as text.
+    pub fn js_text(e: &JsValue) -> String {
+        e.as_string()
+            .or_else(|| js_sys::Error::from(e.clone()).message().as_string())
+            .unwrap_or_else(|| format!("{e:?}"))
+    }
+
     /// Asks the browser for a WebGPU adapter (`navigator.gpu.requestAdapter()`).
     pub async fn probe_adapter() -> Result<Adapter, String> {
         let gpu = field(&field(&js_sys::global(), "navigator"), "gpu");
@@ -132,11 +149,11 @@ mod browser {
             field(&gpu, "requestAdapter").dyn_into().map_err(|_| "navigator.gpu has no requestAdapter".to_string())?;
         let promise: Promise = request
             .call0(&gpu)
-            .and_then(|p| p.dyn_into().map_err(JsValue::from))
-            .map_err(|e| format!("requestAdapter failed: {e:?}"))?;
+            .and_then(|p| p.dyn_into())
+            .map_err(|e| format!("requestAdapter failed: {}", js_text(&e)))?;
         let adapter = with_timeout(JsFuture::from(promise), ADAPTER_TIMEOUT_MS, "asking for a WebGPU adapter")
             .await?
-            .map_err(|e| format!("requestAdapter failed: {e:?}"))?;
+            .map_err(|e| format!("requestAdapter failed: {}", js_text(&e)))?;
         if adapter.is_null() || adapter.is_undefined() {
             return Err("the browser has WebGPU but no adapter for it".into());
         }
@@ -154,45 +171,147 @@ mod browser {
         Ok(Adapter { description, fallback })
     }
 
-    /// burn's WebGPU device (call once per worker: the caller keeps the result).
-    pub async fn init_device() -> Result<Device, String> {
-        with_timeout(Device::wgpu_options().init_async(), DEVICE_TIMEOUT_MS, "starting the WebGPU device")
-            .await?
-            .map_err(|e| format!("the WebGPU device could not start: {e}"))
+    type Reply = Result<JsValue, String>;
+
+    /// The CPU worker's handle on the WebGPU worker (a nested dedicated worker): it is
+    /// started only when file analysis is to run on WebGPU, so the page never loads burn's
+    /// wgpu runtime otherwise, and the CPU worker's flex backend stays fast (compiled with
+    /// burn's `webgpu` feature, flex in wasm was ≈ 80× slower on small windows, session 5).
+    /// Requests carry an id; the answer with that id resolves them. If the worker dies,
+    /// every open request fails with the reason, and so does every later one.
+    pub struct GpuWorker {
+        worker: Worker,
+        outbox: Outbox,
+        next: Cell<u32>,
+        waiting: Rc<RefCell<HashMap<u32, Function>>>,
+        dead: Rc<RefCell<Option<String>>>,
+        _on_message: Closure<dyn FnMut(MessageEvent)>,
+        _on_error: Closure<dyn FnMut(web_sys::Event)>,
     }
 
-    /// `engine` with file analysis on `device`, after a warm-up window of a test tone on
-    /// both backends agrees within [`GPU_TOLERANCE`]; returns the engine and the warm-up ms.
-    pub async fn engine_on_gpu(
-        engine: &Engine,
-        device: Device,
-        clock: &dyn Fn() -> f64,
-    ) -> Result<(Engine, f64), String> {
-        let on_gpu = engine.with_gpu(Some(device))?;
-        let feats = warmup_features(engine)?;
-        let (cpu, _) = engine.infer(&feats, &mut |_, _| {})?;
-        let t0 = clock();
-        let (gpu, _) =
-            with_timeout(on_gpu.infer_async(&feats, &mut |_, _| {}), WARMUP_TIMEOUT_MS, "the WebGPU warm-up window")
-                .await??;
-        let ms = clock() - t0;
-        let d = max_difference(&gpu, &cpu);
-        if d > GPU_TOLERANCE {
-            return Err(format!(
-                "WebGPU's outputs differ from the CPU's by {d} on the warm-up window (tolerance {GPU_TOLERANCE})"
-            ));
+    impl GpuWorker {
+        /// Starts the worker; `progress(fraction)` receives its progress on a file.
+        pub fn spawn(progress: impl Fn(f64) + 'static) -> Result<Self, String> {
+            let worker = Worker::new(GPU_WORKER_URL)
+                .map_err(|e| format!("the WebGPU worker could not start: {}", js_text(&e)))?;
+            let waiting: Rc<RefCell<HashMap<u32, Function>>> = Rc::default();
+            let outbox = Outbox::new(worker.clone());
+            let dead: Rc<RefCell<Option<String>>> = Rc::default();
+            // The worker is lost (its script failed, or its wasm panicked): every open
+            // request fails with the reason, and every later one at once.
+            let (wait, d) = (waiting.clone(), dead.clone());
+            let stopped = Rc::new(move |detail: String| {
+                let why = format!("the WebGPU worker stopped: {detail}");
+                let failed = object(&[("kind", "error".into()), ("message", why.as_str().into())]);
+                for (_, resolve) in wait.borrow_mut().drain() {
+                    let _ = resolve.call1(&JsValue::NULL, &failed);
+                }
+                *d.borrow_mut() = Some(why);
+            });
+            let (o, wait, stop) = (outbox.clone(), waiting.clone(), stopped.clone());
+            let on_message = Closure::<dyn FnMut(MessageEvent)>::new(move |ev: MessageEvent| {
+                let msg = ev.data();
+                match get_str(&msg, "kind").as_str() {
+                    "started" => o.started(),
+                    "progress" => progress(get_f64(&msg, "fraction")),
+                    "panic" => stop(format!("it crashed: {}", get_str(&msg, "message"))),
+                    _ => {
+                        let id = get_f64(&msg, "id");
+                        if let Some(resolve) = wait.borrow_mut().remove(&(id as u32)) {
+                            let _ = resolve.call1(&JsValue::NULL, &msg);
+                        }
+                    }
+                }
+            });
+            worker.set_onmessage(Some(on_message.as_ref().unchecked_ref()));
+            let on_error = Closure::<dyn FnMut(web_sys::Event)>::new(move |ev: web_sys::Event| {
+                stopped(
+                    ev.dyn_ref::<web_sys::ErrorEvent>()
+                        .map(|e| e.message())
+                        .filter(|m| !m.is_empty())
+                        .unwrap_or_else(|| "its script failed to load or run".into()),
+                )
+            });
+            worker.set_onerror(Some(on_error.as_ref().unchecked_ref()));
+            Ok(Self { worker, outbox, next: Cell::new(1), waiting, dead, _on_message: on_message, _on_error: on_error })
         }
-        Ok((on_gpu, ms))
+
+        /// Posts `pairs` (plus an id) and waits for the answer with that id, at most `ms`.
+        async fn request(&self, pairs: Vec<(&str, JsValue)>, transfer: js_sys::Array, ms: i32, what: &str) -> Reply {
+            if let Some(why) = self.dead.borrow().clone() {
+                return Err(why);
+            }
+            let id = self.next.get();
+            self.next.set(id.wrapping_add(1));
+            let answer = Promise::new(&mut |resolve, _| {
+                self.waiting.borrow_mut().insert(id, resolve);
+            });
+            let mut pairs = pairs;
+            pairs.push(("id", f64::from(id).into()));
+            self.outbox
+                .send(object(&pairs), transfer)
+                .map_err(|e| format!("cannot reach the WebGPU worker: {}", js_text(&e)))?;
+            let answer = with_timeout(JsFuture::from(answer), ms, what).await;
+            self.waiting.borrow_mut().remove(&id);
+            let msg = answer?.map_err(|e| js_text(&e))?;
+            match get_str(&msg, "kind").as_str() {
+                "error" => Err(get_str(&msg, "message")),
+                _ => Ok(msg),
+            }
+        }
+
+        /// Sends the model file: the worker starts burn's WebGPU device (once: burn panics
+        /// on a second init) and places the model on it. Returns the worker's milliseconds.
+        pub async fn load(&self, model: &[u8]) -> Result<f64, String> {
+            let buf = js_sys::Uint8Array::from(model).buffer();
+            let transfer = js_sys::Array::of1(&buf);
+            let msg = self
+                .request(
+                    vec![("kind", "load".into()), ("bytes", buf.into())],
+                    transfer,
+                    START_TIMEOUT_MS,
+                    "starting the WebGPU worker and device",
+                )
+                .await?;
+            Ok(get_f64(&msg, "ms"))
+        }
+
+        /// ACCDOA outputs `[ceil(T/5), 36]` of raw BTFF features `[8, T, 64]` on WebGPU,
+        /// its progress reported (to [`GpuWorker::spawn`]'s callback) when `report` is set:
+        /// for a file, not for the warm-up window, which no page status waits on.
+        /// The features are copied into the message now: the future borrows only the worker.
+        pub fn outputs(
+            &self,
+            features: &biseld::btff::Features,
+            ms: i32,
+            report: bool,
+        ) -> impl Future<Output = Result<Vec<f32>, String>> + '_ {
+            let data = js_sys::Float32Array::from(features.as_slice());
+            let transfer = js_sys::Array::of1(&data.buffer());
+            async move {
+                let msg = self
+                    .request(
+                        vec![("kind", "infer".into()), ("features", data.into()), ("progress", report.into())],
+                        transfer,
+                        ms,
+                        "the network on WebGPU",
+                    )
+                    .await?;
+                Ok(js_sys::Float32Array::new(&get(&msg, "outputs")).to_vec())
+            }
+        }
     }
 
-    /// The BTFF of one second of a tone moving between the ears (a real input, not zeros,
-    /// so the comparison exercises every layer).
-    fn warmup_features(engine: &Engine) -> Result<biseld::btff::Features, String> {
-        let n = biseld::SAMPLE_RATE as usize;
-        let tone = |i: usize, lag: usize| (((i + lag) as f32) * 0.07).sin() * 0.2 * (1.0 + (i as f32 * 3e-4).sin());
-        let left: Vec<f32> = (0..n).map(|i| tone(i, 0)).collect();
-        let right: Vec<f32> = (0..n).map(|i| 0.6 * tone(i, 9)).collect();
-        engine.btff_config().init().compute(&left, &right).map_err(|e| e.to_string())
+    impl std::fmt::Debug for GpuWorker {
+        fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+            f.debug_struct("GpuWorker").field("dead", &self.dead.borrow()).finish_non_exhaustive()
+        }
+    }
+
+    impl Drop for GpuWorker {
+        fn drop(&mut self) {
+            self.worker.terminate();
+        }
     }
 }
 

@@ -9,21 +9,13 @@ mod wasm {
     use biseld::btff::Features;
     use biseld::live::LiveConfig;
     use biseld_web::engine::{Engine, LiveSession};
-    use biseld_web::gpu::{self, Adapter, Decision};
-    use biseld_web::protocol::{get, get_f64, get_str, object};
-    use burn::tensor::Device;
+    use biseld_web::gpu::js_text;
+    use biseld_web::gpu::{self, Adapter, Decision, GpuWorker};
+    use biseld_web::protocol::{get, get_f64, get_str, listen, object, post, worker_scope as scope};
     use wasm_bindgen::prelude::*;
     use wasm_bindgen::JsCast;
     use wasm_bindgen_futures::JsFuture;
-    use web_sys::{DedicatedWorkerGlobalScope, MessageEvent, Response};
-
-    fn scope() -> DedicatedWorkerGlobalScope {
-        js_sys::global().unchecked_into()
-    }
-
-    fn post(msg: &JsValue) {
-        let _ = scope().post_message(msg);
-    }
+    use web_sys::{MessageEvent, Response};
 
     fn post_error(during: &str, message: &str) {
         post(&object(&[("kind", "error".into()), ("during", during.into()), ("message", message.into())]));
@@ -41,12 +33,6 @@ mod wasm {
         blob: web_sys::Blob,
         pos: f64,
         size: f64,
-    }
-
-    fn js_text(e: &JsValue) -> String {
-        e.as_string()
-            .or_else(|| js_sys::Error::from(e.clone()).message().as_string())
-            .unwrap_or_else(|| format!("{e:?}"))
     }
 
     fn read_error(e: &JsValue) -> String {
@@ -125,12 +111,16 @@ mod wasm {
     #[derive(Default)]
     struct State {
         engine: RefCell<Option<Rc<Engine>>>,
+        /// The model file as fetched (what the WebGPU worker is given).
+        model: RefCell<Rc<Vec<u8>>>,
         /// The page's backend choice (`auto`, `webgpu`, `cpu`).
         choice: RefCell<String>,
-        /// The adapter probe and burn's WebGPU device: each done at most once per worker
-        /// (burn panics on a second device init).
+        /// The adapter probe and the WebGPU worker with the model on its device: each done
+        /// at most once (burn panics on a second device init in one worker).
         adapter: RefCell<Option<Result<Adapter, String>>>,
-        device: RefCell<Option<Result<Device, String>>>,
+        gpu: RefCell<Option<Result<Rc<GpuWorker>, String>>>,
+        /// File analysis runs on the WebGPU worker (else on this worker's CPU).
+        on_gpu: Cell<bool>,
         /// A backend switch is running (a newer choice is picked up when it ends).
         switching: Cell<bool>,
     }
@@ -144,23 +134,18 @@ mod wasm {
         ]));
     }
 
-    /// Applies the page's latest backend choice to the loaded engine (again, if the choice
-    /// changed while it ran). Does nothing before the model is loaded: loading calls it.
+    /// Applies the page's latest backend choice (again, if the choice changed while it
+    /// ran). Does nothing before the model is loaded: loading calls it.
     async fn apply_backend(st: Rc<State>) {
         if st.switching.replace(true) {
             return;
         }
         loop {
             let choice = st.choice.borrow().clone();
-            let Some(base) = st.engine.borrow().clone() else { break };
-            let (engine, name, note) = switch_backend(&st, &base, &choice).await;
-            match engine {
-                Ok(e) => {
-                    *st.engine.borrow_mut() = Some(Rc::new(e));
-                    post_backend(name, &note, false);
-                }
-                Err(e) => post_error("backend", &e),
-            }
+            let Some(engine) = st.engine.borrow().clone() else { break };
+            let (on_gpu, note) = switch_backend(&st, &engine, &choice).await;
+            st.on_gpu.set(on_gpu);
+            post_backend(if on_gpu { "webgpu" } else { "cpu" }, &note, false);
             if *st.choice.borrow() == choice {
                 break;
             }
@@ -168,32 +153,59 @@ mod wasm {
         st.switching.set(false);
     }
 
-    async fn switch_backend(st: &State, base: &Engine, choice: &str) -> (Result<Engine, String>, &'static str, String) {
+    /// The WebGPU worker with the model on its device, started on first use.
+    async fn gpu_worker(st: &State) -> Result<Rc<GpuWorker>, String> {
+        if st.gpu.borrow().is_none() {
+            let started = GpuWorker::spawn(|f| {
+                post(&object(&[("kind", "progress".into()), ("stage", "model".into()), ("fraction", f.into())]))
+            });
+            let loaded = match started {
+                Ok(w) => {
+                    let model = st.model.borrow().clone();
+                    w.load(&model).await.map(|_| Rc::new(w))
+                }
+                Err(e) => Err(e),
+            };
+            *st.gpu.borrow_mut() = Some(loaded);
+        }
+        st.gpu.borrow().clone().unwrap_or_else(|| Err("not started".into()))
+    }
+
+    /// Where file analysis runs for `choice` (true: WebGPU) and the note saying why. WebGPU
+    /// is used only after its outputs of a warm-up window agree with this worker's CPU.
+    async fn switch_backend(st: &State, engine: &Engine, choice: &str) -> (bool, String) {
         if choice != "cpu" && st.adapter.borrow().is_none() {
             let probed = gpu::probe_adapter().await;
             *st.adapter.borrow_mut() = Some(probed);
         }
         let adapter = st.adapter.borrow().clone().unwrap_or_else(|| Err("not asked for".into()));
         let note = match gpu::decide(choice, &adapter) {
-            Decision::Cpu(note) => return (base.with_gpu(None), "cpu", note),
+            Decision::Cpu(note) => return (false, note),
             Decision::Gpu(note) => note,
         };
-        post_backend(base.backend(), "Starting WebGPU and checking it against the CPU on a warm-up window…", true);
-        if st.device.borrow().is_none() {
-            let d = gpu::init_device().await;
-            *st.device.borrow_mut() = Some(d);
-        }
-        let device = st.device.borrow().clone().unwrap_or_else(|| Err("not started".into()));
-        let checked = match device {
-            Ok(d) => gpu::engine_on_gpu(base, d, &now).await,
-            Err(e) => Err(e),
+        let current = if st.on_gpu.get() { "webgpu" } else { "cpu" };
+        post_backend(current, "Starting WebGPU and checking it against the CPU on a warm-up window…", true);
+        let checked = async {
+            let worker = gpu_worker(st).await?;
+            let feats = gpu::warmup_features(engine)?;
+            let (cpu, _) = engine.infer(&feats, &mut |_, _| {})?;
+            let t0 = now();
+            let on_gpu = worker.outputs(&feats, gpu::WARMUP_TIMEOUT_MS, false).await?;
+            let ms = now() - t0;
+            gpu::check_warmup(&on_gpu, &cpu).map(|()| ms)
         };
-        match checked {
-            Ok((e, ms)) => (Ok(e), "webgpu", format!("{note} Warm-up window: {ms:.0} ms.")),
-            Err(why) => {
-                (base.with_gpu(None), "cpu", format!("WebGPU could not be used ({why}): analysing on the CPU."))
-            }
+        match checked.await {
+            Ok(ms) => (true, format!("{note} Warm-up window: {ms:.0} ms.")),
+            Err(why) => (false, format!("WebGPU could not be used ({why}): analysing on the CPU.")),
         }
+    }
+
+    /// How long the network on WebGPU may take for `frames` feature frames before the CPU
+    /// takes the file over: the warm-up's allowance plus 2 s per second of audio
+    /// (SwiftShader, the slowest adapter here, took 1.7 s per second in session 5).
+    fn gpu_timeout_ms(frames: usize) -> i32 {
+        let seconds = frames as f64 / 50.0;
+        (f64::from(gpu::WARMUP_TIMEOUT_MS) + 2000.0 * seconds).min(f64::from(i32::MAX)) as i32
     }
 
     pub fn main() {
@@ -283,9 +295,10 @@ mod wasm {
                     let st = st.clone();
                     wasm_bindgen_futures::spawn_local(async move {
                         let t0 = now();
-                        let loaded = fetch_bytes(&url).await.and_then(|b| Engine::from_bytes(&b));
+                        let loaded = fetch_bytes(&url).await.and_then(|b| Engine::from_bytes(&b).map(|e| (e, b)));
                         match loaded {
-                            Ok(e) => {
+                            Ok((e, bytes)) => {
+                                *st.model.borrow_mut() = Rc::new(bytes);
                                 let info = serde_json::to_string(&e.info()).unwrap_or_default();
                                 *st.engine.borrow_mut() = Some(Rc::new(e));
                                 post(&object(&[
@@ -319,6 +332,7 @@ mod wasm {
                     let Some(e) = engine.borrow().clone() else {
                         return post_error("analyze", "the model is not loaded yet");
                     };
+                    let gpu = if st.on_gpu.get() { st.gpu.borrow().clone().and_then(Result::ok) } else { None };
                     let (st, last) = (st.clone(), last.clone());
                     wasm_bindgen_futures::spawn_local(async move {
                         let mut progress = |stage: &str, fraction: f64| {
@@ -328,30 +342,27 @@ mod wasm {
                                 ("fraction", fraction.into()),
                             ]));
                         };
-                        let result = match input {
-                            Input::Bytes(bytes) => e.analyze_async(bytes, pick, &now, &mut progress).await,
+                        let prepared = match input {
+                            Input::Bytes(bytes) => e.prepare(bytes, pick, &now, &mut progress),
                             Input::File(blob) => match open_blob(&blob, pick) {
                                 // A WAV of a common encoding: a second at a time.
-                                Ok(Some(blocks)) => match e.prepare_blocks(blocks, &now, &mut progress) {
-                                    Ok(p) => e.analyze_prepared_async(p, &now, &mut progress).await,
-                                    Err(err) => Err(err),
-                                },
+                                Ok(Some(blocks)) => e.prepare_blocks(blocks, &now, &mut progress),
                                 // Anything else (FLAC, OGG, unusual WAV layouts, not audio): whole.
-                                Ok(None) => match read_blob(&blob) {
-                                    Ok(bytes) => e.analyze_async(bytes, pick, &now, &mut progress).await,
-                                    Err(err) => Err(err),
-                                },
+                                Ok(None) => read_blob(&blob).and_then(|b| e.prepare(b, pick, &now, &mut progress)),
                                 Err(err) => Err(err),
                             },
+                        };
+                        let on_gpu =
+                            gpu.as_ref().map(|w| |f: &Features| w.outputs(f, gpu_timeout_ms(f.frames()), true));
+                        let result = match prepared {
+                            Ok(p) => e.analyze_prepared(p, on_gpu, &now, &mut progress).await,
+                            Err(err) => Err(err),
                         };
                         match result {
                             Ok((feats, analysis)) => {
                                 if let Some(why) = &analysis.fallback {
                                     // WebGPU failed on a file: stay on the CPU from now on.
-                                    let cur = st.engine.borrow().clone();
-                                    if let Some(Ok(cpu)) = cur.map(|c| c.with_gpu(None)) {
-                                        *st.engine.borrow_mut() = Some(Rc::new(cpu));
-                                    }
+                                    st.on_gpu.set(false);
                                     post_backend("cpu", why, false);
                                 }
                                 let features = js_sys::Float32Array::from(feats.as_slice());
@@ -376,9 +387,7 @@ mod wasm {
                 other => post_error("message", &format!("unknown message kind {other:?}")),
             }
         });
-        scope().set_onmessage(Some(on_message.as_ref().unchecked_ref()));
-        on_message.forget();
-        post(&object(&[("kind", "started".into())]));
+        listen(on_message);
     }
 }
 
