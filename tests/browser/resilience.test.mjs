@@ -30,7 +30,12 @@ test("after the first load the app works offline: model, demo clips and analysis
     await page.waitForSelector(IDLE, { timeout: 60000 });
     await page.selectOption('[data-testid="demo"]', index[0].file);
     await page.waitForSelector('[data-testid="analysis-status"][data-state="done"]', { timeout: 120000 });
-    assert.equal(server.requests.length, before, "nothing reached the server while offline");
+    // Except the browser's own update check of the service worker script: Playwright's offline
+    // emulation does not cover the service worker's network (microsoft/playwright#2311), so
+    // that check can still reach this server, sometimes (seen in 2 of 3 runs, 2026-12-17);
+    // really offline it fails harmlessly and the installed worker stays.
+    const reached = server.requests.slice(before).filter((u) => u !== "/sw.js");
+    assert.deepEqual(reached, [], "nothing of the app reached the server while offline");
   } finally {
     await context.close();
   }
