@@ -1,7 +1,8 @@
 // Browser benchmark of BiSELD web (issue 7, "Browser"), in headless Chromium via the e2e
 // harness (tests/browser/harness.mjs: static server for $BISELD_DIST, Debian's Chromium):
 //   1. first-load sizes: every file the page (and its worker) fetches before the app is idle,
-//      raw and gzip -9 (node zlib); target < 8 MB gzipped;
+//      raw and gzip -9 (node zlib); target < 8 MB gzipped; and, apart, the WebGPU worker's
+//      files (gpu_worker*), which the page fetches only once WebGPU is used;
 //   2. time to first result: navigation → model loaded, status idle (cold profile each time),
 //      with the app wasm's instantiation and the worker's timeline;
 //   3. analysis of a 60-s binaural clip (upload → status done) on the CPU (flex-wasm) path;
@@ -12,7 +13,7 @@
 // Run it through bench/browser_bench.sh (builds the release app first), or directly:
 //   BISELD_DIST=/tmp/biseld-dist-release CLIP60=/tmp/browser_bench/clip60.wav node bench/browser_bench.mjs
 // Knobs: RUNS (default 3), LIVE_S (seconds of live samples, default 20).
-import { readFile, writeFile, mkdir } from "node:fs/promises";
+import { readFile, readdir, writeFile, mkdir } from "node:fs/promises";
 import { existsSync } from "node:fs";
 import { join } from "node:path";
 import { gzipSync } from "node:zlib";
@@ -220,6 +221,13 @@ const features = {};
 for (const w of ["app_bg.wasm", "worker_bg.wasm"]) features[w] = wasmFeatures(await readFile(join(DIST, w)));
 console.error("machine:", JSON.stringify(machine), "wasm features:", JSON.stringify(features));
 
+// The WebGPU worker's files: not part of the first load (fetched only once WebGPU is used).
+const gpuFiles = [];
+for (const name of (await readdir(DIST)).filter((n) => n.startsWith("gpu_worker")).sort()) {
+  const body = await readFile(join(DIST, name));
+  gpuFiles.push({ path: name, raw: body.length, gz: gzipSync(body, { level: 9 }).length });
+}
+
 const server = await serve();
 const loads = [];
 for (let i = 0; i < RUNS; i++) {
@@ -260,6 +268,7 @@ const result = {
   machine, wasm_target_features: features,
   first_load: { files: pageFiles, raw_bytes: sum(pageFiles, "raw"), gzip_bytes: sum(pageFiles, "gz"),
     service_worker_extra: swOnly, sw_extra_gzip_bytes: sum(swOnly, "gz") },
+  webgpu_worker_files: { files: gpuFiles, raw_bytes: sum(gpuFiles, "raw"), gzip_bytes: sum(gpuFiles, "gz") },
   time_to_idle_ms: { runs: ttfr, median: median(ttfr) },
   app_wasm_instantiate_ms: { runs: loads.map((l) => appInst(l.probe)), median: median(loads.map((l) => appInst(l.probe))) },
   worker_timeline_ms: workerTimes,
@@ -278,6 +287,7 @@ const rows = [
   ...pageFiles.map((f) => [`first load: ${f.path.slice(1)}`, `${f.raw.toLocaleString("en")} B raw, ${f.gz.toLocaleString("en")} B gzip -9`, ""]),
   ["**first load total** (" + pageFiles.length + " files)", `${mb(sum(pageFiles, "raw"))} MB raw, **${mb(sum(pageFiles, "gz"))} MB gzip -9**`, "< 8 MB gzipped"],
   ["+ service worker and its precache only", `${swOnly.map((f) => f.path.slice(1)).join(", ") || "none"}: ${mb(sum(swOnly, "raw"))} MB raw, ${mb(sum(swOnly, "gz"))} MB gzip`, ""],
+  ["WebGPU worker, fetched only when WebGPU is used", `${gpuFiles.map((f) => `${f.path} ${f.raw.toLocaleString("en")} B raw, ${f.gz.toLocaleString("en")} B gzip`).join("; ") || "none in this build"}: ${mb(sum(gpuFiles, "raw"))} MB raw, ${mb(sum(gpuFiles, "gz"))} MB gzip -9`, ""],
   ["**time to idle** (navigation → model loaded, cold profile)", `median **${f0(median(ttfr))} ms** (runs ${ttfr.map(f0).join(", ")})`, ""],
   ["app wasm fetch+compile+instantiate (main thread)", `median ${f0(result.app_wasm_instantiate_ms.median)} ms`, ""],
   ["worker timeline (run 1, ms after navigation)", `worker_bg.wasm loaded ${f0(wt.wasm_end)}, model fetch ${f0(wt.model_start)}–${f0(wt.model_end)}, "ready" on the page ${f0(wt.ready_at)} (worker's load_ms ${f0(wt.worker_load_ms)}: fetch + Engine::from_bytes), idle ${f0(idleAt)}`, ""],

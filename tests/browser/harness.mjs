@@ -16,12 +16,21 @@ const TYPES = {
   ".png": "image/png", ".bin": "application/octet-stream", ".md": "text/markdown",
 };
 
-/** Serves DIST on an ephemeral loopback port; resolves to { url, close, requests }. */
-export async function serve() {
+/**
+ * Serves DIST on an ephemeral loopback port; resolves to { url, close, requests }.
+ * `replace` maps a path (e.g. "/gpu_worker_loader.js") to a body served in its place, with
+ * the content type its extension gives: a test's stand-in for one asset.
+ */
+export async function serve({ replace = {} } = {}) {
   const requests = [];
   const server = createServer(async (req, res) => {
     requests.push(req.url);
     const path = normalize(decodeURIComponent(new URL(req.url, "http://x").pathname));
+    if (Object.hasOwn(replace, path)) {
+      res.writeHead(200, { "content-type": TYPES[extname(path)] ?? "application/octet-stream" });
+      res.end(replace[path]);
+      return;
+    }
     let file = join(DIST, path);
     if (!file.startsWith(DIST)) { res.writeHead(403).end(); return; }
     try {

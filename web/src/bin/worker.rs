@@ -116,7 +116,8 @@ mod wasm {
         /// The page's backend choice (`auto`, `webgpu`, `cpu`).
         choice: RefCell<String>,
         /// The adapter probe and the WebGPU worker with the model on its device: each done
-        /// at most once (burn panics on a second device init in one worker).
+        /// at most once per page (burn panics on a second device init in one worker; after
+        /// WebGPU failed, the worker is ended and only the reason is kept).
         adapter: RefCell<Option<Result<Adapter, String>>>,
         gpu: RefCell<Option<Result<Rc<GpuWorker>, String>>>,
         /// File analysis runs on the WebGPU worker (else on this worker's CPU).
@@ -196,7 +197,21 @@ mod wasm {
         };
         match checked.await {
             Ok(ms) => (true, format!("{note} Warm-up window: {ms:.0} ms.")),
-            Err(why) => (false, format!("WebGPU could not be used ({why}): analysing on the CPU.")),
+            Err(why) => {
+                forget_gpu(st, &why);
+                (false, format!("WebGPU could not be used ({why}): analysing on the CPU."))
+            }
+        }
+    }
+
+    /// After WebGPU failed (a timeout, wrong outputs, a crash), the WebGPU worker is
+    /// terminated (when the last handle on it drops) rather than kept: it may still be busy
+    /// on the GPU. The reason is kept, so this page does not try WebGPU again and a later
+    /// choice of `webgpu` says why at once; a reload tries afresh.
+    fn forget_gpu(st: &State, why: &str) {
+        let mut gpu = st.gpu.borrow_mut();
+        if !matches!(*gpu, Some(Err(_))) {
+            *gpu = Some(Err(format!("WebGPU failed earlier on this page: {why}")));
         }
     }
 
@@ -251,7 +266,7 @@ mod wasm {
                     let Some(e) = guard.as_ref() else {
                         return post_error("live", "the model is not loaded yet");
                     };
-                    if !(rate.is_finite() && rate >= 8000.0 && rate <= 384_000.0) {
+                    if !(8000.0..=384_000.0).contains(&rate) {
                         return post_error("live", &format!("the microphone's sample rate {rate} Hz is not usable"));
                     }
                     match e.live_start(rate as u32, LiveConfig::default()) {
@@ -361,8 +376,11 @@ mod wasm {
                         match result {
                             Ok((feats, analysis)) => {
                                 if let Some(why) = &analysis.fallback {
-                                    // WebGPU failed on a file: stay on the CPU from now on.
+                                    // WebGPU failed on a file: stay on the CPU from now on,
+                                    // and end the WebGPU worker (it may still be busy with
+                                    // the file that timed out) once this task drops its handle.
                                     st.on_gpu.set(false);
+                                    forget_gpu(&st, why);
                                     post_backend("cpu", why, false);
                                 }
                                 let features = js_sys::Float32Array::from(feats.as_slice());

@@ -1,0 +1,67 @@
+// A WebGPU worker that answers wrongly: the analysis worker must refuse it after the warm-up
+// check, say why, stay on the CPU, end that worker, and not start another one for the rest
+// of the page's life (a later choice of `webgpu` gives the kept reason at once). The WebGPU
+// worker is replaced by a stand-in script served under its URL that speaks the protocol of
+// web/gpu/src/main.rs but returns 2.0 for every output (tanh outputs lie in [-1, 1]). Runs no
+// network on SwiftShader, so it takes seconds.
+import { test, before, after } from "node:test";
+import assert from "node:assert/strict";
+import { join } from "node:path";
+import { serve, launch, openApp, ARTIFACTS } from "./harness.mjs";
+
+const STAND_IN = `
+self.onmessage = (ev) => {
+  const m = ev.data;
+  if (m.kind === "load") { self.postMessage({ kind: "loaded", id: m.id, ms: 1 }); return; }
+  if (m.kind === "infer") {
+    const frames = m.features.length / (8 * 64);
+    const outputs = new Float32Array(Math.ceil(frames / 5) * 36).fill(2.0);
+    self.postMessage({ kind: "outputs", id: m.id, outputs }, [outputs.buffer]);
+    return;
+  }
+  self.postMessage({ kind: "error", id: m.id, message: "unknown" });
+};
+self.postMessage({ kind: "started" });
+`;
+
+let server, context, page;
+
+before(async () => {
+  server = await serve({ replace: { "/gpu_worker_loader.js": STAND_IN } });
+  context = await launch();
+  page = await openApp(context, server.url);
+});
+
+after(async () => {
+  await context?.close();
+  await server?.close();
+});
+
+/** Chooses `choice` and waits until the worker has settled on a backend; its name and note. */
+async function choose(choice, noteMatches) {
+  await page.selectOption('[data-testid="backend-select"]', choice);
+  await page.waitForFunction((re) => {
+    const b = document.querySelector('[data-testid="backend"]');
+    const note = document.querySelector('[data-testid="backend-note"]')?.textContent ?? "";
+    return b?.dataset.pending === "false" && new RegExp(re).test(note);
+  }, noteMatches, { timeout: 60000 });
+  return {
+    name: (await page.textContent('[data-testid="backend"]')).trim(),
+    note: await page.textContent('[data-testid="backend-note"]'),
+  };
+}
+
+test("a WebGPU worker with wrong outputs is refused, ended and not started again", { timeout: 180000 }, async () => {
+  const first = await choose("webgpu", "could not be used");
+  assert.equal(first.name, "cpu");
+  assert.match(first.note, /WebGPU could not be used \(.*warm-up.*\): analysing on the CPU/i);
+  const loads = () => server.requests.filter((u) => /gpu_worker_loader\.js/.test(u)).length;
+  assert.equal(loads(), 1, "the stand-in WebGPU worker was started once");
+
+  await choose("cpu", "as chosen");
+  const again = await choose("webgpu", "failed earlier on this page");
+  assert.equal(again.name, "cpu");
+  assert.match(again.note, /WebGPU failed earlier on this page: .*warm-up/i, "the first reason is kept and given");
+  assert.equal(loads(), 1, "no second WebGPU worker is started after a failure");
+  await page.screenshot({ path: join(ARTIFACTS, "webgpu_refused.png"), fullPage: true });
+});
