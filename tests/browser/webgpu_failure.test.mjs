@@ -61,7 +61,7 @@ test("a WebGPU worker with wrong outputs is refused, ended and not started again
   await choose("cpu", "as chosen");
   const again = await choose("webgpu", "failed earlier on this page");
   assert.equal(again.name, "cpu");
-  assert.match(again.note, /WebGPU failed earlier on this page: .*warm-up/i, "the first reason is kept and given");
+  assert.match(again.note, /WebGPU could not be used \(it failed earlier on this page; reload the page to try again: .*warm-up/i, "the first reason is kept and given");
   assert.equal(loads(), 1, "no second WebGPU worker is started after a failure");
   await page.screenshot({ path: join(ARTIFACTS, "webgpu_refused.png"), fullPage: true });
 });

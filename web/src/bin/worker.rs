@@ -211,7 +211,7 @@ mod wasm {
     fn forget_gpu(st: &State, why: &str) {
         let mut gpu = st.gpu.borrow_mut();
         if !matches!(*gpu, Some(Err(_))) {
-            *gpu = Some(Err(format!("WebGPU failed earlier on this page: {why}")));
+            *gpu = Some(Err(format!("it failed earlier on this page; reload the page to try again: {why}")));
         }
     }
 
