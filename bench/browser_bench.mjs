@@ -108,6 +108,15 @@ async function coldLoad(server) {
   return { reqs: reqs.map(({ r, ...e }) => e), probe, nodeIdle, worker };
 }
 
+/** Raw and gzip -9 bytes of a file of DIST (`path` relative to it). */
+async function sizeOf(path) {
+  const body = await readFile(join(DIST, path));
+  return { raw: body.length, gz: gzipSync(body, { level: 9 }).length };
+}
+
+/** `f`'s sizes as a table cell. */
+const sizeText = (f) => `${f.raw.toLocaleString("en")} B raw, ${f.gz.toLocaleString("en")} B gzip -9`;
+
 async function sizes(reqs, origin) {
   const files = new Map();
   for (const q of reqs) {
@@ -119,11 +128,8 @@ async function sizes(reqs, origin) {
     files.set(path, f);
   }
   for (const f of files.values()) {
-    const file = join(DIST, f.path);
-    if (!existsSync(file)) { f.raw = f.gz = 0; continue; }
-    const body = await readFile(file);
-    f.raw = body.length;
-    f.gz = gzipSync(body, { level: 9 }).length;
+    if (!existsSync(join(DIST, f.path))) { f.raw = f.gz = 0; continue; }
+    Object.assign(f, await sizeOf(f.path));
   }
   return [...files.values()].sort((a, b) => b.gz - a.gz);
 }
@@ -224,8 +230,7 @@ console.error("machine:", JSON.stringify(machine), "wasm features:", JSON.string
 // The WebGPU worker's files: not part of the first load (fetched only once WebGPU is used).
 const gpuFiles = [];
 for (const name of (await readdir(DIST)).filter((n) => n.startsWith("gpu_worker")).sort()) {
-  const body = await readFile(join(DIST, name));
-  gpuFiles.push({ path: name, raw: body.length, gz: gzipSync(body, { level: 9 }).length });
+  gpuFiles.push({ path: name, ...(await sizeOf(name)) });
 }
 
 const server = await serve();
@@ -284,10 +289,10 @@ const wt = workerTimes[0];
 const rows = [
   ["machine", `${machine.nproc} × ${machine.cpu}; load average ${machine.load_start.join(" / ")} at start, ${machine.load_end.join(" / ")} at end; ${machine.chromium}; ${machine.date}`, ""],
   ["build", `${DIST}; app wasm features: ${(features["app_bg.wasm"] ?? ["?"]).join(" ")}; worker: ${(features["worker_bg.wasm"] ?? ["?"]).join(" ")}`, ""],
-  ...pageFiles.map((f) => [`first load: ${f.path.slice(1)}`, `${f.raw.toLocaleString("en")} B raw, ${f.gz.toLocaleString("en")} B gzip -9`, ""]),
+  ...pageFiles.map((f) => [`first load: ${f.path.slice(1)}`, sizeText(f), ""]),
   ["**first load total** (" + pageFiles.length + " files)", `${mb(sum(pageFiles, "raw"))} MB raw, **${mb(sum(pageFiles, "gz"))} MB gzip -9**`, "< 8 MB gzipped"],
   ["+ service worker and its precache only", `${swOnly.map((f) => f.path.slice(1)).join(", ") || "none"}: ${mb(sum(swOnly, "raw"))} MB raw, ${mb(sum(swOnly, "gz"))} MB gzip`, ""],
-  ["WebGPU worker, fetched only when WebGPU is used", `${gpuFiles.map((f) => `${f.path} ${f.raw.toLocaleString("en")} B raw, ${f.gz.toLocaleString("en")} B gzip`).join("; ") || "none in this build"}: ${mb(sum(gpuFiles, "raw"))} MB raw, ${mb(sum(gpuFiles, "gz"))} MB gzip -9`, ""],
+  ["WebGPU worker, fetched only when WebGPU is used", `${gpuFiles.map((f) => `${f.path} ${sizeText(f)}`).join("; ") || "none in this build"}: ${mb(sum(gpuFiles, "raw"))} MB raw, ${mb(sum(gpuFiles, "gz"))} MB gzip -9`, ""],
   ["**time to idle** (navigation → model loaded, cold profile)", `median **${f0(median(ttfr))} ms** (runs ${ttfr.map(f0).join(", ")})`, ""],
   ["app wasm fetch+compile+instantiate (main thread)", `median ${f0(result.app_wasm_instantiate_ms.median)} ms`, ""],
   ["worker timeline (run 1, ms after navigation)", `worker_bg.wasm loaded ${f0(wt.wasm_end)}, model fetch ${f0(wt.model_start)}–${f0(wt.model_end)}, "ready" on the page ${f0(wt.ready_at)} (worker's load_ms ${f0(wt.worker_load_ms)}: fetch + Engine::from_bytes), idle ${f0(idleAt)}`, ""],

@@ -5,7 +5,7 @@ import { test, before, after } from "node:test";
 import assert from "node:assert/strict";
 import { readFile } from "node:fs/promises";
 import { join } from "node:path";
-import { serve, launch, openApp, ROOT, ARTIFACTS } from "./harness.mjs";
+import { serve, launch, openApp, chooseBackend, ROOT, ARTIFACTS } from "./harness.mjs";
 
 let server, context, page;
 const csp = [];
@@ -141,11 +141,8 @@ test("the backend switch: auto stays on the CPU here and says why; cpu is forced
   assert.equal((await page.textContent('[data-testid="backend"]')).trim(), "cpu");
   assert.match(await note(), /SwiftShader/i);
   assert.deepEqual(server.requests.filter((u) => /gpu_worker/.test(u)), [], "auto on a software adapter loads no WebGPU code");
-  await page.selectOption('[data-testid="backend-select"]', "cpu");
-  await page.waitForFunction(() => /as chosen/.test(document.querySelector('[data-testid="backend-note"]')?.textContent ?? ""));
-  assert.equal((await page.textContent('[data-testid="backend"]')).trim(), "cpu");
-  await page.selectOption('[data-testid="backend-select"]', "auto");
-  await page.waitForFunction(() => /software/.test(document.querySelector('[data-testid="backend-note"]')?.textContent ?? ""));
+  assert.equal((await chooseBackend(page, "cpu", "as chosen")).name, "cpu");
+  await chooseBackend(page, "auto", "software");
 });
 
 test("no request leaves the page's origin and the CSP is not violated", async () => {

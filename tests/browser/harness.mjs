@@ -65,6 +65,24 @@ export async function launch(extraArgs = []) {
   return context;
 }
 
+/**
+ * Chooses `choice` in the page's backend select and waits until the worker has settled
+ * (not pending) with a note matching the regex source `noteMatches`; resolves to the backend
+ * it runs on and the note.
+ */
+export async function chooseBackend(page, choice, noteMatches, { timeout = 60000 } = {}) {
+  await page.selectOption('[data-testid="backend-select"]', choice);
+  await page.waitForFunction((re) => {
+    const b = document.querySelector('[data-testid="backend"]');
+    const note = document.querySelector('[data-testid="backend-note"]')?.textContent ?? "";
+    return b?.dataset.pending === "false" && new RegExp(re).test(note);
+  }, noteMatches, { timeout });
+  return {
+    name: (await page.textContent('[data-testid="backend"]')).trim(),
+    note: await page.textContent('[data-testid="backend-note"]'),
+  };
+}
+
 /** The app's idle status: the model is loaded and the page waits for input. */
 export const IDLE = '[data-testid="analysis-status"][data-state="idle"]';
 

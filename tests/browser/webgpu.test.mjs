@@ -8,7 +8,7 @@ import { test, before, after } from "node:test";
 import assert from "node:assert/strict";
 import { readFile } from "node:fs/promises";
 import { join } from "node:path";
-import { serve, launch, openApp, ROOT, ARTIFACTS } from "./harness.mjs";
+import { serve, launch, openApp, chooseBackend, ROOT, ARTIFACTS } from "./harness.mjs";
 
 let server, context, page;
 
@@ -67,21 +67,16 @@ async function analyse(bytes) {
 
 test("forced webgpu runs the network on WebGPU (SwiftShader) and finds the CPU's events", { timeout: 600000 }, async () => {
   const clip = firstSeconds(await readFile(join(ROOT, "public/demo/demo_test_h_00000.wav")), 4);
-  await page.selectOption('[data-testid="backend-select"]', "cpu");
-  await page.waitForFunction(() => /as chosen/.test(document.querySelector('[data-testid="backend-note"]')?.textContent ?? ""));
+  await chooseBackend(page, "cpu", "as chosen");
   const cpu = await analyse(clip);
   assert.equal(cpu.ranOn, "cpu");
   assert.ok(cpu.events.length > 0, "the CPU finds events in the clip, so the comparison means something");
   assert.deepEqual(server.requests.filter((u) => /gpu_worker/.test(u)), [], "no WebGPU code is fetched before WebGPU is chosen");
 
   const t0 = Date.now();
-  await page.selectOption('[data-testid="backend-select"]', "webgpu");
-  await page.waitForFunction(() => {
-    const b = document.querySelector('[data-testid="backend"]');
-    return b?.textContent.trim() === "webgpu" && b.dataset.pending === "false";
-  }, null, { timeout: 300000 });
+  const { name, note } = await chooseBackend(page, "webgpu", "Warm-up window|could not be used", { timeout: 300000 });
   const switchMs = Date.now() - t0;
-  const note = await page.textContent('[data-testid="backend-note"]');
+  assert.equal(name, "webgpu", note);
   assert.match(note, /WebGPU on .*software adapter/i);
   assert.match(note, /Warm-up window: \d+ ms/);
   assert.ok(server.requests.some((u) => /gpu_worker_bg\.wasm/.test(u)), "the WebGPU worker was loaded for it");

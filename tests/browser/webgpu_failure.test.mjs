@@ -7,7 +7,7 @@
 import { test, before, after } from "node:test";
 import assert from "node:assert/strict";
 import { join } from "node:path";
-import { serve, launch, openApp, ARTIFACTS } from "./harness.mjs";
+import { serve, launch, openApp, chooseBackend, ARTIFACTS } from "./harness.mjs";
 
 const STAND_IN = `
 self.onmessage = (ev) => {
@@ -37,29 +37,15 @@ after(async () => {
   await server?.close();
 });
 
-/** Chooses `choice` and waits until the worker has settled on a backend; its name and note. */
-async function choose(choice, noteMatches) {
-  await page.selectOption('[data-testid="backend-select"]', choice);
-  await page.waitForFunction((re) => {
-    const b = document.querySelector('[data-testid="backend"]');
-    const note = document.querySelector('[data-testid="backend-note"]')?.textContent ?? "";
-    return b?.dataset.pending === "false" && new RegExp(re).test(note);
-  }, noteMatches, { timeout: 60000 });
-  return {
-    name: (await page.textContent('[data-testid="backend"]')).trim(),
-    note: await page.textContent('[data-testid="backend-note"]'),
-  };
-}
-
 test("a WebGPU worker with wrong outputs is refused, ended and not started again", { timeout: 180000 }, async () => {
-  const first = await choose("webgpu", "could not be used");
+  const first = await chooseBackend(page, "webgpu", "could not be used");
   assert.equal(first.name, "cpu");
   assert.match(first.note, /WebGPU could not be used \(.*warm-up.*\): analysing on the CPU/i);
   const loads = () => server.requests.filter((u) => /gpu_worker_loader\.js/.test(u)).length;
   assert.equal(loads(), 1, "the stand-in WebGPU worker was started once");
 
-  await choose("cpu", "as chosen");
-  const again = await choose("webgpu", "failed earlier on this page");
+  await chooseBackend(page, "cpu", "as chosen");
+  const again = await chooseBackend(page, "webgpu", "failed earlier on this page");
   assert.equal(again.name, "cpu");
   assert.match(again.note, /WebGPU could not be used \(it failed earlier on this page; reload the page to try again: .*warm-up/i, "the first reason is kept and given");
   assert.equal(loads(), 1, "no second WebGPU worker is started after a failure");
