@@ -19,7 +19,7 @@ import { join } from "node:path";
 import { gzipSync } from "node:zlib";
 import { cpus, loadavg } from "node:os";
 import { execSync } from "node:child_process";
-import { serve, launch, IDLE, DIST } from "../tests/browser/harness.mjs";
+import { serve, launch, chooseBackend, IDLE, DIST } from "../tests/browser/harness.mjs";
 
 const OUT = process.env.OUT_DIR ?? "/tmp/browser_bench";
 const CLIP60 = process.env.CLIP60 ?? join(OUT, "clip60.wav");
@@ -144,15 +144,9 @@ async function analysis60(server, { runs: nRuns = RUNS, backend = null } = {}) {
   await page.waitForSelector(IDLE, { timeout: 120000 });
   if (backend) {
     const t = Date.now();
-    await page.selectOption('[data-testid="backend-select"]', backend);
     // The switch ends with the backend the page could get (a build without WebGPU, or
-    // no adapter, stays on the CPU and says why): wait for the end, not for the name.
-    await page.waitForFunction(() => {
-      const e = document.querySelector('[data-testid="backend"]');
-      return e && e.dataset.pending === "false";
-    }, null, { timeout: 600000 });
-    const got = (await page.textContent('[data-testid="backend"]')).trim();
-    const note = await page.textContent('[data-testid="backend-note"]');
+    // no adapter, stays on the CPU and says why): wait for the end with any note, not for the name.
+    const { name: got, note } = await chooseBackend(page, backend, "", { timeout: 600000 });
     if (got !== backend) {
       console.error(`${backend} asked for, the page stayed on ${got}: ${note}`);
       await context.close();
