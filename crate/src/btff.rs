@@ -184,7 +184,33 @@ impl Features {
     pub fn get(&self, c: usize, t: usize, b: usize) -> f32 {
         self.data[(c * self.frames + t) * N_BANDS + b]
     }
+
+    /// The features of the same recording with the ears swapped (see [`MIRROR`]).
+    pub fn mirrored(&self) -> Features {
+        let plane = self.frames * N_BANDS;
+        let mut data = Vec::with_capacity(self.data.len());
+        for &(src, negate) in &MIRROR {
+            let from = &self.data[src * plane..(src + 1) * plane];
+            data.extend(from.iter().map(|&v| if negate { -v } else { v }));
+        }
+        Features { frames: self.frames, data }
+    }
 }
+
+/// Swapping the ears: mirrored channel c is channel `MIRROR[c].0`, negated where `.1`. MS, V
+/// and SC trade places between L and R; ITD (conj(P_L)·P_R becomes its conjugate) and ILD
+/// (S_R − S_L) change sign. Exact: the BTFF of the swapped recording, to the rounding of the
+/// STFT.
+pub const MIRROR: [(usize, bool); N_CHANNELS] = [
+    (ch::MS_R, false),
+    (ch::MS_L, false),
+    (ch::V_R, false),
+    (ch::V_L, false),
+    (ch::ITD, true),
+    (ch::ILD, true),
+    (ch::SC_R, false),
+    (ch::SC_L, false),
+];
 
 /// One frame of all eight channels: `[channel][band]`.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -722,6 +748,30 @@ mod tests {
                 ((s >> 33) as f64 / (1u64 << 31) as f64 - 0.5) as f32
             })
             .collect()
+    }
+
+    #[test]
+    fn mirrored_features_are_the_features_of_the_swapped_ears() {
+        // Lopsided: noise reaching the right ear 5 samples (0.16 ms) late at half the level,
+        // plus noise only the right ear hears. Every bin of both ears carries signal and no
+        // interaural phase nears ±π below 1.5 kHz (≤ ≈ 110°), so no ITD value sits on the
+        // branch cut, where rounding could pick either side.
+        let n = 640 * 40;
+        let src = noise(n, 3);
+        let extra = noise(n, 4);
+        let right: Vec<f32> = (0..n).map(|i| 0.5 * if i >= 5 { src[i - 5] } else { 0.0 } + 0.2 * extra[i]).collect();
+        let mut btff = BtffConfig::default().init();
+        let f = btff.compute(&src, &right).unwrap();
+        let swapped = btff.compute(&right, &src).unwrap();
+        let m = f.mirrored();
+        for c in 0..N_CHANNELS {
+            let worst = m.channel(c).iter().zip(swapped.channel(c)).map(|(a, b)| (a - b).abs()).fold(0.0f32, f32::max);
+            assert!(worst < 1e-4, "{}: mirrored differs from the swapped ears by {worst}", CHANNELS[c]);
+        }
+        // Not the identity on this lopsided input, and an involution.
+        let moved = f.as_slice().iter().zip(m.as_slice()).map(|(a, b)| (a - b).abs()).fold(0.0f32, f32::max);
+        assert!(moved > 1.0, "mirroring moved the features by only {moved}");
+        assert_eq!(m.mirrored(), f);
     }
 
     #[test]

@@ -83,6 +83,50 @@ fn the_float16_copy_the_page_loads_is_the_shipped_model_halved() {
     assert_eq!(p16.threshold(), p32.threshold());
 }
 
+/// The first `frames` frames of a recording's features (tiled when it is shorter).
+fn first_frames(f: &biseld::btff::Features, frames: usize) -> biseld::btff::Features {
+    let mut data = Vec::with_capacity(8 * frames * 64);
+    for c in 0..8 {
+        let ch = f.channel(c);
+        data.extend((0..frames * 64).map(|i| ch[i % ch.len()]));
+    }
+    biseld::btff::Features::from_raw(data).expect("whole frames")
+}
+
+/// The mirror-averaged prediction is left–right symmetric by construction: swapping the ears
+/// mirrors it (x negated, y and z kept), and a sound equal in both ears gets x = 0. Exactly
+/// so on whole windows (here 2 × 250 frames); a zero-padded last window is symmetric only to
+/// ≈ 3e-3, because the padding (standardized 0) mirrors to ≤ 0.02 off 0 (the two ears'
+/// standardization statistics differ that little), see `Mirror`.
+#[test]
+fn the_mirror_averaged_prediction_is_left_right_symmetric() {
+    let mut p = Predictor::from_bytes(MODEL, Device::flex()).expect("builds");
+    let a = biseld::audio::decode_32k(GOLDEN_WAV, biseld::audio::ChannelPick::Stereo).expect("decodes");
+    let mut btff = BtffConfig::default().init();
+    let f = first_frames(&btff.compute(&a.left, &a.right).expect("BTFF"), 500);
+    let chunk = ChunkConfig::default();
+    let gap = |p: &Predictor, f: &biseld::btff::Features| {
+        let a = p.outputs(f, &chunk).expect("runs");
+        let b = p.outputs(&f.mirrored(), &chunk).expect("runs");
+        a.iter()
+            .zip(&b)
+            .enumerate()
+            .map(|(i, (u, v))| if i % 3 == 0 { (u + v).abs() } else { (u - v).abs() })
+            .fold(0.0f32, f32::max)
+    };
+    p.set_mirror_average(false);
+    let plain = gap(&p, &f);
+    assert!(plain > 1e-2, "the plain outputs were already symmetric ({plain}): nothing to test");
+    p.set_mirror_average(true);
+    let averaged = gap(&p, &f);
+    assert!(averaged < 1e-4, "swapping the ears changed the mirror-averaged outputs by {averaged}");
+    // The left ear in both: no lateral component at all.
+    let same = first_frames(&btff.compute(&a.left, &a.left).expect("BTFF"), 500);
+    let o = p.outputs(&same, &chunk).expect("runs");
+    let x = o.iter().step_by(3).map(|v| v.abs()).fold(0.0f32, f32::max);
+    assert!(x < 1e-4, "a sound equal in both ears got a lateral output {x}");
+}
+
 /// The demo clips of the app: every reference event is found (same class, overlapping in
 /// time) at the right direction (≤ 20°), in at least MIN_FOUND of the clips' events.
 #[test]

@@ -52,13 +52,21 @@ pub struct Args {
     /// microphone view reports; no future context). E.g. `--live 100,5`.
     #[arg(long, value_name = "WINDOW,HOP")]
     pub live: Option<String>,
+    /// Average each prediction with the mirror image of the prediction for the ears swapped
+    /// (left–right symmetric by construction; twice the inference), or not; default: as the
+    /// model file says.
+    #[arg(long, value_name = "true|false")]
+    pub mirror_average: Option<bool>,
     /// Seed of the noise segments chosen with --snr.
     #[arg(long, default_value_t = 7)]
     pub seed: u64,
 }
 
 pub fn run(a: Args) -> anyhow::Result<()> {
-    let pred = load_model(&a.model)?;
+    let mut pred = load_model(&a.model)?;
+    if let Some(on) = a.mirror_average {
+        pred.set_mirror_average(on);
+    }
     let items = list_split(&a.data, &a.split, a.max_files)?;
     let threshold = a.threshold.unwrap_or_else(|| pred.threshold());
     let chunk = ChunkConfig::default().with_hop(a.hop);
@@ -116,6 +124,9 @@ pub fn run(a: Args) -> anyhow::Result<()> {
         items.len(),
         t0.elapsed().as_secs_f64()
     );
+    if pred.mirror_average() {
+        println!("mirror-averaged: each prediction averaged with the mirrored prediction for the ears swapped");
+    }
     if let Some(c) = live {
         println!("live: window {} frames, hop {} frames, newest outputs only", c.window, c.hop);
     }
@@ -159,7 +170,7 @@ pub fn run(a: Args) -> anyhow::Result<()> {
             "segment_sed": s.sed, "framewise_doa": s.doa, "counts": s.counts,
             "split": a.split, "files": items.len(), "averaging": averaging,
             "model": a.model.display().to_string(), "threshold": threshold, "hop": a.hop,
-            "snr_db": a.snr, "live": live, "noise_dir": a.noise_dir.as_ref().map(|d| d.display().to_string()), "seed": a.seed,
+            "snr_db": a.snr, "live": live, "mirror_average": pred.mirror_average(), "noise_dir": a.noise_dir.as_ref().map(|d| d.display().to_string()), "seed": a.seed,
         });
         write_atomic(&path, &serde_json::to_vec_pretty(&v)?)?;
         eprintln!("wrote {}", path.display());

@@ -29,11 +29,18 @@ pub struct Args {
     /// Which two channels are the left and right ear (0-based), e.g. 0,1.
     #[arg(long, value_name = "L,R")]
     pub channels: Option<ChannelArg>,
+    /// Average each prediction with the mirror image of the prediction for the ears swapped,
+    /// or not (default: as the model file says; twice the network's time when on).
+    #[arg(long, value_name = "true|false")]
+    pub mirror_average: Option<bool>,
 }
 
 pub fn run(a: Args) -> anyhow::Result<()> {
     let t_load = Instant::now();
-    let pred = load_model(&a.model)?;
+    let mut pred = load_model(&a.model)?;
+    if let Some(on) = a.mirror_average {
+        pred.set_mirror_average(on);
+    }
     let threshold = a.threshold.unwrap_or_else(|| pred.threshold());
     let chunk = ChunkConfig::default().with_hop(a.hop);
     chunk.validate()?;

@@ -16,6 +16,7 @@ use biseld::btff::{BtffConfig, Features};
 use biseld::labels::{self, LabelRow};
 use biseld::metrics::{JointScores, MetricsConfig};
 use biseld::model::config::{ModelConfig, PRESETS};
+use biseld::model::mirror::Mirror;
 use biseld::model::train::{
     sequences, Checkpoint, EvalRecording, Sequence, SplitMix, TrainConfig, TrainState, Trainer,
 };
@@ -82,6 +83,12 @@ pub struct Args {
     /// Use at most this many files per split (quick runs).
     #[arg(long)]
     pub max_files: Option<usize>,
+    /// Left–right mirror augmentation: each sequence is also seen with the ears swapped and
+    /// the azimuths negated (half of them per epoch, drawn from the seed). Exact only for a
+    /// left–right symmetric HRTF set, as the shipped MIT KEMAR one is. A resumed run keeps
+    /// the choice it was started with.
+    #[arg(long)]
+    pub mirror: bool,
 }
 
 /// A labelled recording of a split.
@@ -389,6 +396,13 @@ pub fn run(a: Args) -> anyhow::Result<()> {
         }
         None => fitted,
     };
+    if resuming {
+        if a.mirror && config.mirror.is_none() {
+            bail!("{} was started without --mirror: a resumed run keeps its augmentation; start a new run (--init) to add it", run_dir.display());
+        }
+    } else if a.mirror {
+        config.mirror = Some(Mirror::new(&stats));
+    }
     let mut data: Vec<Sequence> = Vec::new();
     for (f, it) in
         train_feats.iter().zip(&train_items).map(|(f, it)| (f, &it.labels)).chain(noisy.iter().map(|(f, l)| (f, l)))
@@ -429,6 +443,7 @@ pub fn run(a: Args) -> anyhow::Result<()> {
             "model": config.model.name(), "epochs": tr.state.epoch, "best_epoch": tr.state.best_epoch,
             "best_val_seld_error": tr.state.best_seld, "train_sequences": data.len(),
             "lr": config.lr, "batch": config.batch, "seed": config.seed, "training_s": tr.state.elapsed_s,
+            "mirror": config.mirror.is_some(),
             "command": std::env::args().collect::<Vec<_>>().join(" "),
         });
         if let Some(f) = &init {
@@ -438,10 +453,11 @@ pub fn run(a: Args) -> anyhow::Result<()> {
         h
     };
     eprintln!(
-        "training {} ({} parameters) on {} sequences of 5 s, batch {}, lr {}, {} validation files",
+        "training {} ({} parameters) on {} sequences of 5 s{}, batch {}, lr {}, {} validation files",
         config.model.name(),
         burn::module::Module::num_params(&trainer.inference_model()),
         data.len(),
+        if config.mirror.is_some() { " (half mirrored per epoch)" } else { "" },
         config.batch,
         config.lr,
         valid.len()

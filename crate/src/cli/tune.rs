@@ -1,6 +1,8 @@
 //! `biseld tune-threshold`: chooses the ACCDOA activity threshold on a validation split
-//! (lowest SELD error over a grid) and stores it in a copy of the model file, where
-//! `biseld eval`, `biseld infer` and the browser read it.
+//! (lowest SELD error over a grid), and whether predictions are mirror-averaged (each
+//! averaged with the mirror image of the prediction for the ears swapped; `--mirror-average`
+//! limits the choice), and stores both in a copy of the model file, where `biseld eval`,
+//! `biseld infer` and the browser read them.
 
 use std::path::PathBuf;
 
@@ -29,6 +31,9 @@ pub struct Args {
     /// Where to write the model with the chosen threshold (may equal --model).
     #[arg(long)]
     pub out: PathBuf,
+    /// Only this mirror-averaging setting (default: try both, keep the better).
+    #[arg(long, value_name = "true|false")]
+    pub mirror_average: Option<bool>,
 }
 
 pub fn run(a: Args) -> anyhow::Result<()> {
@@ -44,30 +49,43 @@ pub fn run(a: Args) -> anyhow::Result<()> {
         .with_context(|| format!("--grid {}: give numbers like 0.3,0.4,0.5", a.grid))?;
     let items = list_split(&a.data, &a.split, None)?;
     let chunk = ChunkConfig::default();
-    let mut outputs = Vec::new();
+    let mut feats = Vec::new();
     for it in &items {
-        let f = features_cached(it, &pred.btff_config(), None)?;
-        outputs.push((pred.outputs(&f, &chunk)?, f.frames().div_ceil(5) as u32));
+        feats.push(features_cached(it, &pred.btff_config(), None)?);
     }
-    let mut best = (f64::INFINITY, biseld::accdoa::DEFAULT_THRESHOLD);
-    println!("| threshold | ER20 | F20 (%) | LE_CD (°) | LR_CD (%) | SELD err |");
-    println!("|---|---|---|---|---|---|");
-    for &t in &grid {
-        let mut acc = SeldAccumulator::new(MetricsConfig::default());
-        for (it, (out, n)) in items.iter().zip(&outputs) {
-            acc.add(&it.labels, &biseld::accdoa::decode(out, 0, t), Some(*n));
+    let modes: Vec<bool> = match a.mirror_average {
+        Some(on) => vec![on],
+        None => vec![false, true],
+    };
+    // (SELD error, threshold, mirror-averaged)
+    let mut best = (f64::INFINITY, biseld::accdoa::DEFAULT_THRESHOLD, false);
+    println!("| mirror-averaged | threshold | ER20 | F20 (%) | LE_CD (°) | LR_CD (%) | SELD err |");
+    println!("|---|---|---|---|---|---|---|");
+    for &mirror in &modes {
+        let mut p = pred.clone();
+        p.set_mirror_average(mirror);
+        let mut outputs = Vec::new();
+        for f in &feats {
+            outputs.push((p.outputs(f, &chunk)?, f.frames().div_ceil(5) as u32));
         }
-        let j = acc.scores().joint;
-        println!(
-            "| {t:.2} | {:.3} | {:.1} | {:.1} | {:.1} | {:.4} |",
-            j.er,
-            100.0 * j.f,
-            j.le,
-            100.0 * j.lr,
-            j.seld_error
-        );
-        if f64::from(j.seld_error) < best.0 {
-            best = (f64::from(j.seld_error), t);
+        for &t in &grid {
+            let mut acc = SeldAccumulator::new(MetricsConfig::default());
+            for (it, (out, n)) in items.iter().zip(&outputs) {
+                acc.add(&it.labels, &biseld::accdoa::decode(out, 0, t), Some(*n));
+            }
+            let j = acc.scores().joint;
+            println!(
+                "| {} | {t:.2} | {:.3} | {:.1} | {:.1} | {:.1} | {:.4} |",
+                if mirror { "yes" } else { "no" },
+                j.er,
+                100.0 * j.f,
+                j.le,
+                100.0 * j.lr,
+                j.seld_error
+            );
+            if f64::from(j.seld_error) < best.0 {
+                best = (f64::from(j.seld_error), t, mirror);
+            }
         }
     }
     let mut file: ModelFile = pred.file.clone();
@@ -75,11 +93,23 @@ pub fn run(a: Args) -> anyhow::Result<()> {
         file.header.training = serde_json::json!({});
     }
     file.header.training["threshold"] = serde_json::json!(best.1);
-    file.header.training["threshold_chosen_on"] =
-        serde_json::json!(format!("{} split of {}, lowest SELD error over {:?}", a.split, a.data.display(), grid));
+    file.header.training["mirror_average"] = serde_json::json!(best.2);
+    file.header.training["threshold_chosen_on"] = serde_json::json!(format!(
+        "{} split of {}, lowest SELD error over {:?} × mirror averaging {:?}",
+        a.split,
+        a.data.display(),
+        grid,
+        modes
+    ));
     file.header.training["threshold_command"] = serde_json::json!(std::env::args().collect::<Vec<_>>().join(" "));
     write_atomic(&a.out, &file.to_bytes())?;
-    println!("chosen threshold {:.2} (validation SELD error {:.4}); wrote {}", best.1, best.0, a.out.display());
+    println!(
+        "chosen threshold {:.2}, mirror averaging {} (validation SELD error {:.4}); wrote {}",
+        best.1,
+        if best.2 { "on" } else { "off" },
+        best.0,
+        a.out.display()
+    );
     Ok(())
 }
 

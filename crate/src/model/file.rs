@@ -152,6 +152,13 @@ impl ModelHeader {
             .filter(|t| *t > 0.0 && *t < 1.732)
             .map_or(crate::accdoa::DEFAULT_THRESHOLD, |t| t as f32)
     }
+
+    /// `training.mirror_average` (set by `biseld tune-threshold` when averaging each
+    /// prediction with its ears-swapped mirror image scored better on the validation split):
+    /// whether [`super::Predictor`] predicts that way. False when absent.
+    pub fn mirror_average(&self) -> bool {
+        self.training.get("mirror_average").and_then(serde_json::Value::as_bool).unwrap_or(false)
+    }
 }
 
 /// A parsed model file: header plus the weight bytes (not yet a network).

@@ -11,6 +11,7 @@ pub mod config;
 pub mod crnn;
 pub mod dconv;
 pub mod file;
+pub mod mirror;
 pub mod predict;
 pub mod train;
 pub mod trinity;

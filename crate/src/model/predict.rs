@@ -6,6 +6,7 @@ use burn::module::Module;
 use burn::tensor::{Device, Tensor, TensorData};
 
 use super::file::{ModelFile, ModelFileError};
+use super::mirror::Mirror;
 use super::BiseldNet;
 use crate::accdoa;
 use crate::btff::{BtffConfig, Features, N_BANDS, N_CHANNELS};
@@ -18,6 +19,12 @@ pub struct Predictor {
     pub file: ModelFile,
     pub net: BiseldNet,
     pub device: Device,
+    /// Mirror averaging: every window is also run with the ears swapped, and the output is
+    /// the mean of the two, the second mirrored back (x negated). Left–right symmetric by
+    /// construction — a sound equal in both ears gets no lateral component — at twice the
+    /// network's cost. On when the model file says so ([`super::ModelHeader::mirror_average`]);
+    /// [`Predictor::set_mirror_average`] overrides it (`biseld eval --mirror-average`).
+    mirror: Option<Mirror>,
 }
 
 impl Predictor {
@@ -25,7 +32,8 @@ impl Predictor {
     pub fn from_bytes(bytes: &[u8], device: Device) -> Result<Self, ModelFileError> {
         let file = ModelFile::from_bytes(bytes)?;
         let net = file.build(&device)?.valid();
-        Ok(Self { file, net, device })
+        let mirror = file.header.mirror_average().then(|| Mirror::new(&file.header.standardization));
+        Ok(Self { file, net, device, mirror })
     }
 
     /// The same model on another device (WebGPU in the browser). The weights' values were
@@ -33,7 +41,40 @@ impl Predictor {
     /// read synchronously on WebGPU).
     pub fn on_device(&self, device: Device) -> Result<Self, ModelFileError> {
         let net = self.file.load_unchecked(&device)?.valid();
-        Ok(Self { file: self.file.clone(), net, device })
+        Ok(Self { file: self.file.clone(), net, device, mirror: self.mirror.clone() })
+    }
+
+    /// Whether predictions are mirror-averaged.
+    pub fn mirror_average(&self) -> bool {
+        self.mirror.is_some()
+    }
+
+    /// Turns mirror averaging on or off for this predictor (the file is not changed).
+    pub fn set_mirror_average(&mut self, on: bool) {
+        self.mirror = on.then(|| Mirror::new(&self.file.header.standardization));
+    }
+
+    /// The batch with the mirrored copies of its `n` windows appended (`2n` windows), when
+    /// mirror averaging is on.
+    fn with_mirrored(&self, batch: &[f32], n: usize) -> Option<Vec<f32>> {
+        let m = self.mirror.as_ref()?;
+        let per = batch.len() / n.max(1);
+        let mut both = Vec::with_capacity(2 * batch.len());
+        both.extend_from_slice(batch);
+        let mut tmp = Vec::with_capacity(per);
+        for w in batch.chunks(per.max(1)) {
+            m.features_into(w, &mut tmp);
+            both.extend_from_slice(&tmp);
+        }
+        Some(both)
+    }
+
+    /// The mean of the outputs of the first `n` windows and the mirrored outputs of the
+    /// last `n` (see [`Predictor::with_mirrored`]).
+    fn averaged(out: Vec<f32>) -> Vec<f32> {
+        let half = out.len() / 2;
+        let (a, b) = out.split_at(half);
+        a.iter().zip(b).enumerate().map(|(i, (u, v))| 0.5 * (u + if i % 3 == 0 { -v } else { *v })).collect()
     }
 
     /// The activity threshold stored with the model (`training.threshold`, chosen on the
@@ -49,13 +90,20 @@ impl Predictor {
 
     /// Runs the network on one batch of already standardized windows `[n, 8, W, 64]`,
     /// returning `[n, W/5, 36]` as a flat vector.
+    /// Mirror-averaged when that is on.
     pub fn forward_windows(&self, batch: &[f32], n: usize) -> Result<Vec<f32>, String> {
-        run_net(&self.net, &self.device, batch, n)
+        match self.with_mirrored(batch, n) {
+            Some(both) => run_net(&self.net, &self.device, &both, 2 * n).map(Self::averaged),
+            None => run_net(&self.net, &self.device, batch, n),
+        }
     }
 
     /// [`Predictor::forward_windows`] reading the result asynchronously (WebGPU).
     pub async fn forward_windows_async(&self, batch: &[f32], n: usize) -> Result<Vec<f32>, String> {
-        run_net_async(&self.net, &self.device, batch, n).await
+        match self.with_mirrored(batch, n) {
+            Some(both) => run_net_async(&self.net, &self.device, &both, 2 * n).await.map(Self::averaged),
+            None => run_net_async(&self.net, &self.device, batch, n).await,
+        }
     }
 
     /// One raw (unstandardized) window `[8, L, 64]` → `[L/5, 36]`: the model closure of

@@ -13,6 +13,7 @@ use burn::tensor::{Bytes, Device, Tensor, TensorData};
 use serde::{Deserialize, Serialize};
 use thiserror::Error;
 
+use super::mirror::Mirror;
 use super::predict::run_net;
 use super::{BiseldNet, ModelConfig};
 use crate::accdoa::{self, N_OUTPUTS};
@@ -41,6 +42,10 @@ pub struct TrainConfig {
     /// (`biseld train --init`); its network configuration is this run's.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub init: Option<String>,
+    /// Left–right mirror augmentation (`biseld train --mirror`): each sequence of an epoch is
+    /// seen mirrored with probability ½. `None` in runs made before it existed.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub mirror: Option<Mirror>,
 }
 
 impl TrainConfig {
@@ -55,6 +60,7 @@ impl TrainConfig {
             window: 250,
             threshold: accdoa::DEFAULT_THRESHOLD,
             init: None,
+            mirror: None,
         }
     }
 }
@@ -247,8 +253,22 @@ impl Trainer {
         order
     }
 
+    /// Whether sequence `index` is seen mirrored in epoch `epoch` (0-based): a coin drawn
+    /// from `seed`, the epoch and the index alone, so a resumed run flips the same coins.
+    /// Always false without [`TrainConfig::mirror`].
+    pub fn mirrored(&self, epoch: usize, index: usize) -> bool {
+        self.config.mirror.is_some()
+            && SplitMix(self.config.seed ^ 0x4D49_5252 ^ ((epoch as u64) << 32 | index as u64)).next() >> 63 == 1
+    }
+
     /// One optimizer step on `batch`; returns the batch's MSE.
     pub fn step(&mut self, batch: &[&Sequence]) -> f32 {
+        self.step_mirrored(batch, &vec![false; batch.len()])
+    }
+
+    /// One optimizer step on `batch`, sequence i mirrored where `mirrored[i]` (and the run has
+    /// a [`Mirror`]); returns the batch's MSE.
+    pub fn step_mirrored(&mut self, batch: &[&Sequence], mirrored: &[bool]) -> f32 {
         let n = batch.len();
         if n == 0 {
             return 0.0;
@@ -256,9 +276,20 @@ impl Trainer {
         let w = self.config.window;
         let mut x = Vec::with_capacity(n * N_CHANNELS * w * N_BANDS);
         let mut y = Vec::with_capacity(n * (w / 5) * N_OUTPUTS);
-        for s in batch {
-            x.extend_from_slice(&s.features);
-            y.extend_from_slice(&s.targets);
+        let (mut mx, mut my) = (Vec::new(), Vec::new());
+        for (s, &m) in batch.iter().zip(mirrored) {
+            match &self.config.mirror {
+                Some(mirror) if m => {
+                    mirror.features_into(&s.features, &mut mx);
+                    Mirror::accdoa_into(&s.targets, &mut my);
+                    x.extend_from_slice(&mx);
+                    y.extend_from_slice(&my);
+                }
+                _ => {
+                    x.extend_from_slice(&s.features);
+                    y.extend_from_slice(&s.targets);
+                }
+            }
         }
         let x = Tensor::<4>::from_data(TensorData::new(x, [n, N_CHANNELS, w, N_BANDS]), &self.device);
         let y = Tensor::<3>::from_data(TensorData::new(y, [n, w / 5, N_OUTPUTS]), &self.device);
@@ -287,7 +318,8 @@ impl Trainer {
         let total = batches.len();
         for b in self.state.batch_in_epoch..total {
             let seqs: Vec<&Sequence> = batches[b].iter().map(|&i| &data[i]).collect();
-            let loss = self.step(&seqs);
+            let flips: Vec<bool> = batches[b].iter().map(|&i| self.mirrored(self.state.epoch, i)).collect();
+            let loss = self.step_mirrored(&seqs, &flips);
             self.state.loss_sum += f64::from(loss);
             self.state.batch_in_epoch = b + 1;
             after_batch(self, b + 1, total);
@@ -421,6 +453,20 @@ mod tests {
             dropout: 0.0,
         });
         TrainConfig { lr: 3e-3, batch: 8, window: 25, seed: 7, ..TrainConfig::new(model) }
+    }
+
+    #[test]
+    fn about_half_the_sequences_are_mirrored_and_the_coins_repeat() {
+        let mut cfg = tiny();
+        let off = Trainer::new(cfg.clone(), Device::flex()).unwrap();
+        assert!((0..100).all(|i| !off.mirrored(0, i)), "no mirror without the option");
+        cfg.mirror = Some(Mirror::new(&crate::model::Standardization::default()));
+        let on = Trainer::new(cfg.clone(), Device::flex()).unwrap();
+        let n = (0..1000).filter(|&i| on.mirrored(2, i)).count();
+        assert!((430..=570).contains(&n), "{n} of 1000 mirrored");
+        let again = Trainer::new(cfg, Device::flex()).unwrap();
+        assert!((0..1000).all(|i| on.mirrored(2, i) == again.mirrored(2, i)));
+        assert!((0..1000).any(|i| on.mirrored(2, i) != on.mirrored(3, i)), "another epoch flips other coins");
     }
 
     #[test]

@@ -86,7 +86,9 @@ pub struct Vam {
     /// The score the gradient is of.
     pub score: f64,
     /// The network's ACCDOA outputs `[ceil(T/5), 36]` from the same pass (they equal
-    /// [`Predictor::outputs`] with the default chunking).
+    /// [`Predictor::outputs`] with the default chunking and mirror averaging off: the map
+    /// explains the network on the recording as it is, not the ears-swapped pass that a
+    /// mirror-averaged model adds).
     pub outputs: Vec<f32>,
 }
 

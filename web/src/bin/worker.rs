@@ -186,10 +186,21 @@ mod wasm {
         };
         let current = if st.on_gpu.get() { "webgpu" } else { "cpu" };
         post_backend(current, "Starting WebGPU and checking it against the CPU on a warm-up window…", true);
+        // The CPU side of the check first: its failure says nothing about WebGPU, so it
+        // must not mark WebGPU as failed for the rest of the page's life.
+        let reference = gpu::warmup_features(engine)
+            .and_then(|feats| engine.infer(&feats, &mut |_, _| {}).map(|(cpu, _)| (feats, cpu)));
+        let (feats, cpu) = match reference {
+            Ok(r) => r,
+            Err(why) => {
+                return (
+                    false,
+                    format!("WebGPU was not checked: the CPU warm-up failed ({why}). Analysing on the CPU."),
+                )
+            }
+        };
         let checked = async {
             let worker = gpu_worker(st).await?;
-            let feats = gpu::warmup_features(engine)?;
-            let (cpu, _) = engine.infer(&feats, &mut |_, _| {})?;
             let t0 = now();
             let on_gpu = worker.outputs(&feats, gpu::WARMUP_TIMEOUT_MS, false).await?;
             let ms = now() - t0;
