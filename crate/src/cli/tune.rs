@@ -40,7 +40,7 @@ pub fn run(a: Args) -> anyhow::Result<()> {
     if a.split.starts_with("test") {
         anyhow::bail!("--split {}: choose the threshold on a validation split, not on a test split", a.split);
     }
-    let pred = load_model(&a.model)?;
+    let mut pred = load_model(&a.model)?;
     let grid: Vec<f32> = a
         .grid
         .split(',')
@@ -62,11 +62,10 @@ pub fn run(a: Args) -> anyhow::Result<()> {
     println!("| mirror-averaged | threshold | ER20 | F20 (%) | LE_CD (°) | LR_CD (%) | SELD err |");
     println!("|---|---|---|---|---|---|---|");
     for &mirror in &modes {
-        let mut p = pred.clone();
-        p.set_mirror_average(mirror);
+        pred.set_mirror_average(mirror);
         let mut outputs = Vec::new();
         for f in &feats {
-            outputs.push((p.outputs(f, &chunk)?, f.frames().div_ceil(5) as u32));
+            outputs.push((pred.outputs(f, &chunk)?, f.frames().div_ceil(5) as u32));
         }
         for &t in &grid {
             let mut acc = SeldAccumulator::new(MetricsConfig::default());

@@ -72,9 +72,10 @@ impl Predictor {
     /// The mean of the outputs of the first `n` windows and the mirrored outputs of the
     /// last `n` (see [`Predictor::with_mirrored`]).
     fn averaged(out: Vec<f32>) -> Vec<f32> {
-        let half = out.len() / 2;
-        let (a, b) = out.split_at(half);
-        a.iter().zip(b).enumerate().map(|(i, (u, v))| 0.5 * (u + if i % 3 == 0 { -v } else { *v })).collect()
+        let (a, b) = out.split_at(out.len() / 2);
+        let mut back = Vec::with_capacity(b.len());
+        Mirror::accdoa_into(b, &mut back);
+        a.iter().zip(&back).map(|(u, v)| 0.5 * (u + v)).collect()
     }
 
     /// The activity threshold stored with the model (`training.threshold`, chosen on the
