@@ -34,6 +34,16 @@
 //! - **Front/back confusion** (SPEC §6, meant for Test-H): over frame-wise same-class
 //!   matched pairs whose reference azimuth θ lies more than 10° from ±90°, the share whose
 //!   estimate θ̂ is closer (in azimuth) to 180° − θ than to θ.
+//! - **Cone of confusion** ([`ConeScores`]): the same pairs (all azimuths) in interaural-polar
+//!   coordinates. The lateral angle `λ = asin x` (−90° left ear … +90° right ear) is what
+//!   ITD and ILD tell; the polar angle `ψ = atan2(z, y)` (0° front, 90° up, ±180° back) is
+//!   where on that cone the source sits, which only the ears' spectral (pinna) cues tell.
+//!   Reported: the mean lateral error `|λ̂ − λ|`, the mean outward lateral shift
+//!   `|λ̂| − |λ|` (positive: estimates pushed towards the ears, what a network that knows the
+//!   cone but averages over it produces, since the mean of a cone's directions points along
+//!   the interaural axis), and the mean polar error (wrapped to [0°, 180°]) over references
+//!   with `|λ| ≤` [`MetricsConfig::polar_lateral_limit`] (60°; the cone shrinks to a point at
+//!   the ears, where the polar angle means nothing).
 //!
 //! Degenerate cases never give NaN: with no reference at all, ER divides by 1 (so each
 //! insertion adds 1), F is 1 when there is nothing to find and nothing was predicted, LE is
@@ -70,6 +80,14 @@ pub struct MetricsConfig {
     pub averaging: Averaging,
     /// Front/back confusion ignores references within this many degrees of ±90° (10).
     pub lateral_exclusion: f64,
+    /// The polar error of [`ConeScores`] counts references with a lateral angle of at most
+    /// this many degrees (60).
+    #[serde(default = "default_polar_lateral_limit")]
+    pub polar_lateral_limit: f64,
+}
+
+fn default_polar_lateral_limit() -> f64 {
+    60.0
 }
 
 impl Default for MetricsConfig {
@@ -79,6 +97,7 @@ impl Default for MetricsConfig {
             frames_per_segment: FRAMES_PER_SEGMENT,
             averaging: Averaging::Micro,
             lateral_exclusion: 10.0,
+            polar_lateral_limit: default_polar_lateral_limit(),
         }
     }
 }
@@ -147,8 +166,37 @@ pub struct Scores {
     pub front_back_confusion: Option<f64>,
     /// Pairs the front/back rate was computed over.
     pub front_back_pairs: u64,
+    /// The same-class pairs in interaural-polar coordinates (lateral vs polar error).
+    #[serde(default)]
+    pub cone: ConeScores,
     /// The raw joint counts (pooled over classes).
     pub counts: JointCounts,
+}
+
+/// Frame-wise same-class matched pairs split into the lateral angle (interaural cues) and
+/// the polar angle on the cone of confusion (spectral cues); see the module notes.
+#[derive(Debug, Clone, Copy, PartialEq, Default, Serialize, Deserialize)]
+pub struct ConeScores {
+    /// Same-class matched pairs (frame-wise), all directions.
+    pub pairs: u64,
+    /// Mean `|λ̂ − λ|`, degrees (0 without pairs).
+    pub lateral_error: f64,
+    /// Mean `|λ̂| − |λ|`, degrees: positive when estimates lean towards the ears.
+    pub lateral_outward: f64,
+    /// Pairs whose reference lies within [`MetricsConfig::polar_lateral_limit`] of the median
+    /// plane.
+    pub polar_pairs: u64,
+    /// Mean wrapped `|ψ̂ − ψ|` over those pairs, degrees; `None` without such a pair.
+    pub polar_error: Option<f64>,
+}
+
+/// Interaural-polar coordinates `(lateral λ, polar ψ)` in degrees of an (azimuth, elevation)
+/// direction: `λ = asin x` in [−90°, 90°] (+ right), `ψ = atan2(z, y)` in (−180°, 180°]
+/// (0° front, 90° up, ±180° back).
+pub fn interaural_polar((az, el): (f64, f64)) -> (f64, f64) {
+    let (t, p) = (az.to_radians(), el.to_radians());
+    let (x, y, z) = (p.cos() * t.sin(), p.cos() * t.cos(), p.sin());
+    (x.clamp(-1.0, 1.0).asin().to_degrees(), z.atan2(y).to_degrees())
 }
 
 /// Raw counts of the joint metrics (DCASE 2021 naming).
@@ -182,6 +230,11 @@ pub struct SeldAccumulator {
     frames: u64,
     fb_confused: u64,
     fb_pairs: u64,
+    cone_pairs: u64,
+    lateral_sum: f64,
+    outward_sum: f64,
+    polar_pairs: u64,
+    polar_sum: f64,
 }
 
 impl Default for SeldAccumulator {
@@ -217,6 +270,11 @@ impl SeldAccumulator {
             frames: 0,
             fb_confused: 0,
             fb_pairs: 0,
+            cone_pairs: 0,
+            lateral_sum: 0.0,
+            outward_sum: 0.0,
+            polar_pairs: 0,
+            polar_sum: 0.0,
         }
     }
 
@@ -255,6 +313,14 @@ impl SeldAccumulator {
             for (class, gd) in g {
                 let Some((_, pd)) = p.iter().find(|(c, _)| c == class) else { continue };
                 for (i, j, _) in match_directions(gd, pd) {
+                    let ((lat, pol), (lat_e, pol_e)) = (interaural_polar(gd[i]), interaural_polar(pd[j]));
+                    self.cone_pairs += 1;
+                    self.lateral_sum += (lat_e - lat).abs();
+                    self.outward_sum += lat_e.abs() - lat.abs();
+                    if lat.abs() <= self.config.polar_lateral_limit {
+                        self.polar_pairs += 1;
+                        self.polar_sum += azimuth_gap(pol_e, pol);
+                    }
                     let theta = gd[i].0;
                     if ((theta.abs() - 90.0).abs()) <= self.config.lateral_exclusion {
                         continue;
@@ -416,6 +482,13 @@ impl SeldAccumulator {
             doa,
             front_back_confusion: (self.fb_pairs > 0).then(|| self.fb_confused as f64 / self.fb_pairs as f64),
             front_back_pairs: self.fb_pairs,
+            cone: ConeScores {
+                pairs: self.cone_pairs,
+                lateral_error: if self.cone_pairs == 0 { 0.0 } else { self.lateral_sum / self.cone_pairs as f64 },
+                lateral_outward: if self.cone_pairs == 0 { 0.0 } else { self.outward_sum / self.cone_pairs as f64 },
+                polar_pairs: self.polar_pairs,
+                polar_error: (self.polar_pairs > 0).then(|| self.polar_sum / self.polar_pairs as f64),
+            },
             counts: t,
         }
     }
@@ -797,6 +870,48 @@ mod tests {
         let s = evaluate(&event(0..4, 3, -160, 0), &event(0..4, 3, -20, 0), None);
         assert_eq!(s.front_back_confusion, Some(1.0));
         assert_eq!(evaluate(&event(0..4, 3, 90, 0), &event(0..4, 3, 90, 0), None).front_back_confusion, None);
+    }
+
+    #[test]
+    fn interaural_polar_coordinates_follow_the_spec_axes() {
+        let near = |a: (f64, f64), b: (f64, f64)| (a.0 - b.0).abs() < 1e-9 && azimuth_gap(a.1, b.1) < 1e-9;
+        assert!(near(interaural_polar((0.0, 0.0)), (0.0, 0.0)), "front");
+        assert!(near(interaural_polar((180.0, 0.0)), (0.0, 180.0)), "back");
+        assert!(near(interaural_polar((0.0, 90.0)), (0.0, 90.0)), "up");
+        assert!(near(interaural_polar((0.0, -40.0)), (0.0, -40.0)), "median plane below");
+        assert!((interaural_polar((90.0, 0.0)).0 - 90.0).abs() < 1e-9, "right ear");
+        assert!((interaural_polar((-30.0, 0.0)).0 + 30.0).abs() < 1e-9, "30° left");
+        // One cone: az 60° at el 0 and az 120° (its front/back mirror) share λ = 60°,
+        // with ψ 0° and 180°; az 90° el 30° lies on the λ = 60° cone straight up.
+        let (a, b, c) = (interaural_polar((60.0, 0.0)), interaural_polar((120.0, 0.0)), interaural_polar((90.0, 30.0)));
+        assert!(near(a, (60.0, 0.0)) && near(b, (60.0, 180.0)) && near(c, (60.0, 90.0)), "{a:?} {b:?} {c:?}");
+    }
+
+    #[test]
+    fn cone_scores_separate_lateral_from_polar_errors() {
+        // A front/back mirror (30° → 150°): same cone, lateral error 0, polar error 180°.
+        let s = evaluate(&event(0..10, 0, 30, 0), &event(0..10, 0, 150, 0), None);
+        assert_eq!((s.cone.pairs, s.cone.polar_pairs), (10, 10));
+        assert!(close(s.cone.lateral_error, 0.0) && close(s.cone.lateral_outward, 0.0));
+        assert!(close(s.cone.polar_error.unwrap_or(f64::NAN), 180.0));
+        // The cone collapse: a source at 30° reported at the right ear (90°): lateral
+        // error and outward shift 60°, polar error 0 (the polar angle at the ear is 0 here).
+        let s = evaluate(&event(0..10, 0, 30, 0), &event(0..10, 0, 90, 0), None);
+        assert!(close(s.cone.lateral_error, 60.0) && close(s.cone.lateral_outward, 60.0));
+        // Inward (−45° reported at −15°): outward −30°. Up/down in the median plane
+        // (el 20° → −20°): lateral 0, polar 40°. Both in one accumulator: means of the pairs.
+        let mut r = event(0..10, 0, -45, 0);
+        r.extend(event(0..10, 1, 0, 20));
+        let mut p = event(0..10, 0, -15, 0);
+        p.extend(event(0..10, 1, 0, -20));
+        let s = evaluate(&r, &p, None);
+        assert!(close(s.cone.lateral_error, 15.0) && close(s.cone.lateral_outward, -15.0));
+        assert!(close(s.cone.polar_error.unwrap_or(f64::NAN), 20.0), "{:?}", s.cone);
+        // References beyond 60° lateral have no polar error; no pairs → 0 and None, no NaN.
+        let s = evaluate(&event(0..4, 0, 80, 0), &event(0..4, 0, 70, 0), None);
+        assert_eq!((s.cone.pairs, s.cone.polar_pairs, s.cone.polar_error), (4, 0, None));
+        let s = evaluate(&event(0..4, 0, 80, 0), &[], None);
+        assert_eq!(s.cone, ConeScores::default());
     }
 
     #[test]

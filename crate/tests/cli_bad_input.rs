@@ -313,3 +313,38 @@ fn model_commands_bad_input_matrix() {
     works(&["layers", g, "--model", model, "--out", layers.to_str().unwrap(), "--maps", "4"]);
     assert_eq!(std::fs::read_dir(&layers).unwrap().count(), 10, "one figure per Trinity module");
 }
+
+/// `biseld eval` takes the decoding overrides (`--threshold`, `--mirror-average`) and writes
+/// the lateral/polar split of its localization errors into the JSON (on a demo clip of the
+/// horizontal plane with the shipped model, whose detections there are known).
+#[cfg(feature = "model")]
+#[test]
+fn eval_takes_the_decode_overrides_and_reports_the_cone_split() {
+    let d = dir("eval_cone_split");
+    let split = d.join("data").join("test-h");
+    std::fs::create_dir_all(&split).unwrap();
+    let demo = concat!(env!("CARGO_MANIFEST_DIR"), "/../public/demo/demo_test_h_00000");
+    for ext in ["wav", "csv"] {
+        std::fs::copy(format!("{demo}.{ext}"), split.join(format!("a.{ext}"))).unwrap();
+    }
+    let model = concat!(env!("CARGO_MANIFEST_DIR"), "/../models/biseld.biseld");
+    let json = d.join("s.json");
+    let (data, j) = (d.join("data"), json.to_str().unwrap());
+    let args = ["eval", "--model", model, "--data", data.to_str().unwrap(), "--split", "test-h", "--json", j];
+    works(&[&args[..], &["--threshold", "0.3", "--mirror-average", "false"]].concat());
+    let v: serde_json::Value = serde_json::from_slice(&std::fs::read(&json).unwrap()).unwrap();
+    assert_eq!(v["threshold"].as_f64(), Some(0.3f32 as f64));
+    assert_eq!(v["mirror_average"].as_bool(), Some(false));
+    let cone = &v["cone"];
+    let pairs = cone["pairs"].as_u64().unwrap();
+    assert!(pairs > 0, "the shipped model detects this clip's baby and alarm: {v}");
+    let lateral = cone["lateral_error"].as_f64().unwrap();
+    assert!((0.0..=180.0).contains(&lateral), "{cone}");
+    assert!(cone["lateral_outward"].as_f64().unwrap().abs() <= lateral + 1e-9, "|outward| ≤ lateral error: {cone}");
+    assert!(cone["polar_pairs"].as_u64().unwrap() <= pairs);
+    // The model's own settings when nothing overrides them.
+    works(&args);
+    let v: serde_json::Value = serde_json::from_slice(&std::fs::read(&json).unwrap()).unwrap();
+    assert_eq!(v["mirror_average"].as_bool(), Some(true), "the shipped model is mirror-averaged");
+    rejects(&[&args[..], &["--mirror-average", "maybe"]].concat(), &["maybe", "mirror-average"]);
+}

@@ -7,7 +7,7 @@ use anyhow::Context as _;
 use biseld::chunk::ChunkConfig;
 use biseld::metrics::{Averaging, MetricsConfig, SeldAccumulator};
 
-use super::io::{load_model, write_atomic};
+use super::io::{load_model, write_atomic, DecodeArgs};
 use biseld::model::train::SplitMix;
 
 use super::train::{features_cached, list_split, noise_files, noisy_features};
@@ -24,12 +24,9 @@ pub struct Args {
     #[arg(long, default_value = "test")]
     pub split: String,
     /// Also write the scores as JSON (top-level keys ER20, F20, LE_CD, LR_CD, SED_error,
-    /// DOA_error, SELD_error, front_back_confusion).
+    /// DOA_error, SELD_error, front_back_confusion, cone: the lateral/polar split).
     #[arg(long)]
     pub json: Option<PathBuf>,
-    /// Activity threshold on the ACCDOA vector norm (default: the model's own, else 0.5).
-    #[arg(long)]
-    pub threshold: Option<f32>,
     /// Window hop in feature frames (250 = no overlap; smaller overlaps and averages).
     #[arg(long, default_value_t = 250)]
     pub hop: usize,
@@ -52,11 +49,8 @@ pub struct Args {
     /// microphone view reports; no future context). E.g. `--live 100,5`.
     #[arg(long, value_name = "WINDOW,HOP")]
     pub live: Option<String>,
-    /// Average each prediction with the mirror image of the prediction for the ears swapped
-    /// (left–right symmetric by construction; twice the inference), or not; default: as the
-    /// model file says.
-    #[arg(long, value_name = "true|false")]
-    pub mirror_average: Option<bool>,
+    #[command(flatten)]
+    pub decode: DecodeArgs,
     /// Seed of the noise segments chosen with --snr.
     #[arg(long, default_value_t = 7)]
     pub seed: u64,
@@ -64,11 +58,8 @@ pub struct Args {
 
 pub fn run(a: Args) -> anyhow::Result<()> {
     let mut pred = load_model(&a.model)?;
-    if let Some(on) = a.mirror_average {
-        pred.set_mirror_average(on);
-    }
     let items = list_split(&a.data, &a.split, a.max_files)?;
-    let threshold = a.threshold.unwrap_or_else(|| pred.threshold());
+    let threshold = a.decode.apply(&mut pred);
     let chunk = ChunkConfig::default().with_hop(a.hop);
     chunk.validate()?;
     let averaging = if a.macro_average { Averaging::Macro } else { Averaging::Micro };
@@ -161,12 +152,21 @@ pub fn run(a: Args) -> anyhow::Result<()> {
         ),
         None => println!("front/back confusion: no qualifying frame pairs"),
     }
+    let c = s.cone;
+    println!(
+        "cone of confusion ({} same-class frame pairs): lateral error {:.1}° (estimates {:+.1}° towards the ears), polar error {} (references within {}° of the median plane)",
+        c.pairs,
+        c.lateral_error,
+        c.lateral_outward,
+        c.polar_error.map_or_else(|| "– (no such pair)".to_string(), |e| format!("{e:.1}° over {} pairs", c.polar_pairs)),
+        acc.config().polar_lateral_limit,
+    );
     if let Some(path) = a.json {
         let v = serde_json::json!({
             "ER20": j.er, "F20": j.f, "LE_CD": j.le, "LR_CD": j.lr,
             "SED_error": j.sed_error, "DOA_error": j.doa_error, "SELD_error": j.seld_error,
             "front_back_confusion": s.front_back_confusion,
-            "front_back_pairs": s.front_back_pairs,
+            "front_back_pairs": s.front_back_pairs, "cone": s.cone,
             "segment_sed": s.sed, "framewise_doa": s.doa, "counts": s.counts,
             "split": a.split, "files": items.len(), "averaging": averaging,
             "model": a.model.display().to_string(), "threshold": threshold, "hop": a.hop,

@@ -8,7 +8,7 @@ use biseld::chunk::ChunkConfig;
 
 use biseld::model::{PredictStream, StreamError};
 
-use super::io::{load_model, open_wav_blocks, read_audio_32k, write_atomic, ChannelArg};
+use super::io::{load_model, open_wav_blocks, read_audio_32k, write_atomic, ChannelArg, DecodeArgs};
 
 #[derive(Debug, clap::Args)]
 pub struct Args {
@@ -20,28 +20,20 @@ pub struct Args {
     /// Output CSV: `frame,class,azimuth,elevation` per active class and 100-ms frame.
     #[arg(long)]
     pub out: PathBuf,
-    /// Activity threshold on the ACCDOA vector norm (default: the model's own, else 0.5).
-    #[arg(long)]
-    pub threshold: Option<f32>,
     /// Window hop in feature frames (250 = no overlap; smaller overlaps and averages).
     #[arg(long, default_value_t = 250)]
     pub hop: usize,
     /// Which two channels are the left and right ear (0-based), e.g. 0,1.
     #[arg(long, value_name = "L,R")]
     pub channels: Option<ChannelArg>,
-    /// Average each prediction with the mirror image of the prediction for the ears swapped,
-    /// or not (default: as the model file says; twice the network's time when on).
-    #[arg(long, value_name = "true|false")]
-    pub mirror_average: Option<bool>,
+    #[command(flatten)]
+    pub decode: DecodeArgs,
 }
 
 pub fn run(a: Args) -> anyhow::Result<()> {
     let t_load = Instant::now();
     let mut pred = load_model(&a.model)?;
-    if let Some(on) = a.mirror_average {
-        pred.set_mirror_average(on);
-    }
-    let threshold = a.threshold.unwrap_or_else(|| pred.threshold());
+    let threshold = a.decode.apply(&mut pred);
     let chunk = ChunkConfig::default().with_hop(a.hop);
     chunk.validate()?;
     let t_decode = Instant::now();

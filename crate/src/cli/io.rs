@@ -50,6 +50,32 @@ pub fn load_model(path: &Path) -> anyhow::Result<biseld::model::Predictor> {
         .with_context(|| format!("cannot use {} as a BiSELD model", path.display()))
 }
 
+/// How `biseld eval` and `biseld infer` decode a model's outputs, where that overrides what
+/// the model file says (`biseld tune-threshold` chose those on validation).
+#[cfg(feature = "model")]
+#[derive(Debug, clap::Args)]
+pub struct DecodeArgs {
+    /// Activity threshold on the ACCDOA vector norm (default: the model's own, else 0.5).
+    #[arg(long)]
+    pub threshold: Option<f32>,
+    /// Average each prediction with the mirror image of the prediction for the ears swapped
+    /// (left–right symmetric by construction; twice the network's time), or not; default: as
+    /// the model file says.
+    #[arg(long, value_name = "true|false")]
+    pub mirror_average: Option<bool>,
+}
+
+#[cfg(feature = "model")]
+impl DecodeArgs {
+    /// Applies the overrides to `pred` and returns the threshold to decode with.
+    pub fn apply(&self, pred: &mut biseld::model::Predictor) -> f32 {
+        if let Some(on) = self.mirror_average {
+            pred.set_mirror_average(on);
+        }
+        self.threshold.unwrap_or_else(|| pred.threshold())
+    }
+}
+
 /// Writes `bytes` to `path` atomically: to `path.partial` first, then renamed.
 pub fn write_atomic(path: &Path, bytes: &[u8]) -> anyhow::Result<()> {
     write_atomic_with(path, |f| {
