@@ -40,6 +40,24 @@ impl Direction {
     }
 }
 
+/// The cone of confusion through `d`: `n` directions evenly spaced around the circle of all
+/// directions with `d`'s lateral angle (the angle from the median plane towards the ear
+/// axis, `asin x`), starting at `d` itself. A rigid spherical head gives every direction on
+/// it the same ITD and ILD, so only the pinna's spectral cues tell them apart (front/back
+/// and up/down). It shrinks to the ear point at ±90° and is the median plane at 0°.
+pub fn cone_of_confusion(d: Direction, n: usize) -> Vec<Direction> {
+    let [x, y, z] = d.to_vector();
+    let lateral = x.clamp(-1.0, 1.0).asin();
+    let polar0 = z.atan2(y);
+    (0..n)
+        .map(|i| {
+            let psi = polar0 + std::f32::consts::TAU * i as f32 / n as f32;
+            let v = [lateral.sin(), lateral.cos() * psi.cos(), lateral.cos() * psi.sin()];
+            Direction::from_vector(v).unwrap_or(d)
+        })
+        .collect()
+}
+
 /// Wraps an azimuth in degrees into (−180, 180].
 pub fn wrap_azimuth(az: f32) -> f32 {
     let mut a = az % 360.0;
@@ -65,6 +83,36 @@ pub fn angle_between(a: [f32; 3], b: [f32; 3]) -> f32 {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn the_cone_of_confusion_keeps_the_lateral_angle_and_holds_the_front_back_mirror() {
+        let d = Direction::new(40.0, 10.0);
+        let ring = cone_of_confusion(d, 72);
+        assert_eq!(ring.len(), 72);
+        assert!(ring[0].angle_to(d) < 1e-3, "starts at the direction itself: {:?}", ring[0]);
+        let x = d.to_vector()[0];
+        for p in &ring {
+            assert!((p.to_vector()[0] - x).abs() < 1e-5, "{p:?} is off the cone");
+        }
+        // The front/back mirror (180° − θ, same elevation) and the up/down one lie on it.
+        for m in [Direction::new(140.0, 10.0), Direction::new(40.0, -10.0)] {
+            let near = ring.iter().map(|p| p.angle_to(m)).fold(f32::INFINITY, f32::min);
+            assert!(near < 3.0, "{m:?} is {near}° from the ring");
+        }
+        // Neighbours are evenly spaced: chord angle 360°/72 times the cone's radius cos λ.
+        let step = ring[0].angle_to(ring[1]);
+        let want = 5.0 * x.asin().cos();
+        assert!((step - want).abs() < 0.05, "{step} vs {want}");
+        // The median plane is a great circle through front, up, back, down; the ear a point.
+        let median = cone_of_confusion(Direction::new(0.0, 0.0), 4);
+        let want = [(0.0, 0.0), (0.0, 90.0), (180.0, 0.0), (0.0, -90.0)];
+        for (p, (az, el)) in median.iter().zip(want) {
+            assert!(p.angle_to(Direction::new(az, el)) < 1e-3, "{p:?}");
+        }
+        assert!(cone_of_confusion(Direction::new(-90.0, 0.0), 8)
+            .iter()
+            .all(|p| p.angle_to(Direction::new(-90.0, 0.0)) < 0.1));
+    }
 
     #[test]
     fn axes_follow_spec() {

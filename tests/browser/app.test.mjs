@@ -106,6 +106,45 @@ test("the sphere and timeline are drawn, and the sphere turns from the keyboard"
   await page.locator('canvas[data-testid="doa-sphere"]').screenshot({ path: join(ARTIFACTS, "app_sphere.png") });
 });
 
+test("cones of confusion: the checkbox (from the keyboard) rings each marker, and unticked the sphere is as before", async () => {
+  const index = JSON.parse(await readFile(join(ROOT, "public/demo/index.json"), "utf8"));
+  await page.selectOption('[data-testid="demo"]', index[0].file);
+  await page.waitForSelector('[data-testid="analysis-status"][data-state="done"]', { timeout: 120000 });
+  await page.waitForFunction((f) => document.querySelector('[data-testid="analysis-status"]').textContent.includes(f), index[0].file);
+  assert.ok(await page.locator('[data-testid="event"]').count() > 0, "the demo clip has detections to ring");
+  const hash = () => page.$eval('canvas[data-testid="doa-sphere"]', (c) => {
+    const d = c.getContext("2d").getImageData(0, 0, c.width, c.height).data;
+    let h = 0, n = 0;
+    for (let i = 0; i < d.length; i += 4) { h = (h * 31 + d[i] + 7 * d[i + 1] + 13 * d[i + 2]) >>> 0; n += d[i] !== 255 || d[i + 1] !== 255 || d[i + 2] !== 255; }
+    return { h, n };
+  });
+  const plain = await hash();
+  const box = page.locator('input[data-testid="cones"]');
+  assert.equal(await box.isChecked(), false, "off by default");
+  await box.focus();
+  await page.keyboard.press("Space");
+  assert.equal(await box.isChecked(), true);
+  await page.waitForFunction((h) => {
+    const c = document.querySelector('canvas[data-testid="doa-sphere"]');
+    const d = c.getContext("2d").getImageData(0, 0, c.width, c.height).data;
+    let n = 0;
+    for (let i = 0; i < d.length; i += 4) n += d[i] !== 255 || d[i + 1] !== 255 || d[i + 2] !== 255;
+    return n > h;
+  }, plain.n, { timeout: 5000 });
+  const ringed = await hash();
+  assert.ok(ringed.n > plain.n, `the rings add drawn pixels: ${plain.n} → ${ringed.n}`);
+  await page.locator("figure.sphere").first().screenshot({ path: join(ARTIFACTS, "app_sphere_cones.png") });
+  await page.keyboard.press("Space");
+  await page.waitForFunction((h) => {
+    const c = document.querySelector('canvas[data-testid="doa-sphere"]');
+    const d = c.getContext("2d").getImageData(0, 0, c.width, c.height).data;
+    let n = 0;
+    for (let i = 0; i < d.length; i += 4) n += d[i] !== 255 || d[i + 1] !== 255 || d[i + 2] !== 255;
+    return n === h;
+  }, plain.n, { timeout: 5000 });
+  assert.deepEqual(await hash(), plain, "unticked, the same picture as before");
+});
+
 test("explain on a detected event draws its VAM over the SC-map, computed in the worker", async () => {
   const index = JSON.parse(await readFile(join(ROOT, "public/demo/index.json"), "utf8"));
   await page.selectOption('[data-testid="demo"]', index[0].file);

@@ -529,17 +529,25 @@ pub fn Sphere(props: &SphereProps) -> Html {
     let canvas = use_node_ref();
     let cam = use_state(Camera::default);
     let time = use_state(|| None::<f64>);
+    let cones = use_state(|| false);
     let drag = use_mut_ref(|| None::<(i32, i32)>);
     {
-        let (canvas, cam, time) = (canvas.clone(), *cam, *time);
+        let (canvas, cam, time, cones) = (canvas.clone(), *cam, *time, *cones);
         let a = props.events.clone();
-        use_effect_with((a, cam.yaw.to_bits(), cam.pitch.to_bits(), time.map(f64::to_bits)), move |(a, _, _, _)| {
+        use_effect_with((a, cam.yaw.to_bits(), cam.pitch.to_bits(), time.map(f64::to_bits), cones), move |(a, ..)| {
             if let Some((el, ctx)) = ctx2d(&canvas) {
                 let events: &[Event] = a.as_ref().map_or(&[], |a| &a.events);
-                views::draw_sphere(&ctx, f64::from(el.width()), f64::from(el.height()), &cam, events, time);
+                views::draw_sphere(&ctx, f64::from(el.width()), f64::from(el.height()), &cam, events, time, cones);
             }
         });
     }
+    let on_cones = {
+        let cones = cones.clone();
+        Callback::from(move |e: Event_| {
+            let Some(input) = e.target().and_then(|t| t.dyn_into::<HtmlInputElement>().ok()) else { return };
+            cones.set(input.checked());
+        })
+    };
     let on_down = {
         let drag = drag.clone();
         Callback::from(move |e: PointerEvent| *drag.borrow_mut() = Some((e.client_x(), e.client_y())))
@@ -595,6 +603,10 @@ pub fn Sphere(props: &SphereProps) -> Html {
                 <input type="range" min="-0.1" max={format!("{duration:.1}")} step="0.1" value={time.map_or("-0.1".to_string(), |t| format!("{t:.1}"))}
                     oninput={on_time} aria-label="time shown on the sphere (leftmost: all events)" />
                 {time.map_or("all events".to_string(), |t| format!("{t:.1} s"))}
+            </label>
+            <label class="cones" title="A ring through each marker: every direction with the same interaural time and level difference (a cone around the ear axis). Where on its ring a sound is, front or back, up or down, only the pinna's spectral cues tell.">
+                <input type="checkbox" data-testid="cones" checked={*cones} onchange={on_cones} />
+                {" cones of confusion (same ITD and ILD; front/back and up/down are told by the pinna alone)"}
             </label>
         </figure>
     }

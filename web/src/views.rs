@@ -3,7 +3,7 @@
 //! plain Rust with unit tests; only the `draw_*` functions touch the canvas.
 
 use biseld::accdoa::Event;
-use biseld::geometry::Direction;
+use biseld::geometry::{cone_of_confusion, Direction};
 use biseld::labels::LabelRow;
 use biseld::viz::{CLASS_COLORS, CLASS_SHORT};
 use web_sys::CanvasRenderingContext2d as Ctx;
@@ -66,8 +66,10 @@ const GRID: &str = "#9a9aa6";
 /// axes, a head at the centre (nose = front, ears), and every event as a class-coloured
 /// marker at its mean direction with its per-frame trail (the last `trail_s` seconds before
 /// `time_s`, or the whole event when `time_s` is `None`). Markers behind the sphere's
-/// centre plane (seen from the camera) are drawn fainter.
-pub fn draw_sphere(ctx: &Ctx, w: f64, h: f64, cam: &Camera, events: &[Event], time_s: Option<f64>) {
+/// centre plane (seen from the camera) are drawn fainter. With `cones`, each marker also gets
+/// its cone of confusion as a dashed ring of its colour ([`cone_of_confusion`]): the
+/// directions that ITD and ILD cannot tell from the marker's.
+pub fn draw_sphere(ctx: &Ctx, w: f64, h: f64, cam: &Camera, events: &[Event], time_s: Option<f64>, cones: bool) {
     clear(ctx, w, h);
     ctx.set_fill_style_str("#fff");
     ctx.fill_rect(0.0, 0.0, w, h);
@@ -158,6 +160,13 @@ pub fn draw_sphere(ctx: &Ctx, w: f64, h: f64, cam: &Camera, events: &[Event], ti
             None => e.direction,
             Some(_) => track.last().map_or(e.direction, |(_, d)| *d),
         };
+        if cones {
+            let mut ring: Vec<[f64; 3]> = cone_of_confusion(head, 72).into_iter().map(vec_of).collect();
+            ring.push(ring[0]);
+            for dash in ring.windows(2).step_by(2) {
+                line(dash, CLASS_COLORS[c], 1.2);
+            }
+        }
         let (x, y, d) = cam.project(vec_of(head), cx, cy, r);
         ctx.set_global_alpha(if d > 0.0 { 0.45 } else { 1.0 });
         ctx.set_fill_style_str(CLASS_COLORS[c]);
