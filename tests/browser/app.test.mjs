@@ -184,6 +184,15 @@ test("the backend switch: auto stays on the CPU here and says why; cpu is forced
   await chooseBackend(page, "auto", "software");
 });
 
+test("the model line above the results says how trained the loaded model is, from its file", async () => {
+  const note = await page.textContent('[data-testid="model-quality"]');
+  const m = note.match(/(\d+) epochs \(([\d.]+) h\) of training; validation SELD error ([\d.]+)/);
+  assert.ok(m, note);
+  assert.ok(Number(m[1]) > 0 && Number(m[2]) > 0, note);
+  // The caution follows the score (engine::WEAK_SELD_ERROR = 0.2), not a fixed text.
+  assert.equal(/undertrained/.test(note), Number(m[3]) > 0.2, note);
+});
+
 test("no request leaves the page's origin and the CSP is not violated", async () => {
   assert.deepEqual(foreign, []);
   assert.deepEqual(csp, []);

@@ -28,6 +28,11 @@ fn the_shipped_model_loads_and_matches_this_build() {
     assert_eq!(f.header.class_names, biseld::CLASS_NAMES.map(String::from).to_vec());
     f.check_btff(&BtffConfig::default()).expect("same BTFF as the app extracts");
     assert!(f.header.training.get("epochs").is_some_and(|e| e.as_u64() > Some(0)), "the file records its training");
+    // What the page shows of it: epochs and time over the whole --init chain, and the
+    // validation SELD error at the file's own decoding settings (biseld tune-threshold).
+    let s = biseld::model::training_summary(&f.header.training);
+    assert!(s.epochs >= f.header.training["epochs"].as_u64().unwrap() && s.seconds > 0.0, "{s:?}");
+    assert!(s.val_seld_error.is_some_and(|e| e > 0.0 && e < 1.0), "tuned with tune-threshold: {s:?}");
     let p = Predictor::from_bytes(MODEL, Device::flex()).expect("builds");
     assert!(burn::module::Module::num_params(&p.net) > 100_000);
 }

@@ -489,6 +489,9 @@ pub fn App() -> Html {
             if let Status::Error(e) = &*status {
                 <p class="error" role="alert" data-testid="error">{e.clone()}</p>
             }
+            if let Some(m) = &*model {
+                <p class="note" data-testid="model-quality">{m.quality_note()}</p>
+            }
             <section class="results">
                 <Sphere events={analysis.clone()} />
                 <EventList analysis={analysis.clone()} reference={reference_rows.clone()}

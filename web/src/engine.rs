@@ -23,7 +23,35 @@ pub struct ModelInfo {
     pub threshold: f32,
     /// Training notes stored in the file (data, epochs, validation scores), as JSON.
     pub training: serde_json::Value,
+    /// Epochs and time over the file's whole `--init` chain, and its tuned validation score.
+    pub summary: biseld::model::TrainingSummary,
 }
+
+impl ModelInfo {
+    /// The line the page shows above the results: how much training the model has had and
+    /// how well it scored on validation, with a caution when the score says it is weak (a
+    /// validation SELD error above [`WEAK_SELD_ERROR`]).
+    pub fn quality_note(&self) -> String {
+        let s = &self.summary;
+        let mut t = format!("Model: {}, {} epochs ({:.1} h) of training", self.name, s.epochs, s.seconds / 3600.0);
+        match s.val_seld_error {
+            Some(e) => {
+                t += &format!(
+                    "; validation SELD error {e:.3} (0 is perfect; the thesis's Trinity BiSELDnet scored 0.069 on its test set)."
+                );
+                if e > WEAK_SELD_ERROR {
+                    t += " It is undertrained: expect missed events and rough directions, front/back and up/down above all (scores: models/README.md).";
+                }
+            }
+            None => t += "; no validation score is recorded in the file.",
+        }
+        t
+    }
+}
+
+/// Above this validation SELD error the page cautions that the model is weak (the thesis's
+/// weakest network, the CRNN v1, scored 0.110 on its test set; Table 6.4).
+pub const WEAK_SELD_ERROR: f64 = 0.2;
 
 /// Timings of one analysis, milliseconds.
 #[derive(Debug, Clone, Copy, Default, PartialEq, Serialize, Deserialize)]
@@ -115,6 +143,7 @@ impl Engine {
             parameters: burn::module::Module::num_params(&self.predictor.net),
             threshold: self.threshold,
             training: h.training.clone(),
+            summary: biseld::model::training_summary(&h.training),
         }
     }
 
@@ -449,6 +478,24 @@ mod tests {
     use super::*;
 
     const MODEL: &[u8] = include_bytes!("../../models/biseld.biseld");
+
+    /// The page's model line says what the file records: epochs and hours over the --init
+    /// chain, the tuned validation score, and the caution only for a weak score.
+    #[test]
+    fn the_model_quality_note_reports_the_file_and_cautions_only_when_weak() {
+        let info = Engine::from_bytes(MODEL).expect("model").info();
+        let s = info.summary;
+        let note = info.quality_note();
+        assert!(note.contains(&format!("{} epochs", s.epochs)) && s.epochs > 0, "{note}");
+        let e = s.val_seld_error.expect("the shipped model is tuned");
+        assert!(note.contains(&format!("validation SELD error {e:.3}")), "{note}");
+        assert_eq!(note.contains("undertrained"), e > WEAK_SELD_ERROR, "{note}");
+        let good =
+            ModelInfo { summary: biseld::model::TrainingSummary { val_seld_error: Some(0.08), ..s }, ..info.clone() };
+        assert!(!good.quality_note().contains("undertrained"), "{}", good.quality_note());
+        let untuned = ModelInfo { summary: biseld::model::TrainingSummary { val_seld_error: None, ..s }, ..info };
+        assert!(untuned.quality_note().contains("no validation score"), "{}", untuned.quality_note());
+    }
 
     /// An uploaded WAV read block by block (as the worker reads a File in slices) gives the
     /// features and duration of the whole-file path bit for bit, with and without

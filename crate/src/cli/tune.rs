@@ -93,6 +93,7 @@ pub fn run(a: Args) -> anyhow::Result<()> {
     }
     file.header.training["threshold"] = serde_json::json!(best.1);
     file.header.training["mirror_average"] = serde_json::json!(best.2);
+    file.header.training["tuned_val_seld_error"] = serde_json::json!(best.0);
     file.header.training["threshold_chosen_on"] = serde_json::json!(format!(
         "{} split of {}, lowest SELD error over {:?} × mirror averaging {:?}",
         a.split,

@@ -161,6 +161,41 @@ impl ModelHeader {
     }
 }
 
+/// What a model file says of its training, summed over its `init` chain: a run started from
+/// another model's weights (`biseld train --init`) keeps that model's notes under
+/// `training.init.training`, so the shipped file's own notes cover only its last run.
+#[derive(Debug, Clone, Copy, PartialEq, Default, Serialize, Deserialize)]
+pub struct TrainingSummary {
+    /// Epochs of every run in the chain (`epochs`).
+    pub epochs: u64,
+    /// Seconds by the runs' clocks (`training_s`).
+    pub seconds: f64,
+    /// Validation SELD error at the file's own threshold and mirror averaging
+    /// (`tuned_val_seld_error`, written by `biseld tune-threshold`); `None` before tuning.
+    pub val_seld_error: Option<f64>,
+}
+
+/// [`TrainingSummary`] of a header's `training` notes (at most 64 links of `init` are
+/// followed; missing or odd fields count as 0).
+pub fn training_summary(training: &serde_json::Value) -> TrainingSummary {
+    let val_seld_error =
+        training.get("tuned_val_seld_error").and_then(serde_json::Value::as_f64).filter(|e| e.is_finite());
+    let (mut epochs, mut seconds, mut t) = (0u64, 0f64, training);
+    for _ in 0..64 {
+        epochs += t.get("epochs").and_then(serde_json::Value::as_u64).unwrap_or(0);
+        seconds += t
+            .get("training_s")
+            .and_then(serde_json::Value::as_f64)
+            .filter(|s| s.is_finite() && *s >= 0.0)
+            .unwrap_or(0.0);
+        match t.get("init").and_then(|i| i.get("training")) {
+            Some(next) => t = next,
+            None => break,
+        }
+    }
+    TrainingSummary { epochs, seconds, val_seld_error }
+}
+
 /// A parsed model file: header plus the weight bytes (not yet a network).
 #[derive(Debug, Clone, PartialEq)]
 pub struct ModelFile {
@@ -337,6 +372,18 @@ mod tests {
     use super::*;
     use crate::dsp::BandScale;
     use burn::tensor::{Distribution, Tensor};
+
+    #[test]
+    fn the_training_summary_adds_up_the_init_chain() {
+        let t = serde_json::json!({
+            "epochs": 2, "training_s": 100.5, "tuned_val_seld_error": 0.46,
+            "init": { "file": "a", "training": { "epochs": 3, "training_s": 50.0,
+                "init": { "file": "b", "training": { "epochs": 7, "training_s": "odd" } } } }
+        });
+        let s = training_summary(&t);
+        assert_eq!((s.epochs, s.seconds, s.val_seld_error), (12, 150.5, Some(0.46)));
+        assert_eq!(training_summary(&serde_json::Value::Null), TrainingSummary::default());
+    }
 
     fn header() -> ModelHeader {
         let st =
