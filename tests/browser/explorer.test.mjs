@@ -58,6 +58,26 @@ test("the ITD readout follows the side of the source", async () => {
   assert.ok(Math.abs(right + left) < 0.1, "left and right mirror each other");
 });
 
+test("the front/back twin: same cone, nearly the same ITD, different ear spectra; it can be heard", async () => {
+  const twin = async (az, el, want) => {
+    await slide("explorer-elevation", el);
+    await slide("explorer-azimuth", az);
+    await page.waitForFunction((w) => document.querySelector('[data-testid="explorer-twin"]')?.dataset.azimuth === String(w), want, { timeout: 20000 });
+    const t = await page.$eval('[data-testid="explorer-twin"]', (e) => ({ ...e.dataset, text: e.textContent }));
+    assert.ok(Number(t.itdGapMs) < 0.1, `ITD of ${az}° and its twin differ by ${t.itdGapMs} ms`);
+    assert.ok(Number(t.spectralDb) > 2, `the ear spectra of ${az}° and its twin differ by only ${t.spectralDb} dB`);
+    assert.match(t.text, new RegExp(`azimuth ${want}°, elevation ${el}°`));
+    return t;
+  };
+  const a = await twin(60, 0, 120);
+  const b = await twin(-45, 10, -135);
+  console.log(`explorer twins: 60° ↔ 120°: ITD gap ${a.itdGapMs} ms, spectra ${a.spectralDb} dB; −45° ↔ −135°: ${b.itdGapMs} ms, ${b.spectralDb} dB`);
+  await page.click('[data-testid="explorer-play-twin"]');
+  await page.waitForTimeout(500);
+  assert.equal(await page.locator('[data-testid="explorer-error"]').count(), 0, "playing the twin gave no error");
+  await page.locator('[data-testid="explorer-twin"]').screenshot({ path: join(ARTIFACTS, "app_explorer_twin.png") });
+});
+
 test("the cue plots and the BTFF of the rendered sound are drawn", async () => {
   await slide("explorer-azimuth", 30);
   await slide("explorer-elevation", 30);

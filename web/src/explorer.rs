@@ -474,6 +474,35 @@ pub fn Explorer(props: &ExplorerProps) -> Html {
             }
         })
     };
+    let twin = use_memo(((*set).clone(), az.to_bits(), el.to_bits()), |(s, a, e)| {
+        s.as_ref().and_then(|s| cues::front_back_twin(s, Direction::new(f32::from_bits(*a), f32::from_bits(*e)), FFT))
+    });
+    let on_play_twin = {
+        let (set, twin, source, error) = (set.clone(), twin.clone(), *source, error.clone());
+        Callback::from(move |_: MouseEvent| {
+            let (Some(s), Some(t)) = ((*set).as_ref(), twin.as_ref()) else { return };
+            let played = render(s, t.twin.azimuth, t.twin.elevation, source).and_then(|r| play(&r.left, &r.right));
+            if let Err(e) = played {
+                error.set(format!("The twin could not be played: {e}"));
+            }
+        })
+    };
+    let twin_line = match twin.as_ref() {
+        Some(t) => html! {
+            <p class="readout" data-testid="explorer-twin" data-azimuth={format!("{:.0}", t.twin.azimuth)}
+                data-elevation={format!("{:.0}", t.twin.elevation)} data-itd-gap-ms={format!("{:.4}", (t.itd_ms[0] - t.itd_ms[1]).abs())}
+                data-spectral-db={format!("{:.2}", t.spectral_db)}>
+                {format!(
+                    "Its front/back twin on the same cone of confusion, azimuth {:.0}°, elevation {:.0}°: ITD {:+.3} vs {:+.3} ms, \
+                     ILD {:+.1} vs {:+.1} dB (HRIR pairs; the pinna shades the rear), and the ear spectra differ by {:.1} dB RMS \
+                     at 4–16 kHz — the cue that tells front from back. ",
+                    t.twin.azimuth, t.twin.elevation, t.itd_ms[0], t.itd_ms[1], t.ild_db[0], t.ild_db[1], t.spectral_db
+                )}
+                <button data-testid="explorer-play-twin" onclick={on_play_twin}>{"▶ hear the twin"}</button>
+            </p>
+        },
+        None => html! {},
+    };
     let on_class = select_setter(&class, |v| SynthKind::ALL.into_iter().find(|k| k.name() == v));
     let on_localize = {
         let (set, class, error, emit) = (set.clone(), class.clone(), error.clone(), props.on_localize.clone());
@@ -534,6 +563,7 @@ pub fn Explorer(props: &ExplorerProps) -> Html {
             </div>
             if !error.is_empty() { <p class="error" role="alert" data-testid="explorer-error">{(*error).clone()}</p> }
             {readout}
+            {twin_line}
             <div class="cue-plots">
                 <figure><canvas ref={itd_ref} data-testid="explorer-itd-plot" width="380" height="220" role="img"
                     aria-label="ITD versus azimuth on the horizontal plane, current direction marked"></canvas>

@@ -11,6 +11,7 @@
 //! non-finite input gives a defined, finite result (ITD 0.0, the −120 dB floor, or an empty
 //! `Vec`), never a panic or NaN.
 
+use crate::geometry::Direction;
 use realfft::num_complex::Complex;
 use realfft::RealFftPlanner;
 use serde::{Deserialize, Serialize};
@@ -300,6 +301,70 @@ pub fn itd_vs_azimuth(set: &HrirSet, elevation: f32) -> Vec<(f32, f32)> {
         .collect();
     out.sort_by(|a, b| a.0.total_cmp(&b.0));
     out
+}
+
+/// A direction and its front/back twin on one cone of confusion, in one HRIR set: what the
+/// interaural cues say of each and how far their ear spectra differ. Teaching: the twin has
+/// nearly the same ITD (a spherical head would give the same ITD and ILD); a real head's
+/// pinna shades sounds from behind, so the ILD can differ by a few dB, and the ear spectra at
+/// 4–16 kHz differ by several dB: those spectral cues are what tells front from back.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct FrontBackTwin {
+    /// The set's measured directions nearest to the asked one and to its twin.
+    pub direction: Direction,
+    pub twin: Direction,
+    /// [`itd_ms`] of each (ms, + = right).
+    pub itd_ms: [f32; 2],
+    /// Mean ILD (dB, + = right) of each: the mean of its 1/6-octave [`ild_db`] spectrum over
+    /// 0.3–16 kHz.
+    pub ild_db: [f32; 2],
+    /// RMS difference (dB) of the 1/6-octave magnitude spectra of the two directions over
+    /// [`TWIN_BAND_HZ`], the mean of the two ears' values.
+    pub spectral_db: f32,
+}
+
+/// The band where the pinna shapes the spectrum (Hz): the twin's spectral difference is
+/// measured here.
+pub const TWIN_BAND_HZ: (f32, f32) = (4_000.0, 16_000.0);
+
+/// [`FrontBackTwin`] of `d` (azimuth θ) and `Direction::new(180° − θ, elevation)`, the
+/// mirror image across the frontal plane, each snapped to the set's nearest measurement.
+/// `None` for an empty set or when the two snap to the same measurement (e.g. at ±90°).
+pub fn front_back_twin(set: &HrirSet, d: Direction, fft_len: usize) -> Option<FrontBackTwin> {
+    if set.is_empty() {
+        return None;
+    }
+    let (ia, ib) = (set.nearest(d), set.nearest(Direction::new(180.0 - d.azimuth, d.elevation)));
+    if ia == ib {
+        return None;
+    }
+    let rate = set.sample_rate();
+    let hz = bin_hz(fft_len, rate);
+    let mut planner = RealFftPlanner::new();
+    let band = |lo: f32, hi: f32| -> Vec<usize> { (0..hz.len()).filter(|&k| hz[k] >= lo && hz[k] <= hi).collect() };
+    let (ild_band, pinna_band) = (band(300.0, 16_000.0), band(TWIN_BAND_HZ.0, TWIN_BAND_HZ.1));
+    let mut itd = [0.0; 2];
+    let mut ild = [0.0; 2];
+    let mut mags: Vec<[Vec<f32>; 2]> = Vec::with_capacity(2);
+    for (n, i) in [ia, ib].into_iter().enumerate() {
+        let (l, r) = set.pair(i).ok()?;
+        itd[n] = itd_with(&mut planner, l, r, rate);
+        let (ml, mr) =
+            (magnitude_with(&mut planner, l, fft_len, 1.0 / 6.0), magnitude_with(&mut planner, r, fft_len, 1.0 / 6.0));
+        ild[n] = ild_band.iter().map(|&k| mr[k] - ml[k]).sum::<f32>() / ild_band.len().max(1) as f32;
+        mags.push([ml, mr]);
+    }
+    let rms = |a: &[f32], b: &[f32]| {
+        (pinna_band.iter().map(|&k| (a[k] - b[k]).powi(2)).sum::<f32>() / pinna_band.len().max(1) as f32).sqrt()
+    };
+    let spectral_db = 0.5 * (rms(&mags[0][0], &mags[1][0]) + rms(&mags[0][1], &mags[1][1]));
+    Some(FrontBackTwin {
+        direction: set.directions()[ia],
+        twin: set.directions()[ib],
+        itd_ms: itd,
+        ild_db: ild,
+        spectral_db,
+    })
 }
 
 /// The median plane as a polar angle φ in degrees: directions with azimuth within 0.5° of 0°
@@ -594,6 +659,22 @@ mod tests {
             }
         }
         assert!(itd_vs_azimuth(&set, 3.0).is_empty(), "no ring at 3°");
+    }
+
+    #[test]
+    fn kemar_front_back_twins_share_the_interaural_cues_not_the_spectrum() {
+        let set = kemar();
+        for (az, el) in [(60.0, 0.0), (30.0, 0.0), (-45.0, 10.0), (20.0, -20.0), (150.0, 0.0)] {
+            let t = front_back_twin(&set, Direction::new(az, el), 512).unwrap();
+            println!("{t:?}");
+            let want = Direction::new(180.0 - az, el);
+            assert!(t.twin.angle_to(want) < 6.0, "{az},{el}: twin {:?}", t.twin);
+            assert!((t.itd_ms[0] - t.itd_ms[1]).abs() < 0.1, "{az},{el}: {t:?}");
+            assert!(t.itd_ms[0].abs() > 0.1 && t.itd_ms[0].signum() == t.itd_ms[1].signum(), "{t:?}");
+            assert!(t.spectral_db > 2.0, "{az},{el}: the ear spectra should differ: {t:?}");
+        }
+        // A direction with itself across the frontal plane at ±90° has no distinct twin.
+        assert!(front_back_twin(&set, Direction::new(90.0, 0.0), 512).is_none());
     }
 
     #[test]
