@@ -1,9 +1,12 @@
-// Offline support: the app's files are cached on install; requests are answered from the
-// cache first, then from the network (and cached). Same origin only — nothing else is
-// ever fetched. Bump VERSION when the file list or the app changes. The WebGPU worker
+// Offline support: the app's files are cached on install. Requests go to the network first
+// (and a good answer refreshes the cache), and to the cache only when the network fails or
+// answers with an error, so a visitor gets a new build or model on the next load online,
+// and the last one offline. (Cache first, as up to session 12, served the first build
+// a browser saw for good: its VERSION was not bumped in six model updates.) Same origin
+// only — nothing else is ever fetched. Bump VERSION when the file list changes. The WebGPU worker
 // (gpu_worker*.js/.wasm, ≈ 5 MB gzipped) is not in the list: it is fetched, and then cached
 // by the fetch handler, only when file analysis first runs on WebGPU.
-const VERSION = 'biseld-v3';
+const VERSION = 'biseld-v4';
 const FILES = [
   './', './index.html', './boot.js', './style.css', './app.js', './app_bg.wasm', './worker.js',
   './worker_bg.wasm', './worker_loader.js', './models/biseld.f16.biseld', './demo/index.json', './ATTRIBUTION.md',
@@ -27,11 +30,19 @@ self.addEventListener('fetch', (event) => {
   if (event.request.method !== 'GET' || url.origin !== self.location.origin) return;
   event.respondWith(
     caches.open(VERSION).then(async (cache) => {
-      const hit = await cache.match(event.request, { ignoreSearch: true });
-      if (hit) return hit;
-      const resp = await fetch(event.request);
-      if (resp.ok) cache.put(event.request, resp.clone());
-      return resp;
+      let resp;
+      try {
+        resp = await fetch(event.request);
+      } catch (offline) {
+        const hit = await cache.match(event.request, { ignoreSearch: true });
+        if (hit) return hit;
+        throw offline;
+      }
+      if (resp.ok) {
+        cache.put(event.request, resp.clone());
+        return resp;
+      }
+      return (await cache.match(event.request, { ignoreSearch: true })) ?? resp;
     }),
   );
 });

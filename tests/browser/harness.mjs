@@ -23,8 +23,13 @@ const TYPES = {
  */
 export async function serve({ replace = {} } = {}) {
   const requests = [];
+  // `down = true` makes the server drop every connection unanswered, as an unreachable
+  // host would (Playwright's offline mode does not reach the service worker's own fetches,
+  // microsoft/playwright#2311). `replace` may be changed while serving (a new deploy).
+  const state = { down: false };
   const server = createServer(async (req, res) => {
     requests.push(req.url);
+    if (state.down) { req.socket.destroy(); return; }
     const path = normalize(decodeURIComponent(new URL(req.url, "http://x").pathname));
     if (Object.hasOwn(replace, path)) {
       res.writeHead(200, { "content-type": TYPES[extname(path)] ?? "application/octet-stream" });
@@ -44,7 +49,10 @@ export async function serve({ replace = {} } = {}) {
   });
   await new Promise((ok) => server.listen(0, "127.0.0.1", ok));
   const { port } = server.address();
-  return { url: `http://127.0.0.1:${port}/`, requests, close: () => new Promise((ok) => server.close(ok)) };
+  return {
+    url: `http://127.0.0.1:${port}/`, requests, replace, state,
+    close: () => new Promise((ok) => { server.closeAllConnections(); server.close(ok); }),
+  };
 }
 
 /** Launches headless Chromium (software WebGPU via SwiftShader). */

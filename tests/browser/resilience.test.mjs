@@ -24,18 +24,49 @@ test("after the first load the app works offline: model, demo clips and analysis
     // The demo clip itself is cached when first fetched; fetch it once online.
     const index = JSON.parse(await readFile(join(ROOT, "public/demo/index.json"), "utf8"));
     await page.evaluate(async (f) => { await fetch(`./demo/${f.file}`); await fetch(`./demo/${f.labels}`); }, index[0]);
-    const before = server.requests.length;
+    // Offline: the page's requests are blocked and the server answers nothing (the service
+    // worker's own fetches are not covered by Playwright's offline mode, microsoft/playwright#2311).
     await context.setOffline(true);
+    server.state.down = true;
+    try {
+      await page.reload();
+      await page.waitForSelector(IDLE, { timeout: 60000 });
+      await page.selectOption('[data-testid="demo"]', index[0].file);
+      await page.waitForSelector('[data-testid="analysis-status"][data-state="done"]', { timeout: 120000 });
+      assert.ok(await page.locator('[data-testid="event"]').count() > 0, "the cached model analysed the cached clip");
+    } finally {
+      server.state.down = false;
+      await context.setOffline(false);
+    }
+  } finally {
+    await context.close();
+  }
+});
+
+test("a new deploy reaches a returning visitor on the next load; offline the last one is kept", async () => {
+  const context = await launch();
+  try {
+    const page = await openApp(context, server.url);
+    await page.evaluate(async () => { await navigator.serviceWorker.ready; });
     await page.reload();
-    await page.waitForSelector(IDLE, { timeout: 60000 });
-    await page.selectOption('[data-testid="demo"]', index[0].file);
-    await page.waitForSelector('[data-testid="analysis-status"][data-state="done"]', { timeout: 120000 });
-    // Except the browser's own update check of the service worker script: Playwright's offline
-    // emulation does not cover the service worker's network (microsoft/playwright#2311), so
-    // that check can still reach this server, sometimes (seen in 2 of 3 runs, 2026-12-17);
-    // really offline it fails harmlessly and the installed worker stays.
-    const reached = server.requests.slice(before).filter((u) => u !== "/sw.js");
-    assert.deepEqual(reached, [], "nothing of the app reached the server while offline");
+    await page.waitForFunction(() => navigator.serviceWorker.controller !== null, null, { timeout: 30000 });
+    const attribution = () => page.evaluate(async () => (await fetch("./ATTRIBUTION.md")).text());
+    const first = await attribution();
+    assert.match(first, /MIT KEMAR|KEMAR/i, "the real file, precached on install");
+    // A new build on the server: the installed worker must not keep serving the old one.
+    server.replace["/ATTRIBUTION.md"] = "new deploy\n";
+    await page.reload();
+    await page.waitForFunction(() => navigator.serviceWorker.controller !== null, null, { timeout: 30000 });
+    const got = await attribution();
+    assert.ok(got === "new deploy\n", `the returning visitor still got the old file: ${JSON.stringify(got.slice(0, 40))}…`);
+    // Unreachable server: the newest copy seen comes from the cache.
+    server.state.down = true;
+    try {
+      assert.equal(await attribution(), "new deploy\n", "offline, the cache answers with the last copy");
+    } finally {
+      server.state.down = false;
+      delete server.replace["/ATTRIBUTION.md"];
+    }
   } finally {
     await context.close();
   }
