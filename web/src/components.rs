@@ -607,9 +607,9 @@ pub fn Sphere(props: &SphereProps) -> Html {
                     oninput={on_time} aria-label="time shown on the sphere (leftmost: all events)" />
                 {time.map_or("all events".to_string(), |t| format!("{t:.1} s"))}
             </label>
-            <label class="cones" title="A ring through each marker: every direction with the same interaural time and level difference (a cone around the ear axis). Where on its ring a sound is, front or back, up or down, only the pinna's spectral cues tell.">
+            <label class="cones" title="A ring through each marker: every direction at the same angle from the ear axis, which a spherical head would give the same interaural time and level difference (a real head nearly so). Where on its ring a sound is, front or back, up or down, the pinna's spectral cues tell.">
                 <input type="checkbox" data-testid="cones" checked={*cones} onchange={on_cones} />
-                {" cones of confusion (same ITD and ILD; front/back and up/down are told by the pinna alone)"}
+                {" cones of confusion (about the same ITD and ILD; front/back and up/down are told mostly by the pinna)"}
             </label>
         </figure>
     }
