@@ -46,16 +46,24 @@ impl Direction {
 /// it the same ITD and ILD, so only the pinna's spectral cues tell them apart (front/back
 /// and up/down). It shrinks to the ear point at ±90° and is the median plane at 0°.
 pub fn cone_of_confusion(d: Direction, n: usize) -> Vec<Direction> {
-    let [x, y, z] = d.to_vector();
-    let lateral = x.clamp(-1.0, 1.0).asin();
-    let polar0 = z.atan2(y);
+    let (lateral, polar0) = interaural_polar((f64::from(d.azimuth), f64::from(d.elevation)));
+    let lateral = lateral.to_radians() as f32;
     (0..n)
         .map(|i| {
-            let psi = polar0 + std::f32::consts::TAU * i as f32 / n as f32;
+            let psi = polar0.to_radians() as f32 + std::f32::consts::TAU * i as f32 / n as f32;
             let v = [lateral.sin(), lateral.cos() * psi.cos(), lateral.cos() * psi.sin()];
             Direction::from_vector(v).unwrap_or(d)
         })
         .collect()
+}
+
+/// Interaural-polar coordinates `(lateral λ, polar ψ)` in degrees of an (azimuth, elevation)
+/// direction: `λ = asin x` in [−90°, 90°] (+ right), `ψ = atan2(z, y)` in (−180°, 180°]
+/// (0° front, 90° up, ±180° back). The cone of confusion is the set of one λ.
+pub fn interaural_polar((az, el): (f64, f64)) -> (f64, f64) {
+    let (t, p) = (az.to_radians(), el.to_radians());
+    let (x, y, z) = (p.cos() * t.sin(), p.cos() * t.cos(), p.sin());
+    (x.clamp(-1.0, 1.0).asin().to_degrees(), z.atan2(y).to_degrees())
 }
 
 /// Wraps an azimuth in degrees into (−180, 180].
@@ -83,6 +91,22 @@ pub fn angle_between(a: [f32; 3], b: [f32; 3]) -> f32 {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn interaural_polar_coordinates_follow_the_spec_axes() {
+        let near =
+            |a: (f64, f64), b: (f64, f64)| (a.0 - b.0).abs() < 1e-9 && crate::metrics::azimuth_gap(a.1, b.1) < 1e-9;
+        assert!(near(interaural_polar((0.0, 0.0)), (0.0, 0.0)), "front");
+        assert!(near(interaural_polar((180.0, 0.0)), (0.0, 180.0)), "back");
+        assert!(near(interaural_polar((0.0, 90.0)), (0.0, 90.0)), "up");
+        assert!(near(interaural_polar((0.0, -40.0)), (0.0, -40.0)), "median plane below");
+        assert!((interaural_polar((90.0, 0.0)).0 - 90.0).abs() < 1e-9, "right ear");
+        assert!((interaural_polar((-30.0, 0.0)).0 + 30.0).abs() < 1e-9, "30° left");
+        // One cone: az 60° at el 0 and az 120° (its front/back mirror) share λ = 60°,
+        // with ψ 0° and 180°; az 90° el 30° lies on the λ = 60° cone straight up.
+        let (a, b, c) = (interaural_polar((60.0, 0.0)), interaural_polar((120.0, 0.0)), interaural_polar((90.0, 30.0)));
+        assert!(near(a, (60.0, 0.0)) && near(b, (60.0, 180.0)) && near(c, (60.0, 90.0)), "{a:?} {b:?} {c:?}");
+    }
 
     #[test]
     fn the_cone_of_confusion_keeps_the_lateral_angle_and_holds_the_front_back_mirror() {

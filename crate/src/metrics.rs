@@ -52,6 +52,7 @@
 
 use serde::{Deserialize, Serialize};
 
+use crate::geometry::interaural_polar;
 use crate::labels::LabelRow;
 
 /// Label frames (100 ms) per evaluation segment (1 s).
@@ -188,15 +189,6 @@ pub struct ConeScores {
     pub polar_pairs: u64,
     /// Mean wrapped `|ψ̂ − ψ|` over those pairs, degrees; `None` without such a pair.
     pub polar_error: Option<f64>,
-}
-
-/// Interaural-polar coordinates `(lateral λ, polar ψ)` in degrees of an (azimuth, elevation)
-/// direction: `λ = asin x` in [−90°, 90°] (+ right), `ψ = atan2(z, y)` in (−180°, 180°]
-/// (0° front, 90° up, ±180° back).
-pub fn interaural_polar((az, el): (f64, f64)) -> (f64, f64) {
-    let (t, p) = (az.to_radians(), el.to_radians());
-    let (x, y, z) = (p.cos() * t.sin(), p.cos() * t.cos(), p.sin());
-    (x.clamp(-1.0, 1.0).asin().to_degrees(), z.atan2(y).to_degrees())
 }
 
 /// Raw counts of the joint metrics (DCASE 2021 naming).
@@ -870,21 +862,6 @@ mod tests {
         let s = evaluate(&event(0..4, 3, -160, 0), &event(0..4, 3, -20, 0), None);
         assert_eq!(s.front_back_confusion, Some(1.0));
         assert_eq!(evaluate(&event(0..4, 3, 90, 0), &event(0..4, 3, 90, 0), None).front_back_confusion, None);
-    }
-
-    #[test]
-    fn interaural_polar_coordinates_follow_the_spec_axes() {
-        let near = |a: (f64, f64), b: (f64, f64)| (a.0 - b.0).abs() < 1e-9 && azimuth_gap(a.1, b.1) < 1e-9;
-        assert!(near(interaural_polar((0.0, 0.0)), (0.0, 0.0)), "front");
-        assert!(near(interaural_polar((180.0, 0.0)), (0.0, 180.0)), "back");
-        assert!(near(interaural_polar((0.0, 90.0)), (0.0, 90.0)), "up");
-        assert!(near(interaural_polar((0.0, -40.0)), (0.0, -40.0)), "median plane below");
-        assert!((interaural_polar((90.0, 0.0)).0 - 90.0).abs() < 1e-9, "right ear");
-        assert!((interaural_polar((-30.0, 0.0)).0 + 30.0).abs() < 1e-9, "30° left");
-        // One cone: az 60° at el 0 and az 120° (its front/back mirror) share λ = 60°,
-        // with ψ 0° and 180°; az 90° el 30° lies on the λ = 60° cone straight up.
-        let (a, b, c) = (interaural_polar((60.0, 0.0)), interaural_polar((120.0, 0.0)), interaural_polar((90.0, 30.0)));
-        assert!(near(a, (60.0, 0.0)) && near(b, (60.0, 180.0)) && near(c, (60.0, 90.0)), "{a:?} {b:?} {c:?}");
     }
 
     #[test]

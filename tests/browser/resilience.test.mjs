@@ -11,15 +11,20 @@ let server;
 before(async () => { server = await serve(); });
 after(async () => { await server?.close(); });
 
+/** Opens the app and waits until its service worker has cached the app and controls the page. */
+async function openControlled(context) {
+  const page = await openApp(context, server.url);
+  await page.evaluate(async () => { await navigator.serviceWorker.ready; });
+  await page.reload();
+  await page.waitForFunction(() => navigator.serviceWorker.controller !== null, null, { timeout: 30000 });
+  return page;
+}
+
 
 test("after the first load the app works offline: model, demo clips and analysis from the cache", async () => {
   const context = await launch();
   try {
-    const page = await openApp(context, server.url);
-    // Wait until the service worker has cached the app and controls the page.
-    await page.evaluate(async () => { await navigator.serviceWorker.ready; });
-    await page.reload();
-    await page.waitForFunction(() => navigator.serviceWorker.controller !== null, null, { timeout: 30000 });
+    const page = await openControlled(context);
     await page.waitForSelector(IDLE, { timeout: 60000 });
     // The demo clip itself is cached when first fetched; fetch it once online.
     const index = JSON.parse(await readFile(join(ROOT, "public/demo/index.json"), "utf8"));
@@ -46,10 +51,7 @@ test("after the first load the app works offline: model, demo clips and analysis
 test("a new deploy reaches a returning visitor on the next load; offline the last one is kept", async () => {
   const context = await launch();
   try {
-    const page = await openApp(context, server.url);
-    await page.evaluate(async () => { await navigator.serviceWorker.ready; });
-    await page.reload();
-    await page.waitForFunction(() => navigator.serviceWorker.controller !== null, null, { timeout: 30000 });
+    const page = await openControlled(context);
     const attribution = () => page.evaluate(async () => (await fetch("./ATTRIBUTION.md")).text());
     const first = await attribution();
     assert.match(first, /MIT KEMAR|KEMAR/i, "the real file, precached on install");

@@ -23,16 +23,15 @@ pub struct ModelInfo {
     pub threshold: f32,
     /// Training notes stored in the file (data, epochs, validation scores), as JSON.
     pub training: serde_json::Value,
-    /// Epochs and time over the file's whole `--init` chain, and its tuned validation score.
-    pub summary: biseld::model::TrainingSummary,
 }
 
 impl ModelInfo {
     /// The line the page shows above the results: how much training the model has had and
     /// how well it scored on validation, with a caution when the score says it is weak (a
-    /// validation SELD error above [`WEAK_SELD_ERROR`]).
+    /// validation SELD error above [`WEAK_SELD_ERROR`]). Epochs and time are summed over the
+    /// file's whole `--init` chain ([`biseld::model::training_summary`]).
     pub fn quality_note(&self) -> String {
-        let s = &self.summary;
+        let s = biseld::model::training_summary(&self.training);
         let mut t = format!("Model: {}, {} epochs ({:.1} h) of training", self.name, s.epochs, s.seconds / 3600.0);
         match s.val_seld_error {
             Some(e) => {
@@ -143,7 +142,6 @@ impl Engine {
             parameters: burn::module::Module::num_params(&self.predictor.net),
             threshold: self.threshold,
             training: h.training.clone(),
-            summary: biseld::model::training_summary(&h.training),
         }
     }
 
@@ -484,16 +482,17 @@ mod tests {
     #[test]
     fn the_model_quality_note_reports_the_file_and_cautions_only_when_weak() {
         let info = Engine::from_bytes(MODEL).expect("model").info();
-        let s = info.summary;
+        let s = biseld::model::training_summary(&info.training);
         let note = info.quality_note();
         assert!(note.contains(&format!("{} epochs", s.epochs)) && s.epochs > 0, "{note}");
         let e = s.val_seld_error.expect("the shipped model is tuned");
         assert!(note.contains(&format!("validation SELD error {e:.3}")), "{note}");
         assert_eq!(note.contains("undertrained"), e > WEAK_SELD_ERROR, "{note}");
-        let good =
-            ModelInfo { summary: biseld::model::TrainingSummary { val_seld_error: Some(0.08), ..s }, ..info.clone() };
+        let mut good = info.clone();
+        good.training["tuned_val_seld_error"] = serde_json::json!(0.08);
         assert!(!good.quality_note().contains("undertrained"), "{}", good.quality_note());
-        let untuned = ModelInfo { summary: biseld::model::TrainingSummary { val_seld_error: None, ..s }, ..info };
+        let mut untuned = info;
+        untuned.training.as_object_mut().expect("notes").remove("tuned_val_seld_error");
         assert!(untuned.quality_note().contains("no validation score"), "{}", untuned.quality_note());
     }
 

@@ -481,7 +481,10 @@ pub fn Explorer(props: &ExplorerProps) -> Html {
         let (set, twin, source, error) = (set.clone(), twin.clone(), *source, error.clone());
         Callback::from(move |_: MouseEvent| {
             let (Some(s), Some(t)) = ((*set).as_ref(), twin.as_ref()) else { return };
-            let played = render(s, t.twin.azimuth, t.twin.elevation, source).and_then(|r| play(&r.left, &r.right));
+            // Only the sound is needed here, not the BTFF and cues that `render` computes.
+            let played = biseld::render::render_mono(s, t.twin, &source.samples())
+                .map_err(|e| e.to_string())
+                .and_then(|(st, _)| play(&st.left, &st.right));
             if let Err(e) = played {
                 error.set(format!("The twin could not be played: {e}"));
             }
