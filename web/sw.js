@@ -39,7 +39,9 @@ self.addEventListener('fetch', (event) => {
         throw offline;
       }
       if (resp.ok) {
-        cache.put(event.request, resp.clone());
+        // Stored before the page gets it, so a request right after (offline) finds this copy
+        // and not the one before it; a failed store (quota) still answers.
+        await cache.put(event.request, resp.clone()).catch(() => {});
         return resp;
       }
       return (await cache.match(event.request, { ignoreSearch: true })) ?? resp;

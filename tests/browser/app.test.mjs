@@ -106,11 +106,36 @@ test("the sphere and timeline are drawn, and the sphere turns from the keyboard"
   await page.locator('canvas[data-testid="doa-sphere"]').screenshot({ path: join(ARTIFACTS, "app_sphere.png") });
 });
 
-test("cones of confusion: the checkbox (from the keyboard) rings each marker, and unticked the sphere is as before", async () => {
+test("explain on a detected event draws its VAM over the SC-map, computed in the worker", async () => {
   const index = JSON.parse(await readFile(join(ROOT, "public/demo/index.json"), "utf8"));
   await page.selectOption('[data-testid="demo"]', index[0].file);
   await page.waitForSelector('[data-testid="analysis-status"][data-state="done"]', { timeout: 120000 });
-  await page.waitForFunction((f) => document.querySelector('[data-testid="analysis-status"]').textContent.includes(f), index[0].file);
+  await page.waitForSelector('[data-testid="explain"]', { timeout: 10000 });
+  const row = page.locator('[data-testid="event"]').first();
+  const cls = await row.getAttribute("data-class");
+  await row.locator('[data-testid="explain"]').click();
+  await page.waitForSelector('[data-testid="vam-panel"][data-state="done"]', { timeout: 120000 });
+  const canvas = page.locator('canvas[data-testid="vam"]');
+  assert.equal(await canvas.getAttribute("data-class"), cls, "the map is of the event's class");
+  assert.equal(await canvas.getAttribute("data-pivot"), "8");
+  // The overlay colours some pixels (grey where the VAM is 0, viridis where it is hot).
+  const coloured = await canvas.evaluate((c) => {
+    const d = c.getContext("2d").getImageData(0, 0, c.width, c.height).data;
+    let n = 0;
+    for (let i = 0; i < d.length; i += 4) if (Math.abs(d[i] - d[i + 1]) > 8 || Math.abs(d[i + 1] - d[i + 2]) > 8) n++;
+    return n;
+  });
+  assert.ok(coloured > 0, "the VAM overlay is visible");
+  assert.match(await page.textContent('[data-testid="vam-panel"]'), /pivot: Trinity module 8/);
+  await page.selectOption('[data-testid="vam-submap"]', "4"); // over the ITD-map instead
+  assert.match(await page.textContent('[data-testid="vam-panel"]'), /ITD axis/);
+  await page.locator('[data-testid="vam-panel"]').screenshot({ path: join(ARTIFACTS, "app_vam.png") });
+});
+
+test("cones of confusion: the checkbox (from the keyboard) rings each marker, and unticked the sphere is as before", async () => {
+  // On the demo clip the explain test analysed (selecting it again would start a second
+  // analysis, racing this test's pixel comparisons).
+  await page.waitForSelector('[data-testid="analysis-status"][data-state="done"]', { timeout: 120000 });
   assert.ok(await page.locator('[data-testid="event"]').count() > 0, "the demo clip has detections to ring");
   const hash = () => page.$eval('canvas[data-testid="doa-sphere"]', (c) => {
     const d = c.getContext("2d").getImageData(0, 0, c.width, c.height).data;
@@ -143,32 +168,6 @@ test("cones of confusion: the checkbox (from the keyboard) rings each marker, an
     return n === h;
   }, plain.n, { timeout: 5000 });
   assert.deepEqual(await hash(), plain, "unticked, the same picture as before");
-});
-
-test("explain on a detected event draws its VAM over the SC-map, computed in the worker", async () => {
-  const index = JSON.parse(await readFile(join(ROOT, "public/demo/index.json"), "utf8"));
-  await page.selectOption('[data-testid="demo"]', index[0].file);
-  await page.waitForSelector('[data-testid="analysis-status"][data-state="done"]', { timeout: 120000 });
-  await page.waitForSelector('[data-testid="explain"]', { timeout: 10000 });
-  const row = page.locator('[data-testid="event"]').first();
-  const cls = await row.getAttribute("data-class");
-  await row.locator('[data-testid="explain"]').click();
-  await page.waitForSelector('[data-testid="vam-panel"][data-state="done"]', { timeout: 120000 });
-  const canvas = page.locator('canvas[data-testid="vam"]');
-  assert.equal(await canvas.getAttribute("data-class"), cls, "the map is of the event's class");
-  assert.equal(await canvas.getAttribute("data-pivot"), "8");
-  // The overlay colours some pixels (grey where the VAM is 0, viridis where it is hot).
-  const coloured = await canvas.evaluate((c) => {
-    const d = c.getContext("2d").getImageData(0, 0, c.width, c.height).data;
-    let n = 0;
-    for (let i = 0; i < d.length; i += 4) if (Math.abs(d[i] - d[i + 1]) > 8 || Math.abs(d[i + 1] - d[i + 2]) > 8) n++;
-    return n;
-  });
-  assert.ok(coloured > 0, "the VAM overlay is visible");
-  assert.match(await page.textContent('[data-testid="vam-panel"]'), /pivot: Trinity module 8/);
-  await page.selectOption('[data-testid="vam-submap"]', "4"); // over the ITD-map instead
-  assert.match(await page.textContent('[data-testid="vam-panel"]'), /ITD axis/);
-  await page.locator('[data-testid="vam-panel"]').screenshot({ path: join(ARTIFACTS, "app_vam.png") });
 });
 
 test("the backend switch: auto stays on the CPU here and says why; cpu is forced and shown", async () => {
