@@ -1,5 +1,5 @@
 #!/usr/bin/env python3
-"""The peer: the 8-channel BTFF of SPEC §3 the way a Python notebook would compute it —
+"""The peer: the 8-channel BTFF of docs/BTFF.md the way a Python notebook would compute it —
 librosa's STFT and mel filters where they apply, numpy for the rest; same framing and bands
 as `biseld features`. Used as the speed peer in docs/BENCHMARKS.md and as an independent
 cross-check of the Rust extractor (`--compare OURS.npy`).
@@ -19,7 +19,7 @@ FS, HOP, WIN, NFFT, NB = 32000, 640, 1280, 2048, 64
 
 def bank(fmin, fmax, lo_bin, hi_bin, linear=False):
     """Normalized triangles (rows sum to 1) over bins lo_bin..hi_bin; empty bands
-    interpolate at their centre frequency (SPEC §3)."""
+    interpolate at their centre frequency (docs/BTFF.md)."""
     freqs = np.arange(NFFT // 2 + 1) * FS / NFFT
     if linear:
         pts = np.linspace(fmin, fmax, NB + 2)

@@ -7,7 +7,7 @@ what="${1:-all}"
 export DEBIAN_FRONTEND=noninteractive
 SUDO=""; [ "$(id -u)" -ne 0 ] && SUDO="sudo"
 WASM_BINDGEN_VERSION=0.2.130   # must equal the wasm-bindgen pin in Cargo.toml
-TRUNK_VERSION='^0.21'          # trunk 0.22 needs rustc >= 1.96.1 (TOOLCHAIN.md)
+TRUNK_VERSION='^0.21'          # trunk 0.22 needs rustc >= 1.96.1 (docs/CONVENTIONS.md §13)
 
 log() { printf '[install %s] %s\n' "$(date +%T)" "$*"; }
 apt_updated=0

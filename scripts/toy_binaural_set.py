@@ -4,8 +4,9 @@
 Not the Binaural Set (that is `biseld synth`): each 60-s file has 12 slots of 5 s; in each
 slot one event: band-limited noise bursts whose centre frequency encodes the class,
 rendered with a plain ITD (delay up to 0.66 ms) and ILD (up to 10 dB) for its azimuth
-(frontal half-plane, elevation 0). Layout as SPEC §5: DIR/{train,valid,test}/*.wav (stereo
-float32, 32 kHz) with same-name label CSVs and DIR/meta.json.
+(frontal half-plane, elevation 0). Layout as docs/CONVENTIONS.md §8 (docs/DATA.md):
+DIR/{train,valid,test}/*.wav (stereo float32, 32 kHz) with same-name label CSVs and
+DIR/meta.json.
 
 usage: toy_binaural_set.py OUT [--train 8 --valid 2 --test 2 --classes 4 --seed 1]
 """

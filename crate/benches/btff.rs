@@ -1,4 +1,4 @@
-//! BTFF extraction speed on a 60-s stereo clip (SPEC §3), single-threaded.
+//! BTFF extraction speed on a 60-s stereo clip (docs/CONVENTIONS.md §6), single-threaded.
 //! `cargo bench -p biseld --bench btff`; numbers go to docs/BENCHMARKS.md.
 //! Also times the FFTs alone, the floor of what BTFF can cost: the textbook pair (2 × T real
 //! FFTs of 2048, realfft) and what the BTFF runs (T complex FFTs of 2048 holding both ears,

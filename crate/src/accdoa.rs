@@ -1,7 +1,7 @@
-//! ACCDOA output coding (SPEC §4, thesis §5.3.1): per output frame (100 ms) 36 values =
-//! 12 classes × (x, y, z), **class-major**: class `c` owns indices `3c, 3c+1, 3c+2`
-//! (x → right, y → front, z → up, SPEC §2). A class is active when its vector's norm
-//! exceeds the threshold (0.5); its direction is the vector's azimuth and elevation.
+//! ACCDOA output coding (docs/CONVENTIONS.md §7, thesis §5.3.1): per output frame (100 ms) 36
+//! values = 12 classes × (x, y, z), **class-major**: class `c` owns indices `3c, 3c+1, 3c+2`
+//! (x → right, y → front, z → up, docs/CONVENTIONS.md §2). A class is active when its vector's
+//! norm exceeds the threshold (0.5); its direction is the vector's azimuth and elevation.
 //!
 //! [`encode`] builds training targets from label rows, [`decode`] turns network outputs
 //! into label rows (the prediction CSV), [`events`] groups them into events for the UI.
@@ -57,7 +57,7 @@ pub fn detections(outputs: &[f32], first_frame: u32, threshold: f32) -> Vec<Dete
     out
 }
 
-/// Network outputs → prediction label rows (angles rounded, SPEC §2).
+/// Network outputs → prediction label rows (angles rounded, docs/CONVENTIONS.md §5).
 pub fn decode(outputs: &[f32], first_frame: u32, threshold: f32) -> Vec<LabelRow> {
     detections(outputs, first_frame, threshold)
         .into_iter()

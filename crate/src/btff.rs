@@ -1,4 +1,5 @@
-//! BTFF: the binaural time-frequency feature of thesis §4.2 (SPEC §3).
+//! BTFF: the binaural time-frequency feature of thesis §4.2 (docs/CONVENTIONS.md §6,
+//! docs/BTFF.md).
 //!
 //! Eight channels, each `T` frames × 64 bands, in the order of [`CHANNELS`]:
 //! `[MS_L, MS_R, V_L, V_R, ITD, ILD, SC_L, SC_R]`.
@@ -52,8 +53,8 @@ pub mod ch {
     pub const SC_R: usize = 7;
 }
 
-/// The BTFF configuration. Everything but `sc_scale` is fixed by SPEC §2–§3; the model file
-/// stores the whole struct and refuses features made with another one.
+/// The BTFF configuration. Everything but `sc_scale` is fixed by docs/CONVENTIONS.md §4 and §6;
+/// the model file stores the whole struct and refuses features made with another one.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 pub struct BtffConfig {
     pub sample_rate: u32,
@@ -458,7 +459,8 @@ impl BtffStream {
         Ok(out)
     }
 
-    /// Ends the input: returns the remaining frames (zero-padded at the end, SPEC §2).
+    /// Ends the input: returns the remaining frames (zero-padded at the end,
+    /// docs/CONVENTIONS.md §4).
     pub fn finish(&mut self) -> Vec<BtffFrame> {
         let mut out = Vec::new();
         if self.finished {
@@ -669,7 +671,7 @@ fn fast_atan2(y: f32, x: f32) -> f32 {
 mod tests {
     use super::*;
 
-    /// A straightforward f64 implementation of SPEC §3 with a naive DFT and the per-bin
+    /// A straightforward f64 implementation of docs/BTFF.md with a naive DFT and the per-bin
     /// V definition (difference of S per bin, then Mel), for a short signal.
     fn reference(left: &[f32], right: &[f32], cfg: &BtffConfig, btff: &Btff) -> Vec<[[f64; N_BANDS]; N_CHANNELS]> {
         let (hop, win, nfft) = (cfg.stft.hop, cfg.stft.win_len, cfg.stft.n_fft);

@@ -1,4 +1,5 @@
-//! Long-recording chunking (SPEC §2), shared by the CLI (`infer`, `eval`) and the browser.
+//! Long-recording chunking (docs/CONVENTIONS.md §4), shared by the CLI (`infer`, `eval`) and
+//! the browser.
 //!
 //! The network sees windows of [`ChunkConfig::window`] feature frames (250 = 5 s) and
 //! returns `window / ratio` output frames (50). The feature sequence is zero-padded at the

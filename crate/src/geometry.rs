@@ -1,10 +1,10 @@
-//! Directions (SPEC §2): x → right ear, y → front, z → up. Azimuth θ in (−180°, 180°],
-//! 0° front, +90° right; elevation φ in [−90°, 90°]. Unit vector
+//! Directions (docs/CONVENTIONS.md §2): x → right ear, y → front, z → up. Azimuth θ in (−180°,
+//! 180°], 0° front, +90° right; elevation φ in [−90°, 90°]. Unit vector
 //! `(cos φ sin θ, cos φ cos θ, sin φ)`.
 
 use serde::{Deserialize, Serialize};
 
-/// A direction in degrees, SPEC §2 convention.
+/// A direction in degrees, docs/CONVENTIONS.md §2 convention.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 pub struct Direction {
     pub azimuth: f32,

@@ -1,6 +1,6 @@
-//! Label and prediction files (SPEC §2): CSV without a header, one row per active event per
-//! 100-ms frame: `frame,class,azimuth,elevation` — frame 0-based, class 0–11, angles as
-//! integer degrees, azimuth in (−180, 180].
+//! Label and prediction files (docs/CONVENTIONS.md §5): CSV without a header, one row per
+//! active event per 100-ms frame: `frame,class,azimuth,elevation` — frame 0-based, class 0–11,
+//! angles as integer degrees, azimuth in (−180, 180].
 
 use thiserror::Error;
 
@@ -16,7 +16,8 @@ pub struct LabelRow {
 }
 
 impl LabelRow {
-    /// A row from float angles, rounded to the nearest degree, azimuth wrapped (SPEC §2).
+    /// A row from float angles, rounded to the nearest degree, azimuth wrapped
+    /// (docs/CONVENTIONS.md §2, §5).
     pub fn new(frame: u32, class: u8, azimuth: f32, elevation: f32) -> Self {
         let mut az = wrap_azimuth(azimuth).round() as i32;
         if az == -180 {

@@ -5,7 +5,7 @@
 //! [`audio::decode`] → [`audio::Resampler`] (to 32 kHz) → [`btff::Btff`] (the eight-channel
 //! binaural time-frequency feature of the thesis, §4.2) → the model.
 //!
-//! Conventions (SPEC §2): 32 kHz, hop 640, periodic Hann window 1280, FFT 2048; azimuth
+//! Conventions (docs/CONVENTIONS.md §2–§4): 32 kHz, hop 640, periodic Hann window 1280, FFT 2048; azimuth
 //! 0° front, +90° right; classes in [`CLASS_NAMES`] order.
 
 pub mod accdoa;
@@ -29,10 +29,10 @@ pub mod viz;
 
 pub use error::{AudioError, BtffError, NpyError};
 
-/// The sample rate of all processing, in Hz (SPEC §2).
+/// The sample rate of all processing, in Hz (docs/CONVENTIONS.md §4).
 pub const SAMPLE_RATE: u32 = 32_000;
 
-/// The 12 sound event classes, indexed as SPEC §2 fixes them.
+/// The 12 sound event classes, indexed as docs/CONVENTIONS.md §3 fixes them.
 pub const CLASS_NAMES: [&str; 12] = [
     "alarm",
     "baby",

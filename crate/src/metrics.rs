@@ -1,4 +1,4 @@
-//! SELD evaluation metrics (SPEC §6, thesis §6.1).
+//! SELD evaluation metrics (docs/CONVENTIONS.md §9, thesis §6.1).
 //!
 //! Inputs are label rows ([`LabelRow`], 100-ms frames) of a reference and a prediction. The
 //! [`SeldAccumulator`] collects any number of recordings and then reports:
@@ -31,9 +31,9 @@
 //!   directions (any class) are Hungarian-matched; `LE` = mean matched angle; `LR` = share of
 //!   frames whose number of estimates equals the number of references (frames where both are
 //!   empty count as equal, as in DCASE 2019).
-//! - **Front/back confusion** (SPEC §6, meant for Test-H): over frame-wise same-class
-//!   matched pairs whose reference azimuth θ lies more than 10° from ±90°, the share whose
-//!   estimate θ̂ is closer (in azimuth) to 180° − θ than to θ.
+//! - **Front/back confusion** (docs/CONVENTIONS.md §9, meant for Test-H): over frame-wise
+//!   same-class matched pairs whose reference azimuth θ lies more than 10° from ±90°, the
+//!   share whose estimate θ̂ is closer (in azimuth) to 180° − θ than to θ.
 //! - **Cone of confusion** ([`ConeScores`]): the same pairs (all azimuths) in interaural-polar
 //!   coordinates. The lateral angle `λ = asin x` (−90° left ear … +90° right ear) is what
 //!   ITD and ILD tell; the polar angle `ψ = atan2(z, y)` (0° front, 90° up, ±180° back) is
@@ -57,7 +57,7 @@ use crate::labels::LabelRow;
 
 /// Label frames (100 ms) per evaluation segment (1 s).
 pub const FRAMES_PER_SEGMENT: u32 = 10;
-/// Number of classes (SPEC §2).
+/// Number of classes (docs/CONVENTIONS.md §3).
 pub const N_CLASSES: usize = 12;
 
 /// How the joint metrics average over classes.

@@ -217,10 +217,10 @@ mod tests {
     }
 }
 
-/// One colour per class (SPEC §2 order) for markers, bars and tracks: the eight Okabe–Ito
-/// colours (chosen to stay distinct under the common colour-vision deficiencies) and four
-/// more from Paul Tol's muted scheme. The UI never relies on colour alone: every marker and
-/// bar also carries the class's short label ([`CLASS_SHORT`]).
+/// One colour per class (docs/CONVENTIONS.md §3 order) for markers, bars and tracks: the eight
+/// Okabe–Ito colours (chosen to stay distinct under the common colour-vision deficiencies) and
+/// four more from Paul Tol's muted scheme. The UI never relies on colour alone: every marker
+/// and bar also carries the class's short label ([`CLASS_SHORT`]).
 pub const CLASS_COLORS: [&str; 12] = [
     "#E69F00", "#56B4E9", "#009E73", "#F0E442", "#0072B2", "#D55E00", "#CC79A7", "#882255", "#44AA99", "#999933",
     "#332288", "#AA4499",

@@ -106,7 +106,7 @@ W. G. Gardner and K. D. Martin, \"HRTF measurements of a KEMAR\", J. Acoust. Soc
 ## Demo clips and models\n\n\
 Demo clips in `public/` and the shipped model are made from the corpus below rendered through \
 the MIT KEMAR HRTF. Whoever bundles a clip lists here the corpus files in it with their licences; \
-CC-BY-SA-3.0, GFDL-1.3 and GPL material is bundled only with those terms met (SPEC §5).";
+CC-BY-SA-3.0, GFDL-1.3 and GPL material is bundled only with those terms met (docs/CONVENTIONS.md §12).";
 
 fn generated_sources(espeak: &str, flite: &str) -> Vec<GeneratedSource> {
     vec![

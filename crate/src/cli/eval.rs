@@ -1,4 +1,5 @@
-//! `biseld eval`: scores a model file on a split of a Binaural Set folder (SPEC §6).
+//! `biseld eval`: scores a model file on a split of a Binaural Set folder
+//! (docs/CONVENTIONS.md §9).
 
 use std::path::PathBuf;
 use std::time::Instant;

@@ -16,7 +16,7 @@ pub struct Args {
 pub enum Command {
     /// Convert a SOFA file (AES69, e.g. MIT KEMAR) or a KAIST-layout folder
     /// (`aXXX/aXXXe±YY.txt`, azimuth clockwise, 2 columns left/right) into a `.hrir` set at
-    /// 32 kHz with SPEC §2 directions (azimuth +90° = right).
+    /// 32 kHz with docs/CONVENTIONS.md §2 directions (azimuth +90° = right).
     Import(ImportArgs),
     /// List a set's directions, filter length, sample rate, source and licence text.
     Info(InfoArgs),

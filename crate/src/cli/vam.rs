@@ -1,5 +1,5 @@
-//! `biseld vam` (what the network looked at for one class and span, SPEC §7) and
-//! `biseld layers` (the first feature maps of every pivot, thesis Fig. 6.9).
+//! `biseld vam` (what the network looked at for one class and span, docs/CONVENTIONS.md §10)
+//! and `biseld layers` (the first feature maps of every pivot, thesis Fig. 6.9).
 
 use std::path::PathBuf;
 
@@ -12,7 +12,7 @@ use plotters::prelude::*;
 use super::io::{load_model, read_audio_32k, write_atomic, ChannelArg};
 use super::plot::{draw_panel, encode_png, err, fonts, Panel};
 
-/// A class given as an index 0–11 or a SPEC class name.
+/// A class given as an index 0–11 or a class name (docs/CONVENTIONS.md §3).
 #[derive(Debug, Clone, Copy)]
 pub struct ClassArg(pub usize);
 

@@ -27,7 +27,7 @@ pub const EVENT_FRAMES: usize = 50;
 /// consumer needs no looping for a 60-s mixture; for longer mixtures it loops the file.
 pub const BACKGROUND_SECONDS: usize = 60;
 
-/// Data split of a source clip (SPEC §5: 14:3:3 by source clip).
+/// Data split of a source clip (docs/CONVENTIONS.md §8: 14:3:3 by source clip).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize, Deserialize, PartialOrd, Ord)]
 #[serde(rename_all = "lowercase")]
 pub enum Split {
@@ -53,7 +53,7 @@ impl Split {
 pub struct EventClip {
     /// Unique id (file stem).
     pub id: String,
-    /// Class index 0–11 (SPEC §2).
+    /// Class index 0–11 (docs/CONVENTIONS.md §3).
     pub class: usize,
     pub split: Split,
     /// Path relative to the corpus folder.

@@ -1,4 +1,5 @@
-//! Split assignment by family (SPEC §5: train/valid/test 14:3:3 from disjoint source clips).
+//! Split assignment by family (docs/CONVENTIONS.md §8: train/valid/test 14:3:3 from disjoint
+//! source clips).
 //!
 //! A *family* is everything derived from one source: one recording (or one group of
 //! recordings joined into a sample), one TTS voice, one synthesis setting. Whole families

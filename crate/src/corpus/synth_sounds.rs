@@ -16,7 +16,7 @@ use super::EVENT_SAMPLES;
 const SR: f64 = 32_000.0;
 const N: usize = EVENT_SAMPLES;
 
-/// What a generator makes. `class()` is its SPEC §2 class index.
+/// What a generator makes. `class()` is its class index (docs/CONVENTIONS.md §3).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
 pub enum SynthKind {
     /// Sirens (wail, yelp, hi-lo), beepers, mechanical alarm bells.
@@ -53,7 +53,7 @@ impl SynthKind {
         SynthKind::Phone,
     ];
 
-    /// Class index (SPEC §2).
+    /// Class index (docs/CONVENTIONS.md §3).
     pub fn class(self) -> usize {
         match self {
             SynthKind::Alarm => 0,

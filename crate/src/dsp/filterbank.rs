@@ -1,4 +1,4 @@
-//! Normalized triangular filter banks (the `Mel[]` operator of SPEC §3, thesis Eq. 4.5).
+//! Normalized triangular filter banks (the `Mel[]` operator of docs/BTFF.md, thesis Eq. 4.5).
 //!
 //! `n_bands + 2` points equally spaced on the chosen scale (mel: `m = 1127·ln(1 + f/700)`,
 //! or linear Hz) from the sub-map's lower to its upper frequency; band b is the triangle

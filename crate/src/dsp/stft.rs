@@ -1,4 +1,4 @@
-//! Short-time Fourier transform with the BTFF framing of SPEC §2.
+//! Short-time Fourier transform with the BTFF framing of docs/CONVENTIONS.md §4.
 //!
 //! Frame m's window starts at sample `hop·m − hop/2` (zero outside the signal), so frame m
 //! is centred on the hop that begins at `hop·m`; the number of frames of an N-sample signal
@@ -13,7 +13,8 @@ use realfft::{RealFftPlanner, RealToComplex};
 use rustfft::{Fft, FftPlanner};
 use serde::{Deserialize, Serialize};
 
-/// Framing and FFT parameters. The defaults are SPEC §2's and are what the model expects.
+/// Framing and FFT parameters. The defaults are those of docs/CONVENTIONS.md §4 and are what
+/// the model expects.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
 pub struct StftConfig {
     /// Samples between frame starts (640 = 20 ms at 32 kHz).
@@ -193,7 +194,7 @@ fn hann_scaled(win_len: usize) -> Vec<f32> {
 }
 
 /// Collects samples and yields complete frames of `win_len` samples, hop by hop, with the
-/// zero lead-in of SPEC §2. Shared by the streaming and the whole-buffer BTFF.
+/// zero lead-in of docs/CONVENTIONS.md §4. Shared by the streaming and the whole-buffer BTFF.
 #[derive(Debug, Clone)]
 pub struct Framer {
     config: StftConfig,

@@ -2,10 +2,10 @@
 //! time difference (ITD) of an HRIR pair, magnitude and interaural level difference (ILD)
 //! spectra, and spectral notches (N1, N2) on the median plane.
 //!
-//! Sign conventions (SPEC §2): azimuth 0° front, +90° right, −90° left, 180° back;
-//! elevation +90° top. **ITD in ms is positive when the source is on the right** (the left
-//! ear's impulse response lags the right one); **ILD in dB is positive when the right ear is
-//! louder**.
+//! Sign conventions (docs/CONVENTIONS.md §2): azimuth 0° front, +90° right, −90° left, 180°
+//! back; elevation +90° top. **ITD in ms is positive when the source is on the right** (the
+//! left ear's impulse response lags the right one); **ILD in dB is positive when the right ear
+//! is louder**.
 //!
 //! Pure computation (no I/O), wasm-clean. Every function is total: empty, silent or
 //! non-finite input gives a defined, finite result (ITD 0.0, the −120 dB floor, or an empty

@@ -31,14 +31,16 @@ pub struct Header {
     pub info: HrtfInfo,
     pub sample_rate: u32,
     pub filter_len: usize,
-    /// Always "SPEC §2: azimuth 0° front, +90° right, (-180, 180]; elevation +90° up".
+    /// Always [`CONVENTION`]: the direction convention of docs/CONVENTIONS.md §2.
     pub convention: String,
     pub directions: Vec<Direction>,
     /// FNV-1a 64 of the data bytes, 16 hex digits.
     pub data_fnv1a64: String,
 }
 
-/// The convention string stored in every header.
+/// The convention string stored in every header: the convention of docs/CONVENTIONS.md §2. Its
+/// wording predates that file and stays as it is, so that the committed
+/// `public/hrtf/mit_kemar.hrir` remains what an import writes.
 pub const CONVENTION: &str = "SPEC §2: azimuth 0° front, +90° right, (-180, 180]; elevation +90° up";
 
 /// FNV-1a, 64 bit.

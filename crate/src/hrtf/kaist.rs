@@ -1,4 +1,4 @@
-//! Import of the KAIST HRTF text layout (thesis ch. 3; SPEC §5).
+//! Import of the KAIST HRTF text layout (thesis ch. 3; docs/CONVENTIONS.md §8).
 //!
 //! A folder holds one sub-folder per azimuth, `aXXX/`, each with one text file per
 //! measured elevation, `aXXXe±YY.txt` (a folder may hold only some elevations). Each file
@@ -6,9 +6,9 @@
 //! KAIST database); columns are separated by white space, a comma or a semicolon.
 //!
 //! KAIST azimuth XXX runs 000…355 **clockwise seen from above, from the front**, so
-//! `a090` is the right and `a270` the left. SPEC §2 azimuth is positive to the right, so
-//! the conversion is a wrap into (−180°, 180°]: `a090 → +90°`, `a270 → −90°`, `a180 → 180°`.
-//! Elevation ±YY is used as is (+ up).
+//! `a090` is the right and `a270` the left. The azimuth of docs/CONVENTIONS.md §2 is positive
+//! to the right, so the conversion is a wrap into (−180°, 180°]: `a090 → +90°`, `a270 → −90°`,
+//! `a180 → 180°`. Elevation ±YY is used as is (+ up).
 //!
 //! The CLI reads the files; this module takes their names and texts.
 
@@ -49,7 +49,8 @@ pub fn parse_name(name: &str) -> Option<(u32, i32)> {
     Some((az, el))
 }
 
-/// KAIST clockwise azimuth (degrees from the front towards the right) → SPEC §2 azimuth.
+/// KAIST clockwise azimuth (degrees from the front towards the right) → azimuth of
+/// docs/CONVENTIONS.md §2.
 pub fn kaist_to_spec_azimuth(az_cw: f32) -> f32 {
     wrap_azimuth(az_cw)
 }
@@ -169,7 +170,7 @@ pub fn import(files: &[KaistFile], source_rate: u32, cfg: &ImportConfig) -> Resu
     }
     let mut filter_len = out_len.unwrap_or(0);
     let mut notes = vec![format!(
-        "KAIST layout: {} files, azimuth converted from clockwise 0–355° to SPEC (-180, 180] (a090 → +90° right, a270 → -90° left)",
+        "KAIST layout: {} files, azimuth converted from clockwise 0–355° to docs/CONVENTIONS.md §2 (-180, 180] (a090 → +90° right, a270 → -90° left)",
         entries.len()
     )];
     if source_rate != crate::SAMPLE_RATE {

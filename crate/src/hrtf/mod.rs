@@ -1,6 +1,6 @@
 //! HRTF sets: a table of head-related impulse response (HRIR) pairs, one per measured
-//! direction, at 32 kHz, with the directions in the SPEC §2 convention (azimuth 0° front,
-//! +90° right, elevation +90° up).
+//! direction, at 32 kHz, with the directions in the docs/CONVENTIONS.md §2 convention (azimuth
+//! 0° front, +90° right, elevation +90° up).
 //!
 //! - [`HrirSet`]: the set in memory, nearest-direction lookup (great circle).
 //! - [`format`]: the project's compact file format (`.hrir`: a JSON header with source,
@@ -160,7 +160,7 @@ impl HrirSet {
         self.directions.is_empty()
     }
 
-    /// The measured directions (SPEC §2 convention), in storage order.
+    /// The measured directions (docs/CONVENTIONS.md §2 convention), in storage order.
     pub fn directions(&self) -> &[Direction] {
         &self.directions
     }

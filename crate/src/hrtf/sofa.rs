@@ -6,8 +6,8 @@
 //! is the same for SOFA and KAIST sets.
 //!
 //! Coordinates: SOFA's cartesian frame is x → front, y → LEFT, z → up (its azimuth runs
-//! counter-clockwise, 90° = left). SPEC §2 is x → right, y → front, z → up, so a SOFA
-//! vector (x, y, z) is the SPEC vector (−y, x, z) and the SPEC azimuth is minus the SOFA
+//! counter-clockwise, 90° = left). Ours (docs/CONVENTIONS.md §2) is x → right, y → front, z →
+//! up, so a SOFA vector (x, y, z) is our vector (−y, x, z) and our azimuth is minus the SOFA
 //! azimuth. The left-ear receiver is the one with the larger SOFA y (the listener's left);
 //! without receiver positions, receiver 0 is taken as the left ear (the usual order).
 //! Per-measurement delays (`Data.Delay`, in samples) are applied as whole-sample delays.
@@ -15,7 +15,7 @@
 use super::{finish_import, HrirSet, HrtfError, HrtfInfo, ImportConfig};
 use crate::geometry::Direction;
 
-/// SOFA cartesian (x front, y left, z up) → SPEC §2 direction.
+/// SOFA cartesian (x front, y left, z up) → docs/CONVENTIONS.md §2 direction.
 /// Angles are rounded to 0.001° (SOFA files store degrees; the cartesian round trip adds
 /// float noise) and −0 becomes 0.
 pub fn sofa_cartesian_to_direction(p: [f32; 3]) -> Option<Direction> {

@@ -6,8 +6,8 @@ use serde::{Deserialize, Serialize};
 use crate::accdoa::N_OUTPUTS;
 use crate::btff::{N_BANDS, N_CHANNELS};
 
-/// Frequency max-pool factor after each of the 10 Trinity modules (SPEC §4 table): after
-/// modules 2, 4, 6, 8 and 9. The time pool (5) follows module 2.
+/// Frequency max-pool factor after each of the 10 Trinity modules (the stage table of
+/// docs/CONVENTIONS.md §7): after modules 2, 4, 6, 8 and 9. The time pool (5) follows module 2.
 pub const TRINITY_FREQ_POOL: [usize; 10] = [1, 2, 1, 2, 1, 2, 1, 2, 2, 1];
 /// Time max-pool factor after each Trinity module: 5 after module 2.
 pub const TRINITY_TIME_POOL: [usize; 10] = [1, 5, 1, 1, 1, 1, 1, 1, 1, 1];
@@ -32,7 +32,8 @@ pub struct TrinityNetConfig {
 }
 
 impl TrinityNetConfig {
-    /// SPEC §4 `paper` table (≈ 6.4 M parameters; thesis Table 5.4: 6.14 M).
+    /// The `paper` table of docs/CONVENTIONS.md §7 (≈ 6.4 M parameters; thesis Table 5.4:
+    /// 6.14 M).
     pub fn paper() -> Self {
         Self {
             stem: 32,

@@ -1,7 +1,7 @@
-//! D-Conv (thesis Fig. 5.8(c), SPEC §4): depthwise 3×3 convolution (one kernel per input
-//! channel, same padding, no bias) → pointwise 1×1 convolution (no bias: the batch norm's β
-//! takes that role) → batch norm → ReLU. In inference the batch norm is folded into the
-//! pointwise convolution ([`pointwise_norm`]).
+//! D-Conv (thesis Fig. 5.8(c), docs/CONVENTIONS.md §7): depthwise 3×3 convolution (one kernel
+//! per input channel, same padding, no bias) → pointwise 1×1 convolution (no bias: the batch
+//! norm's β takes that role) → batch norm → ReLU. In inference the batch norm is folded into
+//! the pointwise convolution ([`pointwise_norm`]).
 
 use burn::module::Module;
 use burn::nn::conv::{Conv2d, Conv2dConfig};

@@ -1,5 +1,5 @@
-//! The model file (SPEC §4): everything the browser and the CLI need to run a trained
-//! network, in one byte buffer (the browser has no filesystem).
+//! The model file (docs/CONVENTIONS.md §7, docs/MODEL.md): everything the browser and the CLI
+//! need to run a trained network, in one byte buffer (the browser has no filesystem).
 //!
 //! Layout: the 8-byte magic `BISELDM\0`, the format version (u32 little-endian), the header
 //! length (u32 LE), the header as JSON ([`ModelHeader`]: model configuration, BTFF

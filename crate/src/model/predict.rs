@@ -157,7 +157,7 @@ impl Predictor {
         Ok(chunks.finish())
     }
 
-    /// Prediction rows (SPEC §2 label format) of a whole recording's raw BTFF.
+    /// Prediction rows (docs/CONVENTIONS.md §5 label format) of a whole recording's raw BTFF.
     pub fn predict(
         &self,
         features: &Features,

@@ -1,4 +1,4 @@
-//! The Trinity module (thesis §5.3.4, Fig. 5.9(b), SPEC §4) and BiSELDnet-v4.
+//! The Trinity module (thesis §5.3.4, Fig. 5.9(b), docs/CONVENTIONS.md §7) and BiSELDnet-v4.
 //!
 //! A Trinity module with `C` output channels splits them as `n1 = n2 = ⌊C/3⌋`,
 //! `n3 = C − n1 − n2`. Branch 1: D-Conv(n1) (receptive field 3×3). Branch 2:

@@ -1,5 +1,5 @@
-//! What the network looked at: the vector activation map (VAM, SPEC §7, thesis §6.3.3) and
-//! the layer outputs (thesis §6.3.2, Fig. 6.9).
+//! What the network looked at: the vector activation map (VAM, docs/CONVENTIONS.md §10, thesis
+//! §6.3.3) and the layer outputs (thesis §6.3.2, Fig. 6.9).
 //!
 //! VAM is Grad-CAM for ACCDOA vectors. For class `c` and a span of output frames the score is
 //! `Σ_t sqrt(|v_{c,t}|² + 10⁻⁶)`; its gradient with respect to the pivot's feature maps `P^k`
@@ -29,13 +29,14 @@ use crate::btff::{Features, N_BANDS, N_CHANNELS};
 use crate::chunk::{window_into, ChunkConfig};
 use crate::CLASS_NAMES;
 
-/// The smoothing term of the VAM score's norm (SPEC §7): keeps the gradient finite at v = 0.
+/// The smoothing term of the VAM score's norm (docs/CONVENTIONS.md §10): keeps the gradient
+/// finite at v = 0.
 pub const SCORE_EPS: f64 = 1e-6;
 
 /// Which explanation to compute.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub struct VamRequest {
-    /// Class index (SPEC §2 order).
+    /// Class index (docs/CONVENTIONS.md §3 order).
     pub class: usize,
     /// Output frames `start..end` (100 ms each, 0-based, end exclusive); `None`: all.
     pub span: Option<(usize, usize)>,
@@ -135,8 +136,8 @@ impl LayerMap {
     }
 }
 
-/// The VAM score (SPEC §7) of ACCDOA outputs `[frames, 36]` for `class` over output frames
-/// `span`, in f64.
+/// The VAM score (docs/CONVENTIONS.md §10) of ACCDOA outputs `[frames, 36]` for `class` over
+/// output frames `span`, in f64.
 pub fn span_score(outputs: &[f32], class: usize, span: (usize, usize)) -> f64 {
     outputs
         .chunks(N_OUTPUTS)
@@ -196,7 +197,7 @@ impl Predictor {
         Ok((chunk, starts, x))
     }
 
-    /// The VAM of `req` on a recording's raw BTFF (SPEC §7).
+    /// The VAM of `req` on a recording's raw BTFF (docs/CONVENTIONS.md §10).
     pub fn vam(&self, features: &Features, req: &VamRequest) -> Result<Vam, VamError> {
         if req.class >= N_CLASSES {
             return Err(VamError::Class(req.class));
