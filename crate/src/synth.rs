@@ -1,10 +1,10 @@
-//! The Binaural Set synthesizer (thesis §4.3.2, SPEC §5): pure mixing logic. The CLI
+//! The Binaural Set synthesizer (thesis §4.3.2, docs/CONVENTIONS.md §8): pure mixing logic. The CLI
 //! (`biseld synth`) reads the corpus and writes files; a trainer can call the same
 //! [`plan_file`] + [`render_file`] to synthesize mixtures on the fly from (corpus, seed).
 //!
 //! A data file is 60 s at 32 kHz, stereo: 12 slots of 5 s, one event clip per class in a
 //! random order, each scaled by a random gain (±10 dB by default) and convolved with the
-//! HRIR pair of one direction of the HRTF set. Label rows (SPEC §2) mark the 100-ms frames
+//! HRIR pair of one direction of the HRTF set. Label rows (docs/CONVENTIONS.md §5) mark the 100-ms frames
 //! where the *dry* clip is active (the corpus index's `active`), with the direction of
 //! the HRIR pair actually used. Optionally a two-channel background is added at an SNR:
 //!
@@ -59,7 +59,7 @@ pub enum SynthError {
     Config { detail: String },
 }
 
-/// Direction sets (SPEC §5).
+/// Direction sets (docs/CONVENTIONS.md §8).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Hash)]
 #[serde(rename_all = "lowercase")]
 pub enum DirectionSet {
@@ -193,7 +193,7 @@ pub struct SynthConfig {
     pub snr_db: Option<f32>,
     /// Directions of the train and valid splits (the test splits have fixed sets).
     pub directions: DirectionSet,
-    /// Elevation range of `all` and `offgrid`, degrees (SPEC §5: −40 … +90).
+    /// Elevation range of `all` and `offgrid`, degrees (docs/CONVENTIONS.md §8: −40 … +90).
     pub elevation_range: (f32, f32),
     /// Off-grid test: minimum great-circle distance from every grid48 point, degrees.
     pub offgrid_min_deg: f32,
@@ -676,9 +676,32 @@ pub fn render_file(
     Ok((Stereo { left, right, sample_rate: crate::SAMPLE_RATE }, labels, stats))
 }
 
+/// Clips held in memory, by id: what on-the-fly training renders from
+/// ([`crate::model::fresh`]), so no file is read per step.
+#[derive(Debug, Clone, Default)]
+pub struct MemoryClips {
+    pub events: std::collections::HashMap<String, Vec<f32>>,
+    pub backgrounds: std::collections::HashMap<String, Stereo>,
+}
+
+impl ClipSource for MemoryClips {
+    fn event(&self, clip: &EventClip) -> Result<Vec<f32>, SynthError> {
+        self.events.get(&clip.id).cloned().ok_or_else(|| SynthError::BadClip {
+            id: clip.id.clone(),
+            detail: "not loaded into memory: load every clip of the split before training".into(),
+        })
+    }
+    fn background(&self, bg: &Background) -> Result<Stereo, SynthError> {
+        self.backgrounds.get(&bg.id).cloned().ok_or_else(|| SynthError::BadBackground {
+            id: bg.id.clone(),
+            detail: "not loaded into memory: load every background of the split before training".into(),
+        })
+    }
+}
+
 #[cfg(test)]
 #[allow(clippy::unwrap_used)]
-mod tests {
+pub(crate) mod tests {
     use super::*;
 
     #[test]
@@ -724,26 +747,6 @@ mod tests {
 
     use crate::corpus::{Background, CorpusIndex, EventClip};
     use std::collections::HashMap;
-
-    pub(crate) struct MemoryClips {
-        pub events: HashMap<String, Vec<f32>>,
-        pub backgrounds: HashMap<String, Stereo>,
-    }
-
-    impl ClipSource for MemoryClips {
-        fn event(&self, clip: &EventClip) -> Result<Vec<f32>, SynthError> {
-            self.events
-                .get(&clip.id)
-                .cloned()
-                .ok_or(SynthError::BadClip { id: clip.id.clone(), detail: "missing".into() })
-        }
-        fn background(&self, bg: &Background) -> Result<Stereo, SynthError> {
-            self.backgrounds
-                .get(&bg.id)
-                .cloned()
-                .ok_or(SynthError::BadBackground { id: bg.id.clone(), detail: "missing".into() })
-        }
-    }
 
     /// 2 clips per class and split: a tone burst active in frames 10..30 (silent elsewhere).
     pub(crate) fn tiny_corpus() -> (CorpusIndex, MemoryClips) {
@@ -810,7 +813,7 @@ mod tests {
         (index, MemoryClips { events, backgrounds })
     }
 
-    fn toy_hrtf() -> HrirSet {
+    pub(crate) fn toy_hrtf() -> HrirSet {
         let mut dirs = Vec::new();
         for el in [-40.0, -30.0, 0.0, 30.0, 60.0, 90.0] {
             for k in 0..24 {

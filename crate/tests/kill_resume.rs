@@ -188,6 +188,98 @@ fn training_killed_at_random_moments_resumes_and_completes() {
     let _ = std::fs::remove_dir_all(&d);
 }
 
+/// Fresh data every step (issue 22): `biseld train --fresh` renders its batches from a corpus
+/// and an HRTF set. Stopped with SIGTERM in its second epoch, it writes a checkpoint and exits
+/// cleanly; resumed, it draws the same batches (seeded by the step), so every epoch's loss
+/// equals an uninterrupted run's, and the model file records the fresh-data settings.
+#[test]
+fn fresh_training_stopped_by_sigterm_resumes_like_an_uninterrupted_run() {
+    let d = std::env::temp_dir().join(format!("biseld-fresh-train-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&d);
+    let corpus = d.join("corpus");
+    for (path, bytes) in biseld::corpus::tiny::files() {
+        let p = corpus.join(path);
+        std::fs::create_dir_all(p.parent().unwrap()).unwrap();
+        std::fs::write(p, bytes).unwrap();
+    }
+    write_split(&d.join("data/valid"), 1, 10, 99);
+    let hrtf = concat!(env!("CARGO_MANIFEST_DIR"), "/../public/hrtf/mit_kemar.hrir");
+    let data = d.join("data");
+    let args = |out: &Path| -> Vec<String> {
+        [
+            "--data",
+            data.to_str().unwrap(),
+            "--fresh",
+            "--corpus",
+            corpus.to_str().unwrap(),
+            "--hrtf",
+            hrtf,
+            "--model",
+            "crnn",
+            "--out",
+            out.to_str().unwrap(),
+            "--batch",
+            "4",
+            "--epochs",
+            "3",
+            "--epoch-steps",
+            "6",
+            "--patience",
+            "100",
+            "--mirror",
+        ]
+        .iter()
+        .map(|s| s.to_string())
+        .collect()
+    };
+    let reference = d.join("reference");
+    let ref_args = args(&reference);
+    let ref_args: Vec<&str> = ref_args.iter().map(String::as_str).collect();
+    let ok = train(&ref_args, &d.join("reference.log")).status().unwrap().success();
+    let ref_log = std::fs::read_to_string(d.join("reference.log")).unwrap_or_default();
+    assert!(ok, "{ref_log}");
+    assert!(ref_log.contains("fresh data: 12 train clips"), "{ref_log}");
+
+    let run = d.join("run");
+    let log = d.join("run.log");
+    let run_args = args(&run);
+    let run_args: Vec<&str> = run_args.iter().map(String::as_str).collect();
+    let mut child = train(&run_args, &log).spawn().unwrap();
+    // SIGTERM a moment into the second epoch (seeded by the clock, printed for replay).
+    let nanos = std::time::SystemTime::now().duration_since(std::time::UNIX_EPOCH).unwrap().subsec_nanos();
+    let wait = Duration::from_millis(u64::from(nanos % 1500));
+    let t0 = Instant::now();
+    while !std::fs::read_to_string(&log).unwrap_or_default().contains("epoch    1") {
+        assert!(child.try_wait().unwrap().is_none(), "{}", std::fs::read_to_string(&log).unwrap_or_default());
+        assert!(t0.elapsed() < Duration::from_secs(600), "no first epoch in 10 minutes");
+        std::thread::sleep(Duration::from_millis(20));
+    }
+    std::thread::sleep(wait);
+    let pid = child.id().to_string();
+    assert!(Command::new("kill").args(["-TERM", &pid]).status().unwrap().success());
+    let status = child.wait().unwrap();
+    let text = std::fs::read_to_string(&log).unwrap_or_default();
+    println!("SIGTERM {wait:?} after epoch 1:\n{text}");
+    assert!(status.success(), "SIGTERM must end the run cleanly ({status}):\n{text}");
+    if !text.contains("done: best validation") {
+        assert!(text.contains("stopped by a signal after the checkpoint"), "{text}");
+        let resume =
+            ["--data", data.to_str().unwrap(), "--resume", run.to_str().unwrap(), "--epochs", "3", "--patience", "100"];
+        assert!(train(&resume, &log).status().unwrap().success(), "{}", std::fs::read_to_string(&log).unwrap());
+    }
+    let losses = |dir: &Path| -> Vec<String> {
+        let csv = std::fs::read_to_string(dir.join("metrics.csv")).unwrap();
+        csv.lines().skip(1).map(|l| l.split(',').take(2).collect::<Vec<_>>().join(",")).collect()
+    };
+    assert_eq!(losses(&run), losses(&reference), "losses differ from the uninterrupted run");
+    assert_eq!(losses(&run).len(), 3);
+    let file = biseld::model::ModelFile::from_bytes(&std::fs::read(run.join("last.biseld")).unwrap()).unwrap();
+    assert_eq!(file.header.training["fresh"]["mirror"].as_bool(), Some(true), "{}", file.header.training);
+    assert_eq!(file.header.training["steps"].as_u64(), Some(18));
+    assert!(run.join("standardization.json").exists() && run.join("fresh.json").exists());
+    let _ = std::fs::remove_dir_all(&d);
+}
+
 /// Every file of a Binaural Set folder (sorted, relative paths) with its bytes.
 fn listing(dir: &Path) -> Vec<(String, Vec<u8>)> {
     let mut v = Vec::new();

@@ -84,7 +84,15 @@ pub enum Command {
     /// blocks) for one recording, as one PNG per layer.
     #[cfg(feature = "model")]
     Layers(vam::LayersArgs),
+    /// A subcommand this build does not have (the model commands without the `model` feature).
+    #[cfg(not(feature = "model"))]
+    #[command(external_subcommand)]
+    Other(Vec<String>),
 }
+
+/// The subcommands that need the `model` feature.
+#[cfg(not(feature = "model"))]
+const MODEL_COMMANDS: [&str; 7] = ["train", "eval", "infer", "tune-threshold", "half", "vam", "layers"];
 
 pub fn run(cli: Cli) -> anyhow::Result<()> {
     match cli.command {
@@ -107,5 +115,15 @@ pub fn run(cli: Cli) -> anyhow::Result<()> {
         Command::Vam(a) => vam::run_vam(a),
         #[cfg(feature = "model")]
         Command::Layers(a) => vam::run_layers(a),
+        #[cfg(not(feature = "model"))]
+        Command::Other(args) => {
+            let name = args.first().map(String::as_str).unwrap_or_default();
+            if MODEL_COMMANDS.contains(&name) {
+                anyhow::bail!(
+                    "`biseld {name}` is not in this build: it needs the `model` feature (a default one), which this binary was built without; rebuild with `cargo build --release -p biseld`"
+                )
+            }
+            anyhow::bail!("unknown subcommand '{name}': see `biseld --help`")
+        }
     }
 }

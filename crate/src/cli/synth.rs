@@ -111,8 +111,8 @@ pub struct Settings {
 const SNR_DEFINITION: &str = "10·log10(P_events / P_background), P = mean square over both channels of the samples in the 100-ms frames where at least one event is active";
 
 /// Reads clips from the corpus folder.
-struct FileClips {
-    dir: PathBuf,
+pub struct FileClips {
+    pub dir: PathBuf,
 }
 
 impl ClipSource for FileClips {

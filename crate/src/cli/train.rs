@@ -1,4 +1,4 @@
-//! `biseld train`: trains BiSELDnet on a Binaural Set folder (SPEC §4–§5, issue 4).
+//! `biseld train`: trains BiSELDnet on a Binaural Set folder (docs/CONVENTIONS.md §7–§8, issue 4).
 //!
 //! Data: `DIR/{train,valid}/*.wav` with same-name `.csv` labels. The BTFF of every file is
 //! computed once and cached as NPY under `RUN/cache/` (with the BTFF configuration beside
@@ -9,18 +9,23 @@
 //! `--checkpoint-minutes` inside an epoch) and `curve.png`.
 
 use std::path::{Path, PathBuf};
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::Arc;
 use std::time::Instant;
 
 use anyhow::{bail, Context as _};
 use biseld::btff::{BtffConfig, Features};
+use biseld::corpus::Split;
 use biseld::labels::{self, LabelRow};
 use biseld::metrics::{JointScores, MetricsConfig};
 use biseld::model::config::{ModelConfig, PRESETS};
+use biseld::model::fresh::{FreshBatches, FreshConfig, FreshData, Prefetch, Workspace};
 use biseld::model::mirror::Mirror;
 use biseld::model::train::{
     sequences, Checkpoint, EvalRecording, Sequence, SplitMix, TrainConfig, TrainState, Trainer,
 };
 use biseld::model::{ModelFile, ModelHeader, Standardization};
+use biseld::synth::{ClipSource as _, MemoryClips};
 use burn::tensor::Device;
 
 use super::features::ScaleArg;
@@ -89,6 +94,38 @@ pub struct Args {
     /// the choice it was started with.
     #[arg(long)]
     pub mirror: bool,
+    /// Fresh data every step: render new 60-s files from --corpus and --hrtf on the fly
+    /// (random clip, direction, gain, background and SNR, colour EQ, shift and mirror per
+    /// file; docs/MODEL.md) instead of reading DIR/train. Validation stays DIR/valid.
+    #[arg(long)]
+    pub fresh: bool,
+    /// With --fresh: the corpus folder (`biseld corpus build`). A resumed run reads it
+    /// from RUN/fresh.json unless given.
+    #[arg(long)]
+    pub corpus: Option<PathBuf>,
+    /// With --fresh: the HRIR set (default set: public/hrtf/mit_kemar.hrir).
+    #[arg(long)]
+    pub hrtf: Option<PathBuf>,
+    /// With --fresh: optimizer steps per epoch (one validation each).
+    #[arg(long, default_value_t = 672)]
+    pub epoch_steps: usize,
+    /// With --fresh: the probability that a file has no background (else --snr-range).
+    #[arg(long, default_value_t = 0.3)]
+    pub clean_fraction: f32,
+    /// With --fresh: the probability that a file is rotated by a random multiple of 100 ms
+    /// (sequences that start inside an event).
+    #[arg(long, default_value_t = 0.5)]
+    pub shift_fraction: f32,
+    /// With --fresh: each event's random smooth colour EQ, at most ± this many dB (0: off).
+    #[arg(long, default_value_t = 6.0)]
+    pub eq_db: f32,
+}
+
+/// Where a fresh-data run reads its corpus and HRTF (`RUN/fresh.json`).
+#[derive(Debug, serde::Serialize, serde::Deserialize)]
+struct FreshPaths {
+    corpus: PathBuf,
+    hrtf: PathBuf,
 }
 
 /// A labelled recording of a split.
@@ -275,13 +312,8 @@ fn parse_range(s: &str) -> anyhow::Result<(f64, f64)> {
     Ok((a, b))
 }
 
-pub fn run(a: Args) -> anyhow::Result<()> {
-    let started = Instant::now();
-    // The `--init` file of a new run, read once (a resumed run reads its config's below).
-    let mut init = match (&a.resume, &a.init) {
-        (None, Some(p)) => Some(read_init(p)?),
-        _ => None,
-    };
+/// The run folder, its configuration and whether it is resumed, from the arguments.
+fn run_config(a: &Args, init: Option<&ModelFile>) -> anyhow::Result<(PathBuf, TrainConfig, bool)> {
     let (run_dir, mut config, resuming) = match (&a.resume, &a.out) {
         (Some(r), _) => {
             let cfg: TrainConfig = serde_json::from_slice(
@@ -291,7 +323,7 @@ pub fn run(a: Args) -> anyhow::Result<()> {
             (r.clone(), cfg, true)
         }
         (None, Some(o)) => {
-            let model = match &init {
+            let model = match init {
                 Some(f) => f.header.model.clone(),
                 None => ModelConfig::preset(&a.model)
                     .with_context(|| format!("unknown model '{}': choose one of {}", a.model, PRESETS.join(", ")))?,
@@ -312,7 +344,181 @@ pub fn run(a: Args) -> anyhow::Result<()> {
     if resuming {
         config.max_epochs = a.epochs.max(config.max_epochs.min(a.epochs));
         config.patience = a.patience;
+        if a.fresh && config.fresh.is_none() {
+            bail!("{} was started on a fixed training set: a resumed run keeps its data; start a new run (--init) with --fresh", run_dir.display());
+        }
+    } else if a.fresh {
+        config.fresh = Some(FreshConfig {
+            seed: a.seed,
+            snr_db: {
+                let (lo, hi) = parse_range(&a.snr_range)?;
+                (lo as f32, hi as f32)
+            },
+            clean_fraction: a.clean_fraction,
+            shift_fraction: a.shift_fraction,
+            eq_db: a.eq_db,
+            mirror: a.mirror,
+            ..FreshConfig::default()
+        });
+        config.epoch_steps = Some(a.epoch_steps);
     }
+    Ok((run_dir, config, resuming))
+}
+
+/// The fixed training set: cached features of DIR/train, plus one noisy copy of each file
+/// with --noise-dir. Returns the raw features with their labels.
+fn fixed_training_set(
+    a: &Args,
+    run_dir: &Path,
+    btff: &BtffConfig,
+    seed: u64,
+) -> anyhow::Result<Vec<(Features, Vec<LabelRow>)>> {
+    let train_items = list_split(&a.data, "train", a.max_files)?;
+    let train_cache = cache_dir(run_dir, "train", btff)?;
+    let mut out = Vec::new();
+    for (i, it) in train_items.iter().enumerate() {
+        out.push((features_cached(it, btff, Some(&train_cache))?, it.labels.clone()));
+        if (i + 1) % 20 == 0 {
+            eprintln!("features: train {}/{}", i + 1, train_items.len());
+        }
+    }
+    if let Some(nd) = &a.noise_dir {
+        let snr = parse_range(&a.snr_range)?;
+        let noise = noise_files(nd)?;
+        let ncache = run_dir.join("cache").join("noisy");
+        std::fs::create_dir_all(&ncache)?;
+        for (i, it) in train_items.iter().enumerate() {
+            let p = ncache.join(format!("{}.npy", it.name));
+            let cached = std::fs::read(&p)
+                .ok()
+                .and_then(|b| biseld::npy::read_f32(&b).ok())
+                .and_then(|(_, d)| Features::from_raw(d));
+            let f = match cached {
+                Some(f) => f,
+                None => {
+                    // One generator per file, keyed by its index: a cached copy skips nothing.
+                    let mut rng = SplitMix(seed ^ 0x5EED ^ (i as u64 + 1).wrapping_mul(0x9E37_79B9_7F4A_7C15));
+                    let f = noisy_features(it, btff, &noise, snr, &mut rng, false)?;
+                    write_atomic(&p, &biseld::npy::write_f32(&f.shape(), f.as_slice()))?;
+                    f
+                }
+            };
+            out.push((f, it.labels.clone()));
+        }
+        eprintln!("noise augmentation: {} noisy copies at {snr:?} dB SNR", train_items.len());
+    }
+    Ok(out)
+}
+
+/// The fresh-data generator of a run: the corpus's train clips and backgrounds in memory.
+fn fresh_data(
+    a: &Args,
+    run_dir: &Path,
+    cfg: &FreshConfig,
+    btff: &BtffConfig,
+    resuming: bool,
+) -> anyhow::Result<Arc<FreshData>> {
+    let saved = run_dir.join("fresh.json");
+    let paths = match (&a.corpus, &a.hrtf) {
+        (Some(c), Some(h)) => FreshPaths { corpus: c.clone(), hrtf: h.clone() },
+        _ if resuming && saved.exists() => {
+            let mut p: FreshPaths =
+                serde_json::from_slice(&std::fs::read(&saved)?).with_context(|| format!("bad {}", saved.display()))?;
+            p.corpus = a.corpus.clone().unwrap_or(p.corpus);
+            p.hrtf = a.hrtf.clone().unwrap_or(p.hrtf);
+            p
+        }
+        _ => bail!(
+            "--fresh needs --corpus DIR (from `biseld corpus build`) and --hrtf FILE (e.g. public/hrtf/mit_kemar.hrir)"
+        ),
+    };
+    write_atomic(&saved, &serde_json::to_vec_pretty(&paths)?)?;
+    let t0 = Instant::now();
+    let (corpus, _) = super::synth::load_corpus(&paths.corpus)?;
+    let hrtf_bytes =
+        std::fs::read(&paths.hrtf).with_context(|| format!("cannot read the HRTF file {}", paths.hrtf.display()))?;
+    let hrtf = biseld::hrtf::format::from_bytes(&hrtf_bytes)
+        .with_context(|| format!("cannot use {} as an HRIR set", paths.hrtf.display()))?;
+    let files = super::synth::FileClips { dir: paths.corpus.clone() };
+    let mut clips = MemoryClips::default();
+    for c in corpus.clips_in(Split::Train) {
+        clips.events.insert(c.id.clone(), files.event(c)?);
+    }
+    for b in corpus.backgrounds_in(Split::Train) {
+        clips.backgrounds.insert(b.id.clone(), files.background(b)?);
+    }
+    eprintln!(
+        "fresh data: {} train clips and {} backgrounds of {} in memory ({:.1} s)",
+        clips.events.len(),
+        clips.backgrounds.len(),
+        paths.corpus.display(),
+        t0.elapsed().as_secs_f64()
+    );
+    let data = FreshData::new(cfg.clone(), Arc::new(corpus), Arc::new(hrtf), Arc::new(clips), *btff)
+        .context("cannot draw fresh training data")?;
+    eprintln!("fresh data: {} HRTF directions, {cfg:?}", data.directions());
+    Ok(Arc::new(data))
+}
+
+/// Standardization statistics of a fresh-data run: the --init file's, the run's saved ones
+/// (RUN/standardization.json), or fitted on its first blocks and saved there.
+fn fresh_standardization(
+    run_dir: &Path,
+    data: &FreshData,
+    init: Option<&ModelFile>,
+) -> anyhow::Result<Standardization> {
+    let path = run_dir.join("standardization.json");
+    if let Some(f) = init {
+        return Ok(f.header.standardization.clone());
+    }
+    if let Ok(b) = std::fs::read(&path) {
+        return serde_json::from_slice(&b).with_context(|| format!("bad {} (delete it to refit)", path.display()));
+    }
+    let t0 = Instant::now();
+    let st = data.fit_standardization(4, &mut Workspace::default())?;
+    write_atomic(&path, &serde_json::to_vec_pretty(&st)?)?;
+    eprintln!("standardization: fitted on the first 4 blocks of fresh data in {:.1} s", t0.elapsed().as_secs_f64());
+    Ok(st)
+}
+
+/// How far this data's own statistics are from the --init file's (a check that it is the
+/// same kind of data), as the largest deviation in units of a standard deviation.
+fn standardization_gap(st: &Standardization, fitted: &Standardization) -> f32 {
+    st.mean
+        .iter()
+        .zip(&fitted.mean)
+        .zip(st.std.iter().zip(&fitted.std))
+        .map(|((m0, m1), (s0, s1))| ((m0 - m1).abs() / s0.max(1e-6)).max((s1 / s0.max(1e-6) - 1.0).abs()))
+        .fold(0.0f32, f32::max)
+}
+
+/// The training data of a run: a fixed set of sequences, or fresh batches drawn ahead.
+enum Batches {
+    Fixed(Vec<Sequence>),
+    Fresh { source: Prefetch, steps: usize },
+}
+
+impl Batches {
+    fn per_epoch(&self, batch: usize) -> usize {
+        match self {
+            Batches::Fixed(d) => d.len().div_ceil(batch),
+            Batches::Fresh { steps, .. } => *steps,
+        }
+    }
+}
+
+pub fn run(a: Args) -> anyhow::Result<()> {
+    let started = Instant::now();
+    let stop = Arc::new(AtomicBool::new(false));
+    for sig in [signal_hook::consts::SIGTERM, signal_hook::consts::SIGINT] {
+        signal_hook::flag::register(sig, stop.clone()).context("cannot watch for SIGTERM")?;
+    }
+    // The `--init` file of a new run, read once (a resumed run reads its config's below).
+    let mut init = match (&a.resume, &a.init) {
+        (None, Some(p)) => Some(read_init(p)?),
+        _ => None,
+    };
+    let (run_dir, mut config, resuming) = run_config(&a, init.as_ref())?;
     std::fs::create_dir_all(&run_dir).with_context(|| format!("cannot create {}", run_dir.display()))?;
     let btff = BtffConfig::default().with_sc_scale(a.sc_scale.into());
     if let (None, Some(p)) = (&init, &config.init) {
@@ -321,107 +527,67 @@ pub fn run(a: Args) -> anyhow::Result<()> {
     if let (Some(f), Some(p)) = (&init, &config.init) {
         f.check_btff(&btff).with_context(|| format!("--init {p}: its features differ from this run's"))?;
     }
-
-    // Data: features (cached), standardization, sequences.
     if let Ok(meta) = std::fs::read_to_string(a.data.join("meta.json")) {
         eprintln!("data: {} (meta.json {} bytes)", a.data.display(), meta.len());
     }
-    let train_items = list_split(&a.data, "train", a.max_files)?;
-    let valid_items = list_split(&a.data, "valid", a.max_files)?;
-    let (train_cache, valid_cache) = (cache_dir(&run_dir, "train", &btff)?, cache_dir(&run_dir, "valid", &btff)?);
+
+    // Training data and standardization.
     let t0 = Instant::now();
-    let mut train_feats = Vec::new();
-    for (i, it) in train_items.iter().enumerate() {
-        train_feats.push(features_cached(it, &btff, Some(&train_cache))?);
-        if (i + 1) % 20 == 0 {
-            eprintln!("features: train {}/{}", i + 1, train_items.len());
+    let (mut batches, stats) = match config.fresh.clone() {
+        Some(fc) => {
+            let data = fresh_data(&a, &run_dir, &fc, &btff, resuming)?;
+            let stats = fresh_standardization(&run_dir, &data, init.as_ref())?;
+            let (d, st, batch) = (data.clone(), stats.clone(), config.batch);
+            let source = Prefetch::new(move || Box::new(FreshBatches::new(d.clone(), st.clone(), batch)), 3);
+            (Batches::Fresh { source, steps: config.epoch_steps.unwrap_or(672).max(1) }, stats)
         }
-    }
-    let mut noisy = Vec::new();
-    if let Some(nd) = &a.noise_dir {
-        let snr = parse_range(&a.snr_range)?;
-        let noise = noise_files(nd)?;
-        let mut rng = SplitMix(config.seed ^ 0x5EED);
-        let ncache = run_dir.join("cache").join("noisy");
-        std::fs::create_dir_all(&ncache)?;
-        for it in &train_items {
-            let p = ncache.join(format!("{}.npy", it.name));
-            let f = if let Some(f) = std::fs::read(&p)
-                .ok()
-                .and_then(|b| biseld::npy::read_f32(&b).ok())
-                .and_then(|(_, d)| Features::from_raw(d))
-            {
-                let _ = rng.next();
-                let _ = rng.next();
-                let _ = rng.uniform();
-                f
-            } else {
-                let f = noisy_features(it, &btff, &noise, snr, &mut rng, false)?;
-                write_atomic(&p, &biseld::npy::write_f32(&f.shape(), f.as_slice()))?;
-                f
+        None => {
+            let train = fixed_training_set(&a, &run_dir, &btff, config.seed)?;
+            let fitted = Standardization::fit(train.iter().map(|(f, _)| (f.as_slice(), f.frames())));
+            // The weights of --init were trained on inputs standardized with its statistics: keep them.
+            let stats = match &init {
+                Some(f) => {
+                    let gap = standardization_gap(&f.header.standardization, &fitted);
+                    eprintln!(
+                        "standardization: the --init file's (this data's own differ by at most {:.2} % of a std)",
+                        100.0 * gap
+                    );
+                    f.header.standardization.clone()
+                }
+                None => fitted,
             };
-            noisy.push((f, it.labels.clone()));
+            if resuming {
+                if a.mirror && config.mirror.is_none() {
+                    bail!("{} was started without --mirror: a resumed run keeps its augmentation; start a new run (--init) to add it", run_dir.display());
+                }
+            } else if a.mirror {
+                config.mirror = Some(Mirror::new(&stats));
+            }
+            let mut data: Vec<Sequence> = Vec::new();
+            for (f, labels) in &train {
+                let mut x = f.as_slice().to_vec();
+                stats.apply(&mut x);
+                data.extend(sequences(&x, f.frames(), labels, config.window));
+            }
+            (Batches::Fixed(data), stats)
         }
-        eprintln!("noise augmentation: {} noisy copies at {snr:?} dB SNR", noisy.len());
-    }
-    let mut valid_feats = Vec::new();
+    };
+    let valid_items = list_split(&a.data, "valid", a.max_files)?;
+    let valid_cache = cache_dir(&run_dir, "valid", &btff)?;
+    let mut valid = Vec::new();
     for it in &valid_items {
-        valid_feats.push(features_cached(it, &btff, Some(&valid_cache))?);
+        let f = features_cached(it, &btff, Some(&valid_cache))?;
+        let frames = f.frames();
+        let mut x = f.into_vec();
+        stats.apply(&mut x);
+        valid.push(EvalRecording { features: x, frames, labels: it.labels.clone() });
     }
     eprintln!(
-        "features: {} train + {} valid files ready in {:.1} s (cache {})",
-        train_feats.len(),
-        valid_feats.len(),
+        "data ready in {:.1} s ({} validation files; cache {})",
         t0.elapsed().as_secs_f64(),
+        valid.len(),
         run_dir.join("cache").display()
     );
-    let fitted = Standardization::fit(train_feats.iter().map(|f| (f.as_slice(), f.frames())));
-    let stats = match &init {
-        // The weights were trained on inputs standardized with the file's statistics: keep them.
-        // How far this data's own statistics are from them says whether it is the same data.
-        Some(f) => {
-            let st = f.header.standardization.clone();
-            let dev = st
-                .mean
-                .iter()
-                .zip(&fitted.mean)
-                .zip(st.std.iter().zip(&fitted.std))
-                .map(|((m0, m1), (s0, s1))| ((m0 - m1).abs() / s0.max(1e-6)).max((s1 / s0.max(1e-6) - 1.0).abs()))
-                .fold(0.0f32, f32::max);
-            eprintln!(
-                "standardization: the --init file's (this data's own differ by at most {:.2} % of a std)",
-                100.0 * dev
-            );
-            st
-        }
-        None => fitted,
-    };
-    if resuming {
-        if a.mirror && config.mirror.is_none() {
-            bail!("{} was started without --mirror: a resumed run keeps its augmentation; start a new run (--init) to add it", run_dir.display());
-        }
-    } else if a.mirror {
-        config.mirror = Some(Mirror::new(&stats));
-    }
-    let mut data: Vec<Sequence> = Vec::new();
-    for (f, it) in
-        train_feats.iter().zip(&train_items).map(|(f, it)| (f, &it.labels)).chain(noisy.iter().map(|(f, l)| (f, l)))
-    {
-        let mut x = f.as_slice().to_vec();
-        stats.apply(&mut x);
-        data.extend(sequences(&x, f.frames(), it, config.window));
-    }
-    drop(train_feats);
-    let valid: Vec<EvalRecording> = valid_feats
-        .into_iter()
-        .zip(&valid_items)
-        .map(|(f, it)| {
-            let frames = f.frames();
-            let mut x = f.into_vec();
-            stats.apply(&mut x);
-            EvalRecording { features: x, frames, labels: it.labels.clone() }
-        })
-        .collect();
 
     // The trainer.
     write_atomic(&run_dir.join("config.json"), &serde_json::to_vec_pretty(&config)?)?;
@@ -437,63 +603,60 @@ pub fn run(a: Args) -> anyhow::Result<()> {
         }
         t
     };
+    let per_epoch = batches.per_epoch(config.batch);
+    let train_desc = match &batches {
+        Batches::Fixed(d) => serde_json::json!(d.len()),
+        Batches::Fresh { .. } => serde_json::json!("fresh"),
+    };
     let header = |tr: &Trainer| {
         let mut h = ModelHeader::new(config.model.clone(), btff, stats.clone());
         h.training = serde_json::json!({
             "model": config.model.name(), "epochs": tr.state.epoch, "best_epoch": tr.state.best_epoch,
-            "best_val_seld_error": tr.state.best_seld, "train_sequences": data.len(),
+            "best_val_seld_error": tr.state.best_seld, "train_sequences": train_desc,
             "lr": config.lr, "batch": config.batch, "seed": config.seed, "training_s": tr.state.elapsed_s,
-            "mirror": config.mirror.is_some(),
+            "mirror": config.mirror.is_some() || config.fresh.as_ref().is_some_and(|f| f.mirror),
+            "steps": tr.state.steps,
             "command": std::env::args().collect::<Vec<_>>().join(" "),
         });
+        if let Some(fc) = &config.fresh {
+            h.training["fresh"] = serde_json::to_value(fc).unwrap_or_default();
+        }
         if let Some(f) = &init {
             // What the starting weights had been through (their own `training` notes).
             h.training["init"] = serde_json::json!({ "file": config.init, "training": f.header.training });
         }
         h
     };
-    eprintln!(
-        "training {} ({} parameters) on {} sequences of 5 s{}, batch {}, lr {}, {} validation files",
-        config.model.name(),
-        burn::module::Module::num_params(&trainer.inference_model()),
-        data.len(),
-        if config.mirror.is_some() { " (half mirrored per epoch)" } else { "" },
-        config.batch,
-        config.lr,
-        valid.len()
-    );
+    match &batches {
+        Batches::Fixed(d) => eprintln!(
+            "training {} ({} parameters) on {} sequences of 5 s{}, batch {}, lr {}, {} validation files",
+            config.model.name(),
+            burn::module::Module::num_params(&trainer.inference_model()),
+            d.len(),
+            if config.mirror.is_some() { " (half mirrored per epoch)" } else { "" },
+            config.batch,
+            config.lr,
+            valid.len()
+        ),
+        Batches::Fresh { steps, .. } => eprintln!(
+            "training {} ({} parameters) on fresh 5-s sequences, {steps} steps of batch {} per epoch, lr {}, {} validation files",
+            config.model.name(),
+            burn::module::Module::num_params(&trainer.inference_model()),
+            config.batch,
+            config.lr,
+            valid.len()
+        ),
+    }
     let csv_path = run_dir.join("metrics.csv");
-    if resuming && csv_path.exists() {
-        // A run killed between appending an epoch's row and writing that epoch's checkpoint
-        // redoes the epoch: drop rows the checkpoint does not cover, so no epoch is listed twice.
-        let done = trainer.state.epoch;
-        let text = std::fs::read_to_string(&csv_path)?;
-        let kept: String = text
-            .lines()
-            .enumerate()
-            .filter(|(i, l)| {
-                *i == 0 || l.split(',').next().and_then(|e| e.parse::<usize>().ok()).is_some_and(|e| e <= done)
-            })
-            .map(|(_, l)| format!("{l}\n"))
-            .collect();
-        if kept != text {
-            write_atomic(&csv_path, kept.as_bytes())?;
-        }
-    }
-    if !csv_path.exists() {
-        std::fs::write(
-            &csv_path,
-            "epoch,train_loss,ER20,F20,LE_CD,LR_CD,SED_error,DOA_error,SELD_error,epoch_s,total_s\n",
-        )?;
-    }
+    prepare_metrics_csv(&csv_path, resuming.then_some(trainer.state.epoch))?;
     // Ends an epoch (epoch 0: the `--init` weights, not trained, so no loss or time): the
     // progress line, the `metrics.csv` row, `best.biseld` if it is the best so far,
     // `last.biseld` after a trained epoch, and the checkpoint.
-    let end_epoch = |trainer: &Trainer, s: &JointScores, trained: Option<(f64, f64)>, best: bool| {
+    let end_epoch = |trainer: &Trainer, s: &JointScores, trained: Option<(f64, f64, f64)>, best: bool| {
         let (what, tail) = match trained {
-            Some((loss, epoch_s)) => (
+            Some((loss, epoch_s, waited_s)) => (
                 format!("loss {loss:.5}"),
-                format!("  ({epoch_s:.0} s, {} batches)", data.len().div_ceil(config.batch)),
+                format!("  ({epoch_s:.0} s, {per_epoch} batches, waited {waited_s:.1} s for data)"),
             ),
             None => ("(--init weights)".to_string(), String::new()),
         };
@@ -508,7 +671,7 @@ pub fn run(a: Args) -> anyhow::Result<()> {
             if best { " *best*" } else { "" },
         );
         let (loss, epoch_s) = match trained {
-            Some((loss, epoch_s)) => (format!("{loss:.6}"), epoch_s),
+            Some((loss, epoch_s, _)) => (format!("{loss:.6}"), epoch_s),
             None => (String::new(), 0.0),
         };
         let line = format!(
@@ -539,34 +702,57 @@ pub fn run(a: Args) -> anyhow::Result<()> {
     let mut session_start_elapsed = trainer.state.elapsed_s;
     while !trainer.should_stop() {
         let e0 = Instant::now();
+        let first_batch = trainer.state.batch_in_epoch;
         let mut ck_err = None;
         let base = session_start_elapsed;
         let sess = Instant::now();
-        let loss = trainer.run_epoch(&data, |t, done, total| {
-            if last_ck.elapsed().as_secs_f64() >= ck_every && done < total {
-                let mut ck = match t.checkpoint() {
-                    Ok(c) => c,
-                    Err(e) => {
-                        ck_err = Some(e.to_string());
-                        return;
-                    }
-                };
-                ck.state.elapsed_s = base + sess.elapsed().as_secs_f64();
-                if let Err(e) = write_checkpoint(&run_dir, &ck) {
-                    ck_err = Some(e.to_string());
+        let waited0 = match &batches {
+            Batches::Fresh { source, .. } => source.waited_s,
+            Batches::Fixed(_) => 0.0,
+        };
+        // Checkpoints inside an epoch: every --checkpoint-minutes, and at once on SIGTERM/SIGINT
+        // (then the process ends: resume with --resume RUN).
+        let mut after_batch = |t: &Trainer, done: usize, total: usize| {
+            if done.is_multiple_of(50) {
+                eprintln!(
+                    "  batch {done}/{total}  mean loss {:.5}  {:.2} s per batch",
+                    t.state.loss_sum / done as f64,
+                    e0.elapsed().as_secs_f64() / (done - first_batch).max(1) as f64
+                );
+            }
+            let signalled = stop.load(Ordering::Relaxed);
+            if (last_ck.elapsed().as_secs_f64() >= ck_every && done < total) || signalled {
+                let written = t.checkpoint().map_err(|e| e.to_string()).and_then(|mut ck| {
+                    ck.state.elapsed_s = base + sess.elapsed().as_secs_f64();
+                    write_checkpoint(&run_dir, &ck).map_err(|e| e.to_string())
+                });
+                match written {
+                    Ok(()) => eprintln!("  checkpoint at batch {done}/{total}"),
+                    Err(e) => ck_err = Some(e),
                 }
                 last_ck = Instant::now();
-                eprintln!("  checkpoint at batch {done}/{total}");
+                if signalled && ck_err.is_none() {
+                    eprintln!("stopped by a signal after the checkpoint; continue with --resume {}", run_dir.display());
+                    std::process::exit(0);
+                }
             }
-        })?;
+        };
+        let loss = match &mut batches {
+            Batches::Fixed(data) => trainer.run_epoch(data, &mut after_batch)?,
+            Batches::Fresh { source, steps } => trainer.run_steps(source, *steps, &mut after_batch)?,
+        };
         if let Some(e) = ck_err {
             bail!("writing the checkpoint failed: {e}");
         }
+        let waited = match &batches {
+            Batches::Fresh { source, .. } => source.waited_s - waited0,
+            Batches::Fixed(_) => 0.0,
+        };
         trainer.state.elapsed_s = base + sess.elapsed().as_secs_f64();
         session_start_elapsed = trainer.state.elapsed_s;
         let s = trainer.evaluate(&valid, MetricsConfig::default()).joint;
         let best = trainer.record_validation(s.seld_error);
-        end_epoch(&trainer, &s, Some((loss, e0.elapsed().as_secs_f64())), best)?;
+        end_epoch(&trainer, &s, Some((loss, e0.elapsed().as_secs_f64(), waited)), best)?;
         last_ck = Instant::now();
         if a.max_minutes.is_some_and(|m| started.elapsed().as_secs_f64() >= m * 60.0) {
             eprintln!("--max-minutes reached: stopping; continue with --resume {}", run_dir.display());
@@ -581,6 +767,33 @@ pub fn run(a: Args) -> anyhow::Result<()> {
         trainer.state.elapsed_s / 60.0,
         run_dir.join("best.biseld").display()
     );
+    Ok(())
+}
+
+/// Creates `metrics.csv` with its header, or, for a run resumed after `done` epochs, drops
+/// rows its checkpoint does not cover (a run killed between appending an epoch's row and
+/// writing that epoch's checkpoint redoes the epoch), so no epoch is listed twice.
+fn prepare_metrics_csv(csv_path: &Path, done: Option<usize>) -> anyhow::Result<()> {
+    if let (Some(done), true) = (done, csv_path.exists()) {
+        let text = std::fs::read_to_string(csv_path)?;
+        let kept: String = text
+            .lines()
+            .enumerate()
+            .filter(|(i, l)| {
+                *i == 0 || l.split(',').next().and_then(|e| e.parse::<usize>().ok()).is_some_and(|e| e <= done)
+            })
+            .map(|(_, l)| format!("{l}\n"))
+            .collect();
+        if kept != text {
+            write_atomic(csv_path, kept.as_bytes())?;
+        }
+    }
+    if !csv_path.exists() {
+        std::fs::write(
+            csv_path,
+            "epoch,train_loss,ER20,F20,LE_CD,LR_CD,SED_error,DOA_error,SELD_error,epoch_s,total_s\n",
+        )?;
+    }
     Ok(())
 }
 

@@ -1,4 +1,4 @@
-//! BiSELDnet in burn (SPEC §4, thesis §5.3): the v4 Trinity network (`trinity-paper`,
+//! BiSELDnet in burn (docs/CONVENTIONS.md §7, thesis §5.3): the v4 Trinity network (`trinity-paper`,
 //! `trinity-lite`) and the v1 CRNN baseline, the model file, standardization, inference over
 //! long recordings and the training loop. Behind the `model` feature.
 //!
@@ -11,6 +11,7 @@ pub mod config;
 pub mod crnn;
 pub mod dconv;
 pub mod file;
+pub mod fresh;
 pub mod mirror;
 pub mod predict;
 pub mod train;
@@ -70,7 +71,7 @@ impl BiseldNet {
     }
 
     /// The forward pass with `hook(k, maps)` standing in for every pivot k (1-based): the
-    /// concatenation of Trinity module k (SPEC §7), or the CRNN's CNN block k activation.
+    /// concatenation of Trinity module k (docs/CONVENTIONS.md §10), or the CRNN's CNN block k activation.
     pub fn forward_hooked(&self, x: Tensor<4>, hook: &mut dyn FnMut(usize, Tensor<4>) -> Tensor<4>) -> Tensor<3> {
         match self {
             BiseldNet::Trinity(m) => m.forward_hooked(x, hook),
@@ -86,7 +87,7 @@ impl BiseldNet {
         }
     }
 
-    /// The SPEC §7 default pivot: Trinity module 8, or the CRNN's last CNN block.
+    /// The default pivot of docs/CONVENTIONS.md §10: Trinity module 8, or the CRNN's last CNN block.
     pub fn default_pivot(&self) -> usize {
         match self {
             BiseldNet::Trinity(m) => 8.min(m.modules.len()),
@@ -157,7 +158,7 @@ mod tests {
         assert_eq!(p, trinity(32, 64));
 
         let paper = ModelConfig::preset("trinity-paper").unwrap().init(&dev).num_params();
-        // SPEC §4: 6.14 M ± 10 %.
+        // docs/CONVENTIONS.md §7: 6.14 M ± 10 %.
         assert!((5_526_000..=6_754_000).contains(&paper), "trinity-paper has {paper} parameters");
         let cfg = TrinityNetConfig::paper();
         let mut want = dconv(8, cfg.stem);

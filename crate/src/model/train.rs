@@ -1,4 +1,4 @@
-//! The training loop (SPEC §4, thesis §5.3.1): 5-s sequences (250 feature frames → 50
+//! The training loop (docs/CONVENTIONS.md §7, thesis §5.3.1): 5-s sequences (250 feature frames → 50
 //! output frames), ACCDOA targets, MSE loss, Adam, validation SELD error. Pure: the CLI
 //! (`biseld train`) reads the data, writes checkpoints and decides when to stop.
 //!
@@ -46,6 +46,13 @@ pub struct TrainConfig {
     /// seen mirrored with probability ½. `None` in runs made before it existed.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub mirror: Option<Mirror>,
+    /// Fresh data every step (`biseld train --fresh`, [`super::fresh`]): how they are drawn.
+    /// `None`: a fixed training set, the same sequences every epoch.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub fresh: Option<super::fresh::FreshConfig>,
+    /// With fresh data: optimizer steps per epoch (one validation per epoch).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub epoch_steps: Option<usize>,
 }
 
 impl TrainConfig {
@@ -61,6 +68,8 @@ impl TrainConfig {
             threshold: accdoa::DEFAULT_THRESHOLD,
             init: None,
             mirror: None,
+            fresh: None,
+            epoch_steps: None,
         }
     }
 }
@@ -76,6 +85,15 @@ pub enum TrainError {
     Checkpoint(String),
     #[error("there is no training data: the train split holds no 5-s sequence")]
     NoData,
+    #[error("drawing training data failed: {0}")]
+    Data(String),
+}
+
+/// Where a trainer's batches come from when they are not a fixed set: the batch of
+/// optimizer step `step` (0-based over the whole run). A source must give the same batch for
+/// the same step every time, so a resumed run sees the data it would have seen.
+pub trait BatchSource {
+    fn batch(&mut self, step: u64) -> Result<Vec<Sequence>, TrainError>;
 }
 
 /// One training example: standardized BTFF `[8, window, 64]` and ACCDOA targets
@@ -302,6 +320,45 @@ impl Trainer {
         value
     }
 
+    /// Runs the rest of the current epoch of `steps` optimizer steps (from
+    /// `state.batch_in_epoch` on), each on the batch `source` gives for its run-wide step
+    /// number `epoch · steps + batch`; `after_batch` as in [`Trainer::run_epoch`]. Returns the
+    /// epoch's mean batch loss and advances `state.epoch`.
+    pub fn run_steps(
+        &mut self,
+        source: &mut dyn BatchSource,
+        steps: usize,
+        mut after_batch: impl FnMut(&Trainer, usize, usize),
+    ) -> Result<f64, TrainError> {
+        if steps == 0 {
+            return Err(TrainError::Config("an epoch needs at least one optimizer step".into()));
+        }
+        for b in self.state.batch_in_epoch..steps {
+            let batch = source.batch((self.state.epoch * steps + b) as u64)?;
+            if batch.is_empty() {
+                return Err(TrainError::NoData);
+            }
+            let refs: Vec<&Sequence> = batch.iter().collect();
+            let loss = self.step(&refs);
+            self.after_step(loss, b);
+            after_batch(self, b + 1, steps);
+        }
+        Ok(self.end_epoch(steps))
+    }
+
+    fn after_step(&mut self, loss: f32, b: usize) {
+        self.state.loss_sum += f64::from(loss);
+        self.state.batch_in_epoch = b + 1;
+    }
+
+    fn end_epoch(&mut self, total: usize) -> f64 {
+        let mean = self.state.loss_sum / total as f64;
+        self.state.epoch += 1;
+        self.state.batch_in_epoch = 0;
+        self.state.loss_sum = 0.0;
+        mean
+    }
+
     /// Runs the rest of the current epoch over `data` (from `state.batch_in_epoch` on),
     /// calling `after_batch(self, done, total)` after each batch (the CLI checkpoints
     /// there). Returns the epoch's mean batch loss and advances `state.epoch`.
@@ -320,15 +377,10 @@ impl Trainer {
             let seqs: Vec<&Sequence> = batches[b].iter().map(|&i| &data[i]).collect();
             let flips: Vec<bool> = batches[b].iter().map(|&i| self.mirrored(self.state.epoch, i)).collect();
             let loss = self.step_mirrored(&seqs, &flips);
-            self.state.loss_sum += f64::from(loss);
-            self.state.batch_in_epoch = b + 1;
+            self.after_step(loss, b);
             after_batch(self, b + 1, total);
         }
-        let mean = self.state.loss_sum / total as f64;
-        self.state.epoch += 1;
-        self.state.batch_in_epoch = 0;
-        self.state.loss_sum = 0.0;
-        Ok(mean)
+        Ok(self.end_epoch(total))
     }
 
     /// Scores of the current weights on recordings (chunked as at inference).
@@ -480,6 +532,49 @@ mod tests {
         }
         assert!(last < first * 0.5, "loss {first} → {last}");
         assert_eq!(t.state.epoch, 15);
+    }
+
+    /// A source that hands out the toy set's batches by step, cycling.
+    struct Cycle(Vec<Sequence>, usize);
+
+    impl BatchSource for Cycle {
+        fn batch(&mut self, step: u64) -> Result<Vec<Sequence>, TrainError> {
+            let n = self.0.len();
+            Ok((0..self.1).map(|i| self.0[(step as usize * self.1 + i) % n].clone()).collect())
+        }
+    }
+
+    #[test]
+    fn a_batch_source_trains_and_a_resumed_run_draws_the_same_steps() {
+        let data = toy(32, 4);
+        let mut a = Trainer::new(tiny(), Device::flex()).unwrap();
+        let mut src = Cycle(data.clone(), 8);
+        let first = a.run_steps(&mut src, 4, |_, _, _| {}).unwrap();
+        // Stop after 2 steps of the second epoch, checkpoint, resume elsewhere.
+        let mut b_steps = 0;
+        let mut ck = None;
+        let mut probe = Cycle(data.clone(), 8);
+        let mut half = Trainer::resume(tiny(), Device::flex(), &a.checkpoint().unwrap()).unwrap();
+        for _ in 0..2 {
+            let batch = probe.batch((half.state.epoch * 4 + half.state.batch_in_epoch) as u64).unwrap();
+            let refs: Vec<&Sequence> = batch.iter().collect();
+            let loss = half.step(&refs);
+            half.after_step(loss, half.state.batch_in_epoch);
+            b_steps += 1;
+            ck = Some(half.checkpoint().unwrap());
+        }
+        assert_eq!(b_steps, 2);
+        let mut resumed = Trainer::resume(tiny(), Device::flex(), &ck.unwrap()).unwrap();
+        let lr = resumed.run_steps(&mut Cycle(data.clone(), 8), 4, |_, _, _| {}).unwrap();
+        let la = a.run_steps(&mut src, 4, |_, _, _| {}).unwrap();
+        assert!((la - lr).abs() < 1e-6 * la.abs().max(1.0), "{la} vs {lr}");
+        assert_eq!(a.state, resumed.state);
+        let mut last = la;
+        for _ in 0..12 {
+            last = a.run_steps(&mut src, 4, |_, _, _| {}).unwrap();
+        }
+        assert!(last < first * 0.5, "loss {first} → {last}");
+        assert!(matches!(a.run_steps(&mut src, 0, |_, _, _| {}), Err(TrainError::Config(_))));
     }
 
     #[test]
