@@ -1,5 +1,5 @@
 // Shared harness for the browser tests: a static file server on 127.0.0.1 (loopback only)
-// for the trunk build in dist/, and Debian's Chromium with the flags of shared/TOOLCHAIN.md.
+// for the trunk build in dist/, and Debian's Chromium with the flags of docs/CONVENTIONS.md §13.
 import { createServer } from "node:http";
 import { readFile, stat, mkdtemp, mkdir, rm } from "node:fs/promises";
 import { extname, join, normalize, resolve } from "node:path";
@@ -20,8 +20,11 @@ const TYPES = {
  * Serves DIST on an ephemeral loopback port; resolves to { url, close, requests }.
  * `replace` maps a path (e.g. "/gpu_worker_loader.js") to a body served in its place, with
  * the content type its extension gives: a test's stand-in for one asset.
+ * `hold` maps a path to a promise: a request for it is answered (as usual) only once the
+ * promise resolves — e.g. a model that is still loading, for as long as a test wants
+ * (see `gate`).
  */
-export async function serve({ replace = {} } = {}) {
+export async function serve({ replace = {}, hold = {} } = {}) {
   const requests = [];
   // `down = true` makes the server drop every connection unanswered, as an unreachable
   // host would (Playwright's offline mode does not reach the service worker's own fetches,
@@ -31,6 +34,8 @@ export async function serve({ replace = {} } = {}) {
     requests.push(req.url);
     if (state.down) { req.socket.destroy(); return; }
     const path = normalize(decodeURIComponent(new URL(req.url, "http://x").pathname));
+    if (Object.hasOwn(hold, path)) await hold[path];
+    if (state.down) { req.socket.destroy(); return; }
     if (Object.hasOwn(replace, path)) {
       res.writeHead(200, { "content-type": TYPES[extname(path)] ?? "application/octet-stream" });
       res.end(replace[path]);
@@ -50,16 +55,30 @@ export async function serve({ replace = {} } = {}) {
   await new Promise((ok) => server.listen(0, "127.0.0.1", ok));
   const { port } = server.address();
   return {
-    url: `http://127.0.0.1:${port}/`, requests, replace, state,
+    url: `http://127.0.0.1:${port}/`, requests, replace, hold, state,
     close: () => new Promise((ok) => { server.closeAllConnections(); server.close(ok); }),
   };
 }
 
-/** Launches headless Chromium (software WebGPU via SwiftShader). */
-export async function launch(extraArgs = []) {
+/** A gate for `serve`'s `hold`: `wait` resolves once `open()` is called. */
+export function gate() {
+  let open;
+  const wait = new Promise((ok) => { open = ok; });
+  return { wait, open };
+}
+
+/**
+ * Launches headless Chromium: with software WebGPU via SwiftShader, or, with
+ * `{ webgpu: false }`, without the WebGPU flags, where (Debian's Chromium 156, headless)
+ * `navigator.gpu` exists but `requestAdapter()` gives no adapter.
+ */
+export async function launch(extraArgs = [], { webgpu = true } = {}) {
   const userDataDir = await mkdtemp(join(tmpdir(), "biseld-chromium-"));
+  const gpuArgs = webgpu
+    ? ["--enable-unsafe-webgpu", "--enable-features=Vulkan", "--use-vulkan=swiftshader"]
+    : [];
   const args = [
-    "--no-sandbox", "--enable-unsafe-webgpu", "--enable-features=Vulkan", "--use-vulkan=swiftshader",
+    "--no-sandbox", ...gpuArgs,
     "--use-angle=swiftshader", "--enable-unsafe-swiftshader", "--disable-background-networking",
     "--disable-component-update", "--disable-sync", "--no-first-run", "--disable-quic", ...extraArgs,
   ];
@@ -89,6 +108,29 @@ export async function chooseBackend(page, choice, noteMatches, { timeout = 60000
     name: (await page.textContent('[data-testid="backend"]')).trim(),
     note: await page.textContent('[data-testid="backend-note"]'),
   };
+}
+
+/** The first `seconds` of a PCM WAV file, as a WAV file (its fmt chunk kept, the data cut). */
+export function firstSeconds(wav, seconds) {
+  let at = 12, fmt = null;
+  while (at + 8 <= wav.length) {
+    const id = wav.toString("ascii", at, at + 4), size = wav.readUInt32LE(at + 4);
+    if (id === "fmt ") fmt = wav.subarray(at, at + 8 + size);
+    if (id === "data") {
+      const byteRate = fmt.readUInt32LE(8 + 8), align = fmt.readUInt16LE(8 + 12);
+      const n = Math.min(size, Math.floor((seconds * byteRate) / align) * align);
+      const head = Buffer.alloc(12);
+      head.write("RIFF", 0, "ascii");
+      head.writeUInt32LE(4 + fmt.length + 8 + n, 4);
+      head.write("WAVE", 8, "ascii");
+      const data = Buffer.alloc(8);
+      data.write("data", 0, "ascii");
+      data.writeUInt32LE(n, 4);
+      return Buffer.concat([head, fmt, data, wav.subarray(at + 8, at + 8 + n)]);
+    }
+    at += 8 + size + (size % 2);
+  }
+  throw new Error("not a WAV file with fmt and data chunks");
 }
 
 /** The app's idle status: the model is loaded and the page waits for input. */

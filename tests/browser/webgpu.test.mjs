@@ -8,7 +8,7 @@ import { test, before, after } from "node:test";
 import assert from "node:assert/strict";
 import { readFile } from "node:fs/promises";
 import { join } from "node:path";
-import { serve, launch, openApp, chooseBackend, ROOT, ARTIFACTS } from "./harness.mjs";
+import { serve, launch, openApp, chooseBackend, firstSeconds, ROOT, ARTIFACTS } from "./harness.mjs";
 
 let server, context, page;
 
@@ -24,29 +24,6 @@ after(async () => {
 });
 
 const DONE = '[data-testid="analysis-status"][data-state="done"]';
-
-/** The first `seconds` of a PCM WAV file, as a WAV file (its fmt chunk kept, the data cut). */
-function firstSeconds(wav, seconds) {
-  let at = 12, fmt = null;
-  while (at + 8 <= wav.length) {
-    const id = wav.toString("ascii", at, at + 4), size = wav.readUInt32LE(at + 4);
-    if (id === "fmt ") fmt = wav.subarray(at, at + 8 + size);
-    if (id === "data") {
-      const byteRate = fmt.readUInt32LE(8 + 8), align = fmt.readUInt16LE(8 + 12);
-      const n = Math.min(size, Math.floor((seconds * byteRate) / align) * align);
-      const head = Buffer.alloc(12);
-      head.write("RIFF", 0, "ascii");
-      head.writeUInt32LE(4 + fmt.length + 8 + n, 4);
-      head.write("WAVE", 8, "ascii");
-      const data = Buffer.alloc(8);
-      data.write("data", 0, "ascii");
-      data.writeUInt32LE(n, 4);
-      return Buffer.concat([head, fmt, data, wav.subarray(at + 8, at + 8 + n)]);
-    }
-    at += 8 + size + (size % 2);
-  }
-  throw new Error("not a WAV file with fmt and data chunks");
-}
 
 /** Uploads `bytes` (under a new name each time, so the page sees a new file) and waits for
  * the analysis of that name to finish. */

@@ -52,9 +52,18 @@ pub struct Demo {
 #[derive(Clone, PartialEq)]
 enum Status {
     LoadingModel,
+    /// An input was chosen while the model loads: it runs once the model is ready (the
+    /// sentence says which).
+    Waiting(String),
     Idle,
-    Running { name: String, stage: String, fraction: f64 },
-    Done { name: String },
+    Running {
+        name: String,
+        stage: String,
+        fraction: f64,
+    },
+    Done {
+        name: String,
+    },
     Error(String),
 }
 
@@ -62,11 +71,61 @@ impl Status {
     fn state(&self) -> &'static str {
         match self {
             Status::Idle => "idle",
+            Status::Waiting(_) => "waiting",
             Status::LoadingModel | Status::Running { .. } => "running",
             Status::Done { .. } => "done",
             Status::Error(_) => "error",
         }
     }
+}
+
+/// Where the worker's model stands, as the page last heard.
+#[derive(Clone, Debug, PartialEq)]
+enum ModelLoad {
+    Loading,
+    Ready,
+    /// The message shown when it failed.
+    Failed(String),
+}
+
+/// An input chosen while the model loads (issue 25). The page holds it rather than the
+/// worker: the page says what waits, a later choice replaces it, and the microphone is the
+/// page's to open. It runs as soon as the worker says the model is ready; if the model
+/// fails to load, it is dropped with that error.
+enum Pending {
+    /// A file, a demo clip or the explorer's render: what `start` is given.
+    Analysis {
+        name: String,
+        input: Input,
+        channels: String,
+    },
+    Mic,
+}
+
+impl Pending {
+    /// The status line while it waits.
+    fn waiting_note(&self) -> String {
+        match self {
+            Pending::Analysis { name, .. } => {
+                format!("Waiting for the model to load … {name} is analysed as soon as it is ready.")
+            }
+            Pending::Mic => "Waiting for the model to load … the live microphone starts as soon as it is ready.".into(),
+        }
+    }
+
+    /// What became of it when the model did not load.
+    fn dropped(&self) -> String {
+        match self {
+            Pending::Analysis { name, .. } => format!("{name}, chosen while the model loaded, was not analysed"),
+            Pending::Mic => "The live microphone, asked for while the model loaded, was not started".into(),
+        }
+    }
+}
+
+/// `first` as a sentence (a full stop added when it has none), then `more`.
+fn sentence_then(first: &str, more: &str) -> String {
+    let stop = if first.trim_end().ends_with(['.', '!', '?']) { "" } else { "." };
+    format!("{}{stop} {more}", first.trim_end())
 }
 
 /// What the ear-channel field is for (its tooltip).
@@ -127,6 +186,14 @@ pub fn App() -> Html {
     let channels = use_mut_ref(String::new);
     // The name of the file in analysis (the worker's progress messages do not repeat it).
     let current = use_mut_ref(String::new);
+    // Whether the model is ready, the input chosen while it loads (a later choice replaces
+    // it), and how to run that input (set below on every render, called when it is ready).
+    let load = use_mut_ref(|| ModelLoad::Loading);
+    let pending = use_mut_ref(|| None::<Pending>);
+    let run_pending = use_mut_ref(|| None::<Rc<dyn Fn(Pending)>>);
+    // Counts the input choices: a demo clip still being fetched when a later choice is made
+    // is dropped instead of replacing that later choice.
+    let choices = use_mut_ref(|| 0u64);
 
     // Start the worker once and load the model into it.
     {
@@ -135,13 +202,20 @@ pub fn App() -> Html {
         let (live, latency, mic, vam) = (live.clone(), latency.clone(), mic.clone(), vam.clone());
         let live_maps = live_maps.clone();
         let (backend_used, backend_note) = (backend_used.clone(), backend_note.clone());
+        let (load, pending, run_pending) = (load.clone(), pending.clone(), run_pending.clone());
         use_effect_with((), move |_| {
             let status_err = status.clone();
             let on_msg = move |m: FromWorker| match m {
                 FromWorker::Ready(info) => {
                     live.borrow_mut().set_threshold(info.threshold);
                     model.set(Some(info));
-                    status.set(Status::Idle);
+                    *load.borrow_mut() = ModelLoad::Ready;
+                    let waiting = pending.borrow_mut().take();
+                    let run = run_pending.borrow().clone();
+                    match (waiting, run) {
+                        (Some(p), Some(run)) => run(p),
+                        _ => status.set(Status::Idle),
+                    }
                 }
                 FromWorker::Progress { stage, fraction } => {
                     let name = current.borrow().clone();
@@ -188,8 +262,20 @@ pub fn App() -> Html {
                     if during == "live" {
                         mic.set(MicState::Error);
                     }
-                    let msg =
+                    let mut msg =
                         if during == "load" { format!("The model could not be loaded: {message}") } else { message };
+                    // While the model loads, a failed load, a crashed or stuck worker all
+                    // mean no model: an input waiting for it gets this error.
+                    let loading = *load.borrow() == ModelLoad::Loading;
+                    if loading && matches!(during.as_str(), "load" | "worker" | "panic" | "loading the model") {
+                        *load.borrow_mut() = ModelLoad::Failed(msg.clone());
+                        if let Some(p) = pending.borrow_mut().take() {
+                            if matches!(p, Pending::Mic) {
+                                mic.set(MicState::Off);
+                            }
+                            msg = sentence_then(&msg, &format!("{}; reload the page to try again.", p.dropped()));
+                        }
+                    }
                     status.set(Status::Error(msg));
                 }
             };
@@ -219,9 +305,31 @@ pub fn App() -> Html {
     }
 
     // `channels`: the ear-channel pick for a multichannel file (`L,R`; empty = stereo).
+    // Before the model is ready the input is held (checked when it runs), after a failed
+    // load it gets that error.
     let start = {
         let (status, client, current) = (status.clone(), client.clone(), current.clone());
+        let (load, pending, mic) = (load.clone(), pending.clone(), mic.clone());
         Rc::new(move |name: String, input: Input, channels: String| {
+            let state = load.borrow().clone();
+            match state {
+                ModelLoad::Loading => {
+                    let p = Pending::Analysis { name, input, channels };
+                    status.set(Status::Waiting(p.waiting_note()));
+                    if matches!(pending.borrow_mut().replace(p), Some(Pending::Mic)) {
+                        mic.set(MicState::Off);
+                    }
+                    return;
+                }
+                ModelLoad::Failed(why) => {
+                    status.set(Status::Error(sentence_then(
+                        &why,
+                        &format!("{name} cannot be analysed without it; reload the page."),
+                    )));
+                    return;
+                }
+                ModelLoad::Ready => {}
+            }
             if let Err(e) = channels.parse::<biseld::audio::ChannelPick>() {
                 status.set(Status::Error(format!("Ear channels: {e}")));
                 return;
@@ -236,8 +344,10 @@ pub fn App() -> Html {
 
     // Upload and drag-and-drop share this: hand the file to the worker.
     let open_file = {
-        let (reference, start, channels) = (reference.clone(), start.clone(), channels.clone());
+        let (reference, start, channels, choices) =
+            (reference.clone(), start.clone(), channels.clone(), choices.clone());
         Rc::new(move |file: web_sys::File| {
+            *choices.borrow_mut() += 1;
             let name = file.name();
             reference.set(None);
             // The worker reads the file itself, in slices (a long recording never sits here).
@@ -248,8 +358,9 @@ pub fn App() -> Html {
     // The explorer's "let the model localize it": its rendered class sound is analysed as a
     // file, with the direction it was rendered from as the reference.
     let on_localize = {
-        let (reference, start) = (reference.clone(), start.clone());
+        let (reference, start, choices) = (reference.clone(), start.clone(), choices.clone());
         Callback::from(move |l: crate::explorer::Localize| {
+            *choices.borrow_mut() += 1;
             reference.set(Some(Rc::new(l.labels)));
             start(l.name, Input::Bytes(l.wav), String::new());
         })
@@ -278,15 +389,26 @@ pub fn App() -> Html {
 
     let on_demo = {
         let (status, reference, start, demos) = (status.clone(), reference.clone(), start.clone(), demos.clone());
+        let choices = choices.clone();
         Callback::from(move |e: Event_| {
             let Some(v) = select_value(&e) else { return };
             let Some(d) = demos.iter().find(|d| d.file == v).cloned() else { return };
-            let (status, reference, start) = (status.clone(), reference.clone(), start.clone());
+            let mine = {
+                let mut n = choices.borrow_mut();
+                *n += 1;
+                *n
+            };
+            let (status, reference, start, choices) =
+                (status.clone(), reference.clone(), start.clone(), choices.clone());
             wasm_bindgen_futures::spawn_local(async move {
                 let labels_text = fetch_bytes(&format!("./demo/{}", d.labels)).await;
+                let clip = fetch_bytes(&format!("./demo/{}", d.file)).await;
+                if *choices.borrow() != mine {
+                    return; // a later choice (made while this clip was fetched) stands
+                }
                 let rows = labels_text.ok().and_then(|b| labels::parse(&String::from_utf8_lossy(&b)).ok());
                 reference.set(rows.map(Rc::new));
-                match fetch_bytes(&format!("./demo/{}", d.file)).await {
+                match clip {
                     Ok(b) => start(d.file.clone(), Input::Bytes(b), String::new()), // demo clips are stereo
                     Err(e) => status.set(Status::Error(format!("the demo clip could not be loaded: {e}"))),
                 }
@@ -305,24 +427,14 @@ pub fn App() -> Html {
         })
     };
 
-    let on_mic = {
+    // The running microphone (stopped by the next click).
+    let stop = use_mut_ref(|| None::<crate::live_view::MicHandle>);
+    // Opens the microphone and starts live analysis (the model is ready).
+    let start_mic: Rc<dyn Fn()> = {
         let (mic, client, live, status, reference, latency) =
             (mic.clone(), client.clone(), live.clone(), status.clone(), reference.clone(), latency.clone());
-        let live_maps = live_maps.clone();
-        let stop = use_mut_ref(|| None::<crate::live_view::MicHandle>);
-        Callback::from(move |_: MouseEvent| {
-            if let Some(h) = stop.borrow_mut().take() {
-                h.stop();
-                if let Some(c) = client.borrow().as_ref() {
-                    c.live_stop();
-                }
-                mic.set(MicState::Off);
-                status.set(Status::Idle);
-                return;
-            }
-            if *mic == MicState::Starting {
-                return;
-            }
+        let (live_maps, stop) = (live_maps.clone(), stop.clone());
+        Rc::new(move || {
             mic.set(MicState::Starting);
             reference.set(None);
             latency.set(None);
@@ -365,7 +477,61 @@ pub fn App() -> Html {
         })
     };
 
-    let busy = matches!(*status, Status::Running { .. } | Status::LoadingModel) || *mic == MicState::On;
+    let on_mic = {
+        let (mic, client, status, stop, start_mic) =
+            (mic.clone(), client.clone(), status.clone(), stop.clone(), start_mic.clone());
+        let (load, pending, choices) = (load.clone(), pending.clone(), choices.clone());
+        Callback::from(move |_: MouseEvent| {
+            if let Some(h) = stop.borrow_mut().take() {
+                h.stop();
+                if let Some(c) = client.borrow().as_ref() {
+                    c.live_stop();
+                }
+                mic.set(MicState::Off);
+                status.set(Status::Idle);
+                return;
+            }
+            if *mic == MicState::Starting {
+                return;
+            }
+            let state = load.borrow().clone();
+            match state {
+                ModelLoad::Ready => {
+                    *choices.borrow_mut() += 1;
+                    start_mic();
+                }
+                // While the model loads, the microphone waits for it; a second click
+                // cancels that.
+                ModelLoad::Loading if matches!(*pending.borrow(), Some(Pending::Mic)) => {
+                    *pending.borrow_mut() = None;
+                    mic.set(MicState::Off);
+                    status.set(Status::LoadingModel);
+                }
+                ModelLoad::Loading => {
+                    *choices.borrow_mut() += 1;
+                    status.set(Status::Waiting(Pending::Mic.waiting_note()));
+                    *pending.borrow_mut() = Some(Pending::Mic);
+                    mic.set(MicState::Waiting);
+                }
+                ModelLoad::Failed(why) => status.set(Status::Error(sentence_then(
+                    &why,
+                    "The live microphone cannot run without it; reload the page.",
+                ))),
+            }
+        })
+    };
+
+    // What runs an input that waited for the model (called by the worker's `ready`).
+    {
+        let (start, start_mic) = (start.clone(), start_mic.clone());
+        *run_pending.borrow_mut() = Some(Rc::new(move |p: Pending| match p {
+            Pending::Analysis { name, input, channels } => start(name, input, channels),
+            Pending::Mic => start_mic(),
+        }));
+    }
+
+    // While the model loads the inputs stay usable: a choice then waits for the model.
+    let busy = matches!(*status, Status::Running { .. }) || *mic == MicState::On;
     // VAM explains a file's analysis (the worker keeps that file's features), not live input.
     let on_explain = {
         let (vam, client) = (vam.clone(), client.clone());
@@ -399,6 +565,7 @@ pub fn App() -> Html {
     }
     let msg = match &*status {
         Status::LoadingModel => "Loading the model …".to_string(),
+        Status::Waiting(note) => note.clone(),
         Status::Idle => "Choose a binaural (two-channel) recording — WAV, FLAC or OGG — or a demo clip.".to_string(),
         Status::Running { name, stage, fraction } => {
             format!("Analysing {name}: {stage} {:.0} %", 100.0 * fraction.clamp(0.0, 1.0))
@@ -452,9 +619,14 @@ pub fn App() -> Html {
                     { for demos.iter().map(|d| html! { <option value={d.file.clone()}>{d.title.clone()}</option> }) }
                 </select>
                 <button data-testid="mic" data-state={mic.state()} onclick={on_mic}
-                    disabled={matches!(*status, Status::LoadingModel) || (*mic != MicState::On && busy)}
-                    aria-pressed={(*mic == MicState::On).to_string()}>
-                    {match *mic { MicState::On => "Stop microphone", MicState::Starting => "Starting microphone …", _ => "Live microphone" }}
+                    disabled={*mic != MicState::On && busy}
+                    aria-pressed={matches!(*mic, MicState::On | MicState::Waiting).to_string()}>
+                    {match *mic {
+                        MicState::On => "Stop microphone",
+                        MicState::Starting => "Starting microphone …",
+                        MicState::Waiting => "Microphone waits for the model (click to cancel)",
+                        _ => "Live microphone",
+                    }}
                 </button>
                 <label for="backend-select">{"Backend: "}</label>
                 <select id="backend-select" data-testid="backend-select" onchange={on_backend}>

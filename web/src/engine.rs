@@ -10,7 +10,7 @@ use biseld::model::Predictor;
 use burn::tensor::Device;
 use serde::{Deserialize, Serialize};
 
-/// Output frames between the events' gaps that are bridged (SPEC §8 / issue 5: one).
+/// Output frames between the events' gaps that are bridged (docs/CONVENTIONS.md §7 / issue 5: one).
 pub const MAX_GAP_FRAMES: u32 = 1;
 
 /// What the page shows about the loaded model.
@@ -359,7 +359,7 @@ fn usable_outputs(outputs: Vec<f32>, want: usize) -> Result<Vec<f32>, String> {
     Ok(outputs)
 }
 
-/// A VAM computed in the worker (SPEC §7), for the page's `canvas[data-testid="vam"]`.
+/// A VAM computed in the worker (docs/CONVENTIONS.md §10), for the page's `canvas[data-testid="vam"]`.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct VamInfo {
     pub class: usize,

@@ -26,7 +26,7 @@ pub enum Decision {
 }
 
 /// Largest |WebGPU − CPU| difference of the warm-up outputs accepted (tanh outputs in
-/// [−1, 1]; TOOLCHAIN.md measured agreement within 1.1e-7 for a small CRNN).
+/// [−1, 1]; docs/CONVENTIONS.md §13 records agreement within 1.1e-7 for a small CRNN).
 pub const GPU_TOLERANCE: f32 = 1e-3;
 
 /// The backend for a page choice (`auto`, `webgpu`, `cpu`) and what the adapter probe found.

@@ -20,6 +20,8 @@ pub const KEEP_FEATURE_FRAMES: usize = 500;
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum MicState {
     Off,
+    /// Asked for while the model loads: it starts once the model is ready.
+    Waiting,
     Starting,
     On,
     Error,
@@ -29,6 +31,7 @@ impl MicState {
     pub fn state(self) -> &'static str {
         match self {
             MicState::Off => "off",
+            MicState::Waiting => "waiting",
             MicState::Starting => "starting",
             MicState::On => "on",
             MicState::Error => "error",

@@ -147,7 +147,11 @@ pub fn Operator(props: &OperatorProps) -> Html {
             <header class="op-bar">
                 <h1>{"Operator view"}</h1>
                 <button data-testid="operator-mic" data-state={props.mic.state()} onclick={props.on_mic.clone()}>
-                    {if props.mic == MicState::On { "Stop input" } else { "Start live input" }}
+                    {match props.mic {
+                        MicState::On => "Stop input",
+                        MicState::Waiting => "Waiting for the model (click to cancel)",
+                        _ => "Start live input",
+                    }}
                 </button>
                 <span class="muted">{format!("listening {}", clock((session_s * 10.0) as u32))}</span>
                 <button data-testid="operator-close" onclick={props.on_close.clone()}>{"Exit operator view"}</button>

@@ -24,7 +24,7 @@ impl Default for Camera {
 }
 
 impl Camera {
-    /// Rotates a world vector (x right, y front, z up; SPEC §2) into camera space:
+    /// Rotates a world vector (x right, y front, z up; docs/CONVENTIONS.md §2) into camera space:
     /// (screen right, depth away from the viewer, screen up).
     pub fn view(&self, v: [f64; 3]) -> [f64; 3] {
         let (sy, cy) = self.yaw.to_radians().sin_cos();

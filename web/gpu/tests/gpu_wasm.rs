@@ -1,5 +1,5 @@
 //! The shipped model on WebGPU equals the CPU: in a dedicated worker of headless Chromium
-//! with WebGPU on SwiftShader (web/webdriver.json has the flags of TOOLCHAIN.md), burn's wgpu
+//! with WebGPU on SwiftShader (web/webdriver.json has the flags of docs/CONVENTIONS.md §13), burn's wgpu
 //! backend runs the golden clip (1 s, one window: SwiftShader is slow) and gives the native
 //! build's committed outputs (tests/data/golden_model_out.npy) within [`TOL`]; the analysis
 //! worker's warm-up check ([`gpu::check_warmup`]) passes on the same model; and the page's
