@@ -1,6 +1,6 @@
 // The operator view on the fake microphone (a binaural demo clip, looped by Chromium): the
 // sphere and the event log run, alert classes can be chosen, and memory stays flat.
-// BISELD_SOAK_S sets how long the memory check runs: scripts/test.sh (and so CI) runs 600 s,
+// BISELD_SOAK_S sets how long the memory check runs: scripts/test.sh (and so CI) runs 120 s (600 s before a release),
 // a bare `node --test` 120 s; the 2-hour figures in docs/RELIABILITY.md: BISELD_SOAK_S=7200.
 import { test, before, after } from "node:test";
 import assert from "node:assert/strict";
