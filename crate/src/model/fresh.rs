@@ -53,8 +53,6 @@ pub const WINDOW: usize = 250;
 pub const SEQUENCES_PER_FILE: usize = SLOTS;
 /// Taps of the colour EQ filter (linear phase: a delay of half of it, 4 ms at 32 kHz).
 pub const EQ_TAPS: usize = 256;
-/// Feature frames per 100-ms label frame (a shift is a whole number of label frames).
-const FEATURE_FRAMES_PER_LABEL: usize = 5;
 
 /// How fresh training data are drawn (stored in the run's configuration).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -291,7 +289,7 @@ impl FreshData {
         let seqs = sequences(f.as_slice(), f.frames(), &labels, WINDOW);
         debug_assert_eq!(seqs.len(), SEQUENCES_PER_FILE);
         debug_assert_eq!(f.frames(), SEQUENCES_PER_FILE * WINDOW);
-        debug_assert_eq!(FEATURE_FRAMES_PER_LABEL * crate::synth::FILE_FRAMES, f.frames());
+        debug_assert_eq!(super::config::TIME_POOL * crate::synth::FILE_FRAMES, f.frames());
         Ok(seqs)
     }
 
@@ -343,9 +341,10 @@ impl Default for Workspace {
 }
 
 impl Workspace {
+    /// The extractor for `cfg`, built on first use (and again if another config is asked for).
     fn btff(&mut self, cfg: &BtffConfig) -> &mut Btff {
-        if self.btff.as_ref().is_none_or(|(c, _)| c != cfg) {
-            self.btff = Some((*cfg, cfg.init()));
+        if self.btff.as_ref().is_some_and(|(c, _)| c != cfg) {
+            self.btff = None;
         }
         &mut self.btff.get_or_insert_with(|| (*cfg, cfg.init())).1
     }
