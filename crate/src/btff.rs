@@ -746,7 +746,7 @@ mod tests {
         let mut s = seed;
         (0..n)
             .map(|_| {
-                s = s.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
+                s = crate::rng::lcg(s);
                 ((s >> 33) as f64 / (1u64 << 31) as f64 - 0.5) as f32
             })
             .collect()

@@ -24,6 +24,7 @@ pub mod metrics;
 pub mod model;
 pub mod npy;
 pub mod render;
+pub mod rng;
 pub mod synth;
 pub mod viz;
 

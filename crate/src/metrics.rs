@@ -896,7 +896,7 @@ mod tests {
         // Deterministic pseudo-random matrices of several shapes against all permutations.
         let mut seed = 12345u64;
         let mut rnd = || {
-            seed = seed.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
+            seed = crate::rng::lcg(seed);
             (seed >> 33) as f64 / (1u64 << 31) as f64
         };
         for (n, m) in [(1, 1), (2, 2), (3, 3), (2, 4), (4, 2), (4, 4), (3, 5), (5, 5)] {

@@ -32,6 +32,7 @@ use crate::geometry::Direction;
 use crate::hrtf::HrirSet;
 use crate::labels::LabelRow;
 use crate::render::Convolver;
+use crate::rng::{self, mix64, SplitMix64};
 
 /// Slots (and classes) per file.
 pub const SLOTS: usize = 12;
@@ -291,39 +292,19 @@ pub fn directions_of(set: &HrirSet, which: DirectionSet, cfg: &SynthConfig) -> R
 
 // ---------------------------------------------------------------- randomness
 
-/// SplitMix64 step.
-fn splitmix(x: u64) -> u64 {
-    let mut z = x.wrapping_add(0x9e37_79b9_7f4a_7c15);
-    z = (z ^ (z >> 30)).wrapping_mul(0xbf58_476d_1ce4_e5b9);
-    z = (z ^ (z >> 27)).wrapping_mul(0x94d0_49bb_1331_11eb);
-    z ^ (z >> 31)
-}
+/// The domain constant of this module's keys (`rng::key`).
+const KEY_DOMAIN: u64 = 0x5851_f42d_4c95_7f2d;
 
-/// A key from several words.
+/// A key from several words (file, split, purpose…).
 fn key(words: &[u64]) -> u64 {
-    words.iter().fold(0x5851_f42d_4c95_7f2d, |h, w| splitmix(h ^ splitmix(*w)))
+    rng::key(KEY_DOMAIN, words)
 }
 
-/// A small deterministic generator (SplitMix64 sequence).
-#[derive(Debug, Clone)]
-struct Rng(u64);
-
-impl Rng {
-    fn new(k: u64) -> Self {
-        Self(k)
-    }
-    fn next_u64(&mut self) -> u64 {
-        self.0 = self.0.wrapping_add(0x9e37_79b9_7f4a_7c15);
-        splitmix(self.0)
-    }
-    /// Uniform in [0, 1).
-    fn unit(&mut self) -> f64 {
-        (self.next_u64() >> 11) as f64 / (1u64 << 53) as f64
-    }
-    /// Uniform integer in [0, n), n > 0 (Lemire's multiply, negligible bias for our n).
-    fn below(&mut self, n: u64) -> u64 {
-        ((u128::from(self.next_u64()) * u128::from(n)) >> 64) as u64
-    }
+/// The generator of key `k`. Synthesis has drawn since its first version from the SplitMix64
+/// sequence one step on from `k`; starting at `k + GAMMA` keeps every Binaural Set file as it
+/// was (`rng` tests).
+fn rng_for(k: u64) -> SplitMix64 {
+    SplitMix64(k.wrapping_add(rng::GAMMA))
 }
 
 /// A keyed permutation of [0, n): position `i` → card. A 4-round Feistel network on the
@@ -339,7 +320,7 @@ pub fn permute(i: u64, n: u64, k: u64) -> u64 {
     loop {
         let (mut l, mut r) = (x >> half, x & mask);
         for round in 0..4u64 {
-            let f = splitmix(r ^ k ^ splitmix(round)) & mask;
+            let f = mix64(r ^ k ^ mix64(round)) & mask;
             let nl = r;
             r = (l ^ f) & mask;
             l = nl;
@@ -443,7 +424,7 @@ impl Planner {
     pub fn plan(&self, split: SynthSplit, index: u64) -> FilePlan {
         let s = split as usize;
         let seed = self.cfg.seed;
-        let mut rng = Rng::new(key(&[seed, split.key(), index, 1]));
+        let mut rng = rng_for(key(&[seed, split.key(), index, 1]));
         // Class order: Fisher–Yates.
         let mut order: Vec<usize> = (0..SLOTS).collect();
         for i in (1..SLOTS).rev() {
@@ -730,19 +711,6 @@ pub(crate) mod tests {
         assert_eq!(SplitCounts::paper(true).train, 3360);
     }
 
-    #[test]
-    fn rng_is_uniform_enough() {
-        let mut r = Rng::new(7);
-        let n = 100_000;
-        let mean: f64 = (0..n).map(|_| r.unit()).sum::<f64>() / n as f64;
-        assert!((mean - 0.5).abs() < 0.01);
-        let mut hist = [0usize; 12];
-        for _ in 0..120_000 {
-            hist[r.below(12) as usize] += 1;
-        }
-        assert!(hist.iter().all(|&h| (9_500..10_500).contains(&h)), "{hist:?}");
-    }
-
     // ------------------------------------------------ a tiny synthetic corpus in memory
 
     use crate::corpus::{Background, CorpusIndex, EventClip};
@@ -791,7 +759,7 @@ pub(crate) mod tests {
             let id = format!("bg_{}", split.name());
             let mut s = 99u64 + split as u64;
             let mut noise = || {
-                s = s.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
+                s = crate::rng::lcg(s);
                 ((s >> 40) as f32 / (1u64 << 24) as f32) - 0.5
             };
             let n = 20 * 32000; // 20 s: shorter than a file, so it loops

@@ -171,7 +171,7 @@ mod tests {
         let mut seed = 5u64;
         let mut values: Vec<f32> = (0..frames * bands)
             .map(|_| {
-                seed = seed.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
+                seed = crate::rng::lcg(seed);
                 ((seed >> 33) as f32 / (1u64 << 31) as f32) * 1.4 - 0.2 // beyond the range too
             })
             .collect();

@@ -57,13 +57,8 @@ impl Source {
     pub fn samples(self) -> Vec<f32> {
         let n = (SOUND_S * f64::from(biseld::SAMPLE_RATE)) as usize;
         let fs = biseld::SAMPLE_RATE as f32;
-        let mut seed = 0x9E37_79B9_7F4A_7C15u64;
-        let mut rnd = move || {
-            seed ^= seed << 13;
-            seed ^= seed >> 7;
-            seed ^= seed << 17;
-            (seed >> 40) as f32 / (1u64 << 24) as f32 * 2.0 - 1.0
-        };
+        let mut rng = biseld::rng::SplitMix64(1);
+        let mut rnd = move || (rng.next_u64() >> 40) as f32 / (1u64 << 24) as f32 * 2.0 - 1.0;
         let x: Vec<f32> = match self {
             Source::Noise => (0..n).map(|_| rnd()).collect(),
             Source::Clicks => {

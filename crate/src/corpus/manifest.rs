@@ -244,7 +244,7 @@ mod tests {
             package: "pkg".into(),
             version: "1.0-1".into(),
             path: path.into(),
-            sha256: format!("{:064x}", crate::corpus::rng::hash_str(path)),
+            sha256: format!("{:064x}", crate::rng::hash_str(path)),
             bytes: 10,
             role,
             class,

@@ -12,7 +12,6 @@ use serde::{Deserialize, Serialize};
 
 pub mod attribution;
 pub mod manifest;
-pub mod rng;
 pub mod signal;
 pub mod split;
 pub mod synth_sounds;

@@ -387,7 +387,7 @@ mod tests {
         let low = sine(300.0, 32_000, n, 0.5);
         let bw = bandwidth_99(&low, 32_000);
         assert!((250.0..400.0).contains(&bw), "sine bandwidth {bw}");
-        let mut r = super::super::rng::Rng::new(3);
+        let mut r = crate::rng::Rng::new(3);
         let white: Vec<f32> = (0..n).map(|_| r.noise()).collect();
         let bw_w = bandwidth_99(&white, 32_000);
         assert!(bw_w > 15_000.0, "white noise bandwidth {bw_w}");

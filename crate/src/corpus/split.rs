@@ -15,8 +15,8 @@
 
 use std::collections::BTreeMap;
 
-use super::rng::hash_str;
 use super::Split;
+use crate::rng::hash_str;
 
 /// Shares of train, valid, test (14:3:3).
 pub const SHARES: [f64; 3] = [14.0 / 20.0, 3.0 / 20.0, 3.0 / 20.0];

@@ -10,8 +10,8 @@
 
 use std::f64::consts::{PI, TAU};
 
-use super::rng::{mix64, Rng};
 use super::EVENT_SAMPLES;
+use crate::rng::{mix64, Rng};
 
 const SR: f64 = 32_000.0;
 const N: usize = EVENT_SAMPLES;

@@ -13,7 +13,7 @@ pub fn files() -> Vec<(String, Vec<u8>)> {
     let mut backgrounds = Vec::new();
     let mut s = 7u64;
     let mut noise = move || {
-        s = s.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
+        s = crate::rng::lcg(s);
         ((s >> 40) as f32 / (1u64 << 24) as f32) - 0.5
     };
     for split in Split::ALL {

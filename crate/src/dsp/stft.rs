@@ -295,7 +295,7 @@ mod tests {
         let mut s = 12345u64;
         let frame: Vec<f32> = (0..cfg.win_len)
             .map(|_| {
-                s = s.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
+                s = crate::rng::lcg(s);
                 ((s >> 33) as f64 / (1u64 << 31) as f64 - 0.5) as f32
             })
             .collect();
@@ -313,7 +313,7 @@ mod tests {
         let (mut single, mut stereo) = (cfg.init(), StereoStft::new(cfg));
         let mut s = 99u64;
         let mut rand = || {
-            s = s.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
+            s = crate::rng::lcg(s);
             ((s >> 33) as f64 / (1u64 << 31) as f64 - 0.5) as f32
         };
         // Noise in both ears; then one ear silent beside a loud one (the shared-rounding case).

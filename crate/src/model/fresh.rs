@@ -36,12 +36,13 @@ use realfft::RealFftPlanner;
 use serde::{Deserialize, Serialize};
 use thiserror::Error;
 
-use super::train::{sequences, BatchSource, Sequence, SplitMix, TrainError};
+use super::train::{sequences, BatchSource, Sequence, TrainError};
 use super::Standardization;
 use crate::btff::{Btff, BtffConfig};
 use crate::corpus::{CorpusIndex, EVENT_SAMPLES};
 use crate::hrtf::HrirSet;
 use crate::render::Convolver;
+use crate::rng::{self, SplitMix64};
 use crate::synth::{
     measure_snr, permute, render_parts, ClipSource, DirectionSet, FilePlan, Planner, SplitCounts, SynthConfig,
     SynthError, SynthSplit, FILE_SAMPLES, FRAME_SAMPLES, SLOTS,
@@ -137,9 +138,12 @@ impl FreshConfig {
     }
 }
 
-/// A key from several words (SplitMix64 over them).
+/// The domain constant of this module's keys (`rng::key`).
+const KEY_DOMAIN: u64 = 0x4652_4553_4831;
+
+/// A key from several words (seed, file, purpose).
 fn key(words: &[u64]) -> u64 {
-    words.iter().fold(0x4652_4553_4831_u64, |h, &w| SplitMix(h ^ SplitMix(w).next()).next())
+    rng::key(KEY_DOMAIN, words)
 }
 
 /// What was drawn for one file besides its plan.
@@ -206,18 +210,18 @@ impl FreshData {
     /// The plan and draws of file `n` of the stream.
     pub fn draw(&self, n: u64) -> (FilePlan, FileDraw) {
         let mut plan = self.planner.plan(SynthSplit::Train, n);
-        let mut rng = SplitMix(key(&[self.cfg.seed, n, 0x4452_4157]));
-        let clean = rng.uniform() < f64::from(self.cfg.clean_fraction);
+        let mut rng = SplitMix64(key(&[self.cfg.seed, n, 0x4452_4157]));
+        let clean = rng.unit() < f64::from(self.cfg.clean_fraction);
         let (lo, hi) = self.cfg.snr_db;
-        let snr = (lo + (hi - lo) * rng.uniform() as f32).clamp(lo, hi);
+        let snr = (lo + (hi - lo) * rng.unit() as f32).clamp(lo, hi);
         // Every draw is made whatever the setting, so one setting changes nothing else.
-        let shifted = rng.uniform() < f64::from(self.cfg.shift_fraction);
+        let shifted = rng.unit() < f64::from(self.cfg.shift_fraction);
         let per = crate::synth::FILE_FRAMES / SLOTS; // label frames per slot (50)
-        let shift = 1 + (rng.next() % (per as u64 - 1)) as usize;
+        let shift = 1 + (rng.next_u64() % (per as u64 - 1)) as usize;
         let shift_frames = if shifted { shift } else { 0 };
-        let coin = rng.next() >> 63 == 1;
+        let coin = rng.next_u64() >> 63 == 1;
         let mirrored = self.cfg.mirror && coin;
-        let eq_seed = rng.next();
+        let eq_seed = rng.next_u64();
         plan.snr_db = (!clean && plan.background.is_some()).then_some(snr);
         if plan.snr_db.is_none() {
             plan.background = None;
@@ -232,7 +236,7 @@ impl FreshData {
         let parts = render_parts(&self.corpus, &self.hrtf, &plan, self.clips.as_ref(), &mut work.conv)?;
         let mut events = parts.events;
         if self.cfg.eq_db > 0.0 {
-            let mut rng = SplitMix(draw.eq_seed);
+            let mut rng = SplitMix64(draw.eq_seed);
             let mut eq_l = vec![0.0f32; FILE_SAMPLES];
             let mut eq_r = vec![0.0f32; FILE_SAMPLES];
             for slot in 0..SLOTS {
@@ -380,11 +384,11 @@ impl EqDesigner {
     /// The EQ curve in dB at the filter's `EQ_TAPS/2 + 1` bin frequencies: three cosines
     /// over log frequency (50 Hz … 16 kHz), scaled so its largest magnitude is a random
     /// fraction of `max_db`.
-    pub fn random_curve(rng: &mut SplitMix, max_db: f32) -> Vec<f32> {
+    pub fn random_curve(rng: &mut SplitMix64, max_db: f32) -> Vec<f32> {
         let bins = EQ_TAPS / 2 + 1;
         let terms: Vec<(f64, f64)> =
-            (1..=3).map(|k| ((rng.uniform() * 2.0 - 1.0) / k as f64, rng.uniform() * std::f64::consts::TAU)).collect();
-        let peak = f64::from(max_db) * rng.uniform();
+            (1..=3).map(|k| ((rng.unit() * 2.0 - 1.0) / k as f64, rng.unit() * std::f64::consts::TAU)).collect();
+        let peak = f64::from(max_db) * rng.unit();
         let hz_per_bin = f64::from(crate::SAMPLE_RATE) / EQ_TAPS as f64;
         let span = (16_000.0f64 / 50.0).log2();
         let raw: Vec<f64> = (0..bins)
@@ -417,7 +421,7 @@ impl EqDesigner {
             .collect()
     }
 
-    pub fn random_fir(&mut self, rng: &mut SplitMix, max_db: f32) -> Vec<f32> {
+    pub fn random_fir(&mut self, rng: &mut SplitMix64, max_db: f32) -> Vec<f32> {
         let c = Self::random_curve(rng, max_db);
         self.fir(&c)
     }
@@ -705,8 +709,8 @@ mod tests {
         // (0.25 ms) later and 6 dB louder. A ±12-dB EQ on both ears must move the spectra
         // and leave ITD and ILD as they were.
         let n = 2 * crate::SAMPLE_RATE as usize;
-        let mut rng = SplitMix(5);
-        let l: Vec<f32> = (0..n).map(|_| rng.uniform() as f32 - 0.5).collect();
+        let mut rng = SplitMix64(5);
+        let l: Vec<f32> = (0..n).map(|_| rng.unit() as f32 - 0.5).collect();
         let r: Vec<f32> = (0..n).map(|i| if i >= 8 { 2.0 * l[i - 8] } else { 0.0 }).collect();
         let curve: Vec<f32> =
             (0..=EQ_TAPS / 2).map(|i| 12.0 * (std::f32::consts::PI * 3.0 * i as f32 / 128.0).cos()).collect();
@@ -754,7 +758,7 @@ mod tests {
 
     #[test]
     fn eq_filters_are_linear_phase_and_follow_their_curve() {
-        let mut rng = SplitMix(11);
+        let mut rng = SplitMix64(11);
         let curve = EqDesigner::random_curve(&mut rng, 6.0);
         assert!(curve.iter().all(|g| g.abs() <= 6.0 + 1e-4));
         let mut des = EqDesigner::new();

@@ -62,15 +62,15 @@ mod tests {
     use crate::accdoa;
     use crate::btff::N_BANDS;
     use crate::labels::LabelRow;
-    use crate::model::train::SplitMix;
+    use crate::rng::SplitMix64;
 
     #[test]
     fn the_standardized_mirror_is_the_mirror_of_the_raw_features_standardized() {
         // Raw features of any values (btff's own test shows `mirrored` is the BTFF of the
         // swapped ears); a standardization not symmetric between the ears, as a fitted one
         // never is.
-        let mut rng = SplitMix(11);
-        let raw: Vec<f32> = (0..N_CHANNELS * 30 * N_BANDS).map(|_| 40.0 * (rng.uniform() as f32 - 0.5)).collect();
+        let mut rng = SplitMix64(11);
+        let raw: Vec<f32> = (0..N_CHANNELS * 30 * N_BANDS).map(|_| 40.0 * (rng.unit() as f32 - 0.5)).collect();
         let f = crate::btff::Features::from_raw(raw).unwrap();
         let st = Standardization {
             mean: vec![-100.0, -90.0, 0.1, -0.2, 0.05, 1.5, -110.0, -105.0],

@@ -16,9 +16,9 @@ use anyhow::{bail, Context as _};
 use biseld::audio::{self, Decoded, Stereo};
 use biseld::corpus::attribution;
 use biseld::corpus::manifest::{sha256_hex, Role};
-use biseld::corpus::rng::{hash_str, mix64, Rng};
 use biseld::corpus::synth_sounds::{self, SynthKind};
 use biseld::corpus::{signal, split, Background, CorpusIndex, EventClip, Split, BACKGROUND_SECONDS, EVENT_SAMPLES};
+use biseld::rng::{hash_str, mix64, Rng};
 use biseld::{CLASS_NAMES, SAMPLE_RATE};
 
 use super::{debs, tts, BuildArgs};

@@ -5,7 +5,7 @@ use std::path::Path;
 use std::process::Command;
 
 use anyhow::{bail, Context as _};
-use biseld::corpus::rng::{hash_str, Rng};
+use biseld::rng::{hash_str, Rng};
 
 /// Sentences written for this corpus (everyday indoor/outdoor speech, 2–4 s spoken).
 pub const SENTENCES: [&str; 40] = [
