@@ -15,7 +15,8 @@ phase "rustfmt"
 cargo fmt --all --check
 
 phase "native tests (cargo test --workspace)"
-cargo test --workspace --all-features --no-fail-fast 2>&1 | tee /tmp/biseld-native-tests.log
+# Every feature but `tch` (it links libtorch: the LibTorch phase below).
+cargo test --workspace --features biseld-tests/model --no-fail-fast 2>&1 | tee /tmp/biseld-native-tests.log
 grep -q "test result:" /tmp/biseld-native-tests.log
 
 phase "core library builds for wasm32 (no I/O, no CLI; with and without the model)"

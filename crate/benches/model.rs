@@ -2,7 +2,8 @@
 //! audio (batch 1 and 8) and training step time.
 //!
 //! `cargo bench -p biseld --features model --bench model [-- MODEL…]`; environment
-//! `BENCH_REPS` (default 3, the median is reported) and `BENCH_TRAIN_BATCH` (16).
+//! `BENCH_REPS` (default 3, the median is reported), `BENCH_TRAIN_BATCH` (16) and
+//! `BENCH_DEVICE` (`flex`, default, or `tch`: libtorch on the CPU, with `--features tch`).
 //! The same table comes from `cargo test --release -p biseld --features model --lib
 //! bench_models -- --ignored --nocapture`.
 
@@ -15,5 +16,15 @@ fn main() {
     };
     let reps = std::env::var("BENCH_REPS").ok().and_then(|v| v.parse().ok()).unwrap_or(3);
     let batch = std::env::var("BENCH_TRAIN_BATCH").ok().and_then(|v| v.parse().ok()).unwrap_or(16);
-    print!("{}", biseld::model::bench::table(&models, reps, batch));
+    let device = match std::env::var("BENCH_DEVICE").as_deref() {
+        Ok("flex") | Err(_) => burn::tensor::Device::flex(),
+        #[cfg(feature = "tch")]
+        #[allow(deprecated)]
+        Ok("tch") => burn::tensor::Device::libtorch(),
+        Ok(other) => {
+            eprintln!("BENCH_DEVICE={other}: this bench knows flex, and tch when built with --features tch");
+            std::process::exit(2);
+        }
+    };
+    print!("{}", biseld::model::bench::table(&models, reps, batch, &device));
 }

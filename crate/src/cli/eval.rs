@@ -9,7 +9,7 @@ use biseld::chunk::ChunkConfig;
 use biseld::metrics::{Averaging, MetricsConfig, SeldAccumulator};
 
 use super::io::{load_model, write_atomic, DecodeArgs};
-use biseld::model::train::SplitMix;
+use biseld::rng::{SplitMix64, GAMMA};
 
 use super::train::{features_cached, list_split, noise_files, noisy_features};
 
@@ -18,6 +18,10 @@ pub struct Args {
     /// Model file (from `biseld train`, e.g. RUN/best.biseld).
     #[arg(long)]
     pub model: PathBuf,
+    /// Backend that runs the network: flex (default, pure Rust), tch (libtorch CPU), tch-cuda.
+    /// One that this build lacks is an error naming its cargo feature, never a fallback.
+    #[arg(long, value_enum, default_value = "flex")]
+    pub device: super::device::DeviceArg,
     /// Data folder with the split sub-folders (WAV + CSV pairs).
     #[arg(long)]
     pub data: PathBuf,
@@ -58,7 +62,7 @@ pub struct Args {
 }
 
 pub fn run(a: Args) -> anyhow::Result<()> {
-    let mut pred = load_model(&a.model)?;
+    let mut pred = load_model(&a.model, a.device)?;
     let items = list_split(&a.data, &a.split, a.max_files)?;
     let threshold = a.decode.apply(&mut pred);
     let chunk = ChunkConfig::default().with_hop(a.hop);
@@ -88,7 +92,7 @@ pub fn run(a: Args) -> anyhow::Result<()> {
     for (i, it) in items.iter().enumerate() {
         let f = match a.snr {
             Some(snr) => {
-                let mut rng = SplitMix(a.seed ^ (i as u64).wrapping_mul(0x9E37_79B9_7F4A_7C15));
+                let mut rng = SplitMix64(a.seed ^ (i as u64).wrapping_mul(GAMMA));
                 noisy_features(it, &btff, &noise, (snr, snr), &mut rng, true)?
             }
             None => features_cached(it, &btff, None)?,

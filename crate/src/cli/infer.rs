@@ -17,6 +17,10 @@ pub struct Args {
     /// Model file (from `biseld train`).
     #[arg(long)]
     pub model: PathBuf,
+    /// Backend that runs the network: flex (default, pure Rust), tch (libtorch CPU), tch-cuda.
+    /// One that this build lacks is an error naming its cargo feature, never a fallback.
+    #[arg(long, value_enum, default_value = "flex")]
+    pub device: super::device::DeviceArg,
     /// Output CSV: `frame,class,azimuth,elevation` per active class and 100-ms frame.
     #[arg(long)]
     pub out: PathBuf,
@@ -32,7 +36,7 @@ pub struct Args {
 
 pub fn run(a: Args) -> anyhow::Result<()> {
     let t_load = Instant::now();
-    let mut pred = load_model(&a.model)?;
+    let mut pred = load_model(&a.model, a.device)?;
     let threshold = a.decode.apply(&mut pred);
     let chunk = ChunkConfig::default().with_hop(a.hop);
     chunk.validate()?;

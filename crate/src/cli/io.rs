@@ -42,11 +42,12 @@ pub fn read_audio_32k(path: &Path, channels: Option<ChannelArg>) -> anyhow::Resu
     audio::decode_32k_owned(bytes, pick).with_context(|| format!("cannot use {} as binaural audio", path.display()))
 }
 
-/// Reads a model file (from `biseld train`) and builds its network on the CPU (flex).
+/// Reads a model file (from `biseld train`) and builds its network on `device` (`--device`).
 #[cfg(feature = "model")]
-pub fn load_model(path: &Path) -> anyhow::Result<biseld::model::Predictor> {
+pub fn load_model(path: &Path, device: super::device::DeviceArg) -> anyhow::Result<biseld::model::Predictor> {
+    let device = device.device()?;
     let bytes = std::fs::read(path).with_context(|| format!("cannot read the model file {}", path.display()))?;
-    biseld::model::Predictor::from_bytes(&bytes, burn::tensor::Device::flex())
+    biseld::model::Predictor::from_bytes(&bytes, device)
         .with_context(|| format!("cannot use {} as a BiSELD model", path.display()))
 }
 

@@ -21,12 +21,10 @@ use biseld::metrics::{JointScores, MetricsConfig};
 use biseld::model::config::{ModelConfig, PRESETS};
 use biseld::model::fresh::{FreshBatches, FreshConfig, FreshData, Prefetch, Workspace};
 use biseld::model::mirror::Mirror;
-use biseld::model::train::{
-    sequences, Checkpoint, EvalRecording, Sequence, SplitMix, TrainConfig, TrainState, Trainer,
-};
+use biseld::model::train::{sequences, Checkpoint, EvalRecording, Sequence, TrainConfig, TrainState, Trainer};
 use biseld::model::{ModelFile, ModelHeader, Standardization};
+use biseld::rng::{SplitMix64, GAMMA};
 use biseld::synth::{ClipSource as _, MemoryClips};
-use burn::tensor::Device;
 
 use super::features::ScaleArg;
 use super::io::{read_audio_32k, write_atomic};
@@ -39,6 +37,10 @@ pub struct Args {
     /// Network: trinity-lite, trinity-paper or crnn.
     #[arg(long, default_value = "trinity-lite")]
     pub model: String,
+    /// Backend that runs the network: flex (default, pure Rust), tch (libtorch CPU), tch-cuda.
+    /// One that this build lacks is an error naming its cargo feature, never a fallback.
+    #[arg(long, value_enum, default_value = "flex")]
+    pub device: super::device::DeviceArg,
     /// Run folder for checkpoints, model files and the metrics history.
     #[arg(long, required_unless_present = "resume")]
     pub out: Option<PathBuf>,
@@ -217,14 +219,14 @@ pub fn noisy_features(
     btff: &BtffConfig,
     noise: &[PathBuf],
     snr: (f64, f64),
-    rng: &mut SplitMix,
+    rng: &mut SplitMix64,
     active_only: bool,
 ) -> anyhow::Result<Features> {
     let audio = read_audio_32k(&item.wav, None)?;
-    let npath = &noise[(rng.next() % noise.len() as u64) as usize];
+    let npath = &noise[(rng.next_u64() % noise.len() as u64) as usize];
     let n = read_audio_32k(npath, None)?;
     let len = audio.left.len();
-    let off = if n.left.len() > len { (rng.next() % (n.left.len() - len) as u64) as usize } else { 0 };
+    let off = if n.left.len() > len { (rng.next_u64() % (n.left.len() - len) as u64) as usize } else { 0 };
     let pick = |v: &[f32], i: usize| v[(off + i) % v.len().max(1)];
     let frame = (biseld::SAMPLE_RATE / 10) as usize;
     let mut active = vec![!active_only; len.div_ceil(frame)];
@@ -249,7 +251,7 @@ pub fn noisy_features(
     let nl: Vec<f32> = (0..len).map(|i| pick(&n.left, i)).collect();
     let nr: Vec<f32> = (0..len).map(|i| pick(&n.right, i)).collect();
     let n_pow = power(&nl, &nr).max(1e-24);
-    let snr_db = snr.0 + (snr.1 - snr.0) * rng.uniform();
+    let snr_db = snr.0 + (snr.1 - snr.0) * rng.unit();
     let g = (s_pow / n_pow / 10f64.powf(snr_db / 10.0)).sqrt() as f32;
     let left: Vec<f32> = audio.left.iter().zip(&nl).map(|(s, x)| s + g * x).collect();
     let right: Vec<f32> = audio.right.iter().zip(&nr).map(|(s, x)| s + g * x).collect();
@@ -397,7 +399,7 @@ fn fixed_training_set(
                 Some(f) => f,
                 None => {
                     // One generator per file, keyed by its index: a cached copy skips nothing.
-                    let mut rng = SplitMix(seed ^ 0x5EED ^ (i as u64 + 1).wrapping_mul(0x9E37_79B9_7F4A_7C15));
+                    let mut rng = SplitMix64(seed ^ 0x5EED ^ (i as u64 + 1).wrapping_mul(GAMMA));
                     let f = noisy_features(it, btff, &noise, snr, &mut rng, false)?;
                     write_atomic(&p, &biseld::npy::write_f32(&f.shape(), f.as_slice()))?;
                     f
@@ -591,7 +593,8 @@ pub fn run(a: Args) -> anyhow::Result<()> {
 
     // The trainer.
     write_atomic(&run_dir.join("config.json"), &serde_json::to_vec_pretty(&config)?)?;
-    let device = Device::flex();
+    let device = a.device.device()?;
+    eprintln!("device: {}", a.device.name());
     let mut trainer = if resuming {
         let ck = read_checkpoint(&run_dir)?;
         eprintln!("resuming {} at epoch {} batch {}", run_dir.display(), ck.state.epoch + 1, ck.state.batch_in_epoch);

@@ -19,6 +19,10 @@ pub struct Args {
     /// Model file.
     #[arg(long)]
     pub model: PathBuf,
+    /// Backend that runs the network: flex (default, pure Rust), tch (libtorch CPU), tch-cuda.
+    /// One that this build lacks is an error naming its cargo feature, never a fallback.
+    #[arg(long, value_enum, default_value = "flex")]
+    pub device: super::device::DeviceArg,
     /// Data folder; the split below is scored for every threshold.
     #[arg(long)]
     pub data: PathBuf,
@@ -40,7 +44,7 @@ pub fn run(a: Args) -> anyhow::Result<()> {
     if a.split.starts_with("test") {
         anyhow::bail!("--split {}: choose the threshold on a validation split, not on a test split", a.split);
     }
-    let mut pred = load_model(&a.model)?;
+    let mut pred = load_model(&a.model, a.device)?;
     let grid: Vec<f32> = a
         .grid
         .split(',')
@@ -125,7 +129,7 @@ pub struct HalfArgs {
 }
 
 pub fn run_half(a: HalfArgs) -> anyhow::Result<()> {
-    let pred = load_model(&a.model)?;
+    let pred = load_model(&a.model, super::device::DeviceArg::Flex)?;
     let half = pred.file.to_f16(&burn::tensor::Device::flex()).context("cannot convert the weights to float16")?;
     let bytes = half.to_bytes();
     write_atomic(&a.out, &bytes)?;

@@ -76,6 +76,10 @@ pub struct VamArgs {
     /// Model file (from `biseld train`).
     #[arg(long)]
     pub model: PathBuf,
+    /// Backend that runs the network: flex (default, pure Rust), tch (libtorch CPU), tch-cuda.
+    /// One that this build lacks is an error naming its cargo feature, never a fallback.
+    #[arg(long, value_enum, default_value = "flex")]
+    pub device: super::device::DeviceArg,
     /// The class to explain: 0–11 or a name (alarm, baby, cough, crash, dog, female_scream,
     /// female_speech, fire, knock, male_scream, male_speech, phone).
     #[arg(long)]
@@ -128,7 +132,7 @@ fn features(input: &std::path::Path, channels: Option<ChannelArg>, btff: &mut Bt
 }
 
 pub fn run_vam(a: VamArgs) -> anyhow::Result<()> {
-    let pred = load_model(&a.model)?;
+    let pred = load_model(&a.model, a.device)?;
     let mut btff = pred.btff_config().init();
     let feats = features(&a.input, a.channels, &mut btff)?;
     let req = VamRequest { class: a.class.0, span: a.span.map(|s| (s.0, s.1)), pivot: a.pivot };
@@ -249,7 +253,7 @@ pub fn run_layers(a: LayersArgs) -> anyhow::Result<()> {
     if a.maps == 0 || a.maps > 64 {
         bail!("--maps {}: draw between 1 and 64 maps per pivot", a.maps);
     }
-    let pred = load_model(&a.model)?;
+    let pred = load_model(&a.model, super::device::DeviceArg::Flex)?;
     let mut btff = pred.btff_config().init();
     let feats = features(&a.input, a.channels, &mut btff)?;
     let layers = pred.layer_maps(&feats, a.maps).with_context(|| format!("cannot run {}", a.input.display()))?;

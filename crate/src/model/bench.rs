@@ -31,13 +31,13 @@ fn median(mut v: Vec<f64>) -> f64 {
     v[v.len() / 2]
 }
 
-/// Times `preset` on flex: median of `reps` runs after one warm-up.
-pub fn bench(preset: &str, reps: usize, train_batch: usize) -> Option<BenchRow> {
+/// Times `preset` on `dev` (flex, libtorch, …): median of `reps` runs after one warm-up.
+pub fn bench(preset: &str, reps: usize, train_batch: usize, dev: &Device) -> Option<BenchRow> {
     let cfg = ModelConfig::preset(preset)?;
     let reps = reps.max(1);
     let frames = 3000; // 60 s
     let feats: Vec<f32> = (0..8 * frames * 64).map(|i| ((i * 7919) % 1000) as f32 / 500.0 - 1.0).collect();
-    let dev = Device::flex();
+    let dev = dev.clone();
     let net = cfg.init(&dev).valid();
     let params = net.num_params();
     let infer = |batch: usize| {
@@ -54,7 +54,7 @@ pub fn bench(preset: &str, reps: usize, train_batch: usize) -> Option<BenchRow> 
         )
     };
     let (infer_b1_s, infer_b8_s) = (infer(1), infer(8));
-    let mut tr = Trainer::new(TrainConfig { batch: train_batch, ..TrainConfig::new(cfg) }, Device::flex()).ok()?;
+    let mut tr = Trainer::new(TrainConfig { batch: train_batch, ..TrainConfig::new(cfg) }, dev.clone()).ok()?;
     let seqs: Vec<Sequence> = (0..train_batch)
         .map(|k| Sequence { features: feats[k * 64..k * 64 + 8 * 250 * 64].to_vec(), targets: vec![0.1; 50 * 36] })
         .collect();
@@ -73,13 +73,13 @@ pub fn bench(preset: &str, reps: usize, train_batch: usize) -> Option<BenchRow> 
 }
 
 /// A markdown table of [`bench`] over `presets`.
-pub fn table(presets: &[&str], reps: usize, train_batch: usize) -> String {
+pub fn table(presets: &[&str], reps: usize, train_batch: usize, dev: &Device) -> String {
     let threads = std::thread::available_parallelism().map_or(1, |n| n.get());
     let mut s = format!(
         "{threads} hardware threads, median of {reps}\n\n| model | parameters | 60 s, batch 1 (s) | 60 s, batch 8 (s) | train step, batch {train_batch} (s) |\n|---|---|---|---|---|\n"
     );
     for p in presets {
-        if let Some(r) = bench(p, reps, train_batch) {
+        if let Some(r) = bench(p, reps, train_batch, dev) {
             s.push_str(&format!(
                 "| {} | {} | {:.3} | {:.3} | {:.3} |\n",
                 r.model, r.params, r.infer_b1_s, r.infer_b8_s, r.train_step_s

@@ -47,7 +47,7 @@ pub struct DConv {
 impl DConv {
     /// `[B, C_in, T, F]` → `[B, C_out, T, F]`.
     pub fn forward(&self, x: Tensor<4>) -> Tensor<4> {
-        relu(pointwise_norm(&self.pointwise, &self.norm, self.depthwise.forward(x)))
+        relu(pointwise_norm(&self.pointwise, &self.norm, super::depthwise::depthwise3x3(&self.depthwise, x)))
     }
 }
 

@@ -10,6 +10,7 @@ pub mod bench;
 pub mod config;
 pub mod crnn;
 pub mod dconv;
+pub mod depthwise;
 pub mod file;
 pub mod fresh;
 pub mod mirror;
@@ -210,7 +211,7 @@ mod tests {
         let models = std::env::var("BENCH_MODELS").unwrap_or_else(|_| "trinity-lite,crnn,trinity-paper".into());
         let reps = std::env::var("BENCH_REPS").ok().and_then(|v| v.parse().ok()).unwrap_or(3);
         let list: Vec<&str> = models.split(',').collect();
-        println!("{}", bench::table(&list, reps, 16));
+        println!("{}", bench::table(&list, reps, 16, &Device::flex()));
     }
 
     #[test]

@@ -21,6 +21,7 @@ use crate::btff::{N_BANDS, N_CHANNELS};
 use crate::chunk::{run_chunked, ChunkConfig};
 use crate::labels::LabelRow;
 use crate::metrics::{MetricsConfig, Scores, SeldAccumulator};
+use crate::rng::{mix64, SplitMix64, GAMMA};
 
 /// Everything that defines a training run (saved beside the checkpoints).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -262,10 +263,10 @@ impl Trainer {
 
     /// The batch order of epoch `epoch` (0-based) over `n` sequences.
     pub fn epoch_order(&self, epoch: usize, n: usize) -> Vec<usize> {
-        let mut rng = SplitMix(self.config.seed ^ (epoch as u64 + 1).wrapping_mul(0x9E37_79B9_7F4A_7C15));
+        let mut rng = SplitMix64(self.config.seed ^ (epoch as u64 + 1).wrapping_mul(GAMMA));
         let mut order: Vec<usize> = (0..n).collect();
         for i in (1..n).rev() {
-            let j = (rng.next() % (i as u64 + 1)) as usize;
+            let j = (rng.next_u64() % (i as u64 + 1)) as usize;
             order.swap(i, j);
         }
         order
@@ -276,7 +277,7 @@ impl Trainer {
     /// Always false without [`TrainConfig::mirror`].
     pub fn mirrored(&self, epoch: usize, index: usize) -> bool {
         self.config.mirror.is_some()
-            && SplitMix(self.config.seed ^ 0x4D49_5252 ^ ((epoch as u64) << 32 | index as u64)).next() >> 63 == 1
+            && mix64(self.config.seed ^ 0x4D49_5252 ^ ((epoch as u64) << 32 | index as u64)) >> 63 == 1
     }
 
     /// One optimizer step on `batch`; returns the batch's MSE.
@@ -441,25 +442,6 @@ pub fn evaluate_model(
     acc.scores()
 }
 
-/// A small seeded generator (SplitMix64) for the batch order.
-#[derive(Debug, Clone)]
-pub struct SplitMix(pub u64);
-
-impl SplitMix {
-    pub fn next(&mut self) -> u64 {
-        self.0 = self.0.wrapping_add(0x9E37_79B9_7F4A_7C15);
-        let mut z = self.0;
-        z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
-        z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
-        z ^ (z >> 31)
-    }
-
-    /// Uniform in [0, 1).
-    pub fn uniform(&mut self) -> f64 {
-        (self.next() >> 11) as f64 / (1u64 << 53) as f64
-    }
-}
-
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -468,11 +450,11 @@ mod tests {
     /// A toy task the network must learn: class 0 active pointing right when channel 4
     /// (ITD) is positive, pointing left when negative; silent otherwise.
     fn toy(n: usize, seed: u64) -> Vec<Sequence> {
-        let mut rng = SplitMix(seed);
+        let mut rng = SplitMix64(seed);
         let w = 25;
         (0..n)
             .map(|_| {
-                let kind = rng.next() % 3;
+                let kind = rng.next_u64() % 3;
                 let sign = match kind {
                     0 => 1.0,
                     1 => -1.0,
@@ -480,7 +462,7 @@ mod tests {
                 };
                 let mut f = vec![0.0f32; 8 * w * 64];
                 for (i, v) in f.iter_mut().enumerate() {
-                    *v = (rng.uniform() as f32 - 0.5) * 0.2;
+                    *v = (rng.unit() as f32 - 0.5) * 0.2;
                     if i / (w * 64) == 4 {
                         *v += sign;
                     }
@@ -598,6 +580,35 @@ mod tests {
         let dev = Device::flex();
         let x = Tensor::<4>::from_data(TensorData::new(s.features.clone(), [1, N_CHANNELS, 25, N_BANDS]), &dev);
         t.inference_model().forward(x).into_data().try_into_vec().unwrap()
+    }
+
+    /// burn's LibTorch backend trains the same network as flex: from one checkpoint and the
+    /// same batches, the losses and the outputs after the steps agree (the float32 kernels sum
+    /// in other orders, so within a tolerance, not bit for bit).
+    #[cfg(feature = "tch")]
+    #[test]
+    #[allow(deprecated)]
+    fn libtorch_trains_like_flex() {
+        let data = toy(24, 5);
+        let ck = Trainer::new(tiny(), Device::flex()).unwrap().checkpoint().unwrap();
+        let mut a = Trainer::resume(tiny(), Device::flex(), &ck).unwrap();
+        let mut b = Trainer::resume(tiny(), Device::libtorch(), &ck).unwrap();
+        for step in 0..3 {
+            let refs: Vec<&Sequence> = data[step * 8..step * 8 + 8].iter().collect();
+            let (la, lb) = (a.step(&refs), b.step(&refs));
+            assert!((la - lb).abs() <= 1e-4 * la.abs().max(1e-3), "step {step}: flex {la} vs libtorch {lb}");
+        }
+        // Compare on flex: the libtorch weights come over as a checkpoint.
+        let b_on_flex = Trainer::resume(tiny(), Device::flex(), &b.checkpoint().unwrap()).unwrap();
+        let (oa, ob) = (outputs(&a, &data[0]), outputs(&b_on_flex, &data[0]));
+        let worst = oa.iter().zip(&ob).map(|(x, y)| (x - y).abs()).fold(0.0f32, f32::max);
+        assert!(worst < 1e-3, "outputs after 3 steps differ by up to {worst}");
+        assert!(
+            oa.iter()
+                .zip(&outputs(&Trainer::resume(tiny(), Device::flex(), &ck).unwrap(), &data[0]))
+                .any(|(x, y)| (x - y).abs() > 1e-3),
+            "the steps changed the weights"
+        );
     }
 
     #[test]

@@ -1,0 +1,101 @@
+//! `--device`: which burn backend runs the network (training, evaluation, inference, VAM).
+//!
+//! burn 0.22 picks its backend at run time through `Device`; each backend is a cargo feature of
+//! this crate. The default build has `flex` only (pure Rust, no toolkit). A backend that was not
+//! built, or that finds no hardware, is an error that names what is missing: never a silent
+//! fallback to another backend (a run that is meant to use a GPU and quietly trains on the CPU
+//! would waste its hours).
+
+use burn::tensor::Device;
+
+/// The backends `--device` names. All are listed in every build, so that `--help` shows them
+/// and a missing one can say which feature brings it.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, clap::ValueEnum)]
+pub enum DeviceArg {
+    /// burn flex: pure Rust, rayon threads (RAYON_NUM_THREADS), always built.
+    #[default]
+    Flex,
+    /// burn's LibTorch backend on the CPU (libtorch's kernels; feature `tch`).
+    Tch,
+    /// burn's LibTorch backend on CUDA GPU 0 (feature `tch`, a CUDA libtorch and a GPU).
+    TchCuda,
+}
+
+impl DeviceArg {
+    /// The name `--device` takes.
+    pub fn name(self) -> &'static str {
+        match self {
+            DeviceArg::Flex => "flex",
+            DeviceArg::Tch => "tch",
+            DeviceArg::TchCuda => "tch-cuda",
+        }
+    }
+
+    /// The burn device, or an error that says which feature or hardware is missing.
+    pub fn device(self) -> anyhow::Result<Device> {
+        match self {
+            DeviceArg::Flex => Ok(Device::flex()),
+            DeviceArg::Tch | DeviceArg::TchCuda => tch_device(self),
+        }
+    }
+}
+
+// burn marks its LibTorch backend deprecated (in favour of CubeCL's); it is what links the
+// kernels PyTorch itself runs, so it stays measurable here (docs/BENCHMARKS.md).
+#[cfg(feature = "tch")]
+#[allow(deprecated)]
+fn tch_device(which: DeviceArg) -> anyhow::Result<Device> {
+    let device = if which == DeviceArg::TchCuda { Device::libtorch_cuda(0) } else { Device::libtorch() };
+    // libtorch panics (from C++) on the first operation when the device does not exist:
+    // probe it once here, where the panic can become an error that says what is missing.
+    let probe = device.clone();
+    let ok = std::panic::catch_unwind(move || {
+        let t = burn::tensor::Tensor::<1>::from_floats([1.0, 2.0], &probe);
+        t.sum().into_scalar::<f32>()
+    });
+    match ok {
+        Ok(s) if (s - 3.0).abs() < 1e-6 => Ok(device),
+        Ok(s) => anyhow::bail!("--device {}: libtorch computed 1 + 2 = {s}; this libtorch is broken", which.name()),
+        Err(_) => anyhow::bail!(
+            "--device {}: libtorch cannot use this device{}",
+            which.name(),
+            if which == DeviceArg::TchCuda {
+                " (no CUDA GPU visible, or a CPU-only libtorch: run on a machine with a GPU and \
+                 build against a CUDA libtorch, docs/MODEL.md)"
+            } else {
+                ""
+            }
+        ),
+    }
+}
+
+#[cfg(not(feature = "tch"))]
+fn tch_device(which: DeviceArg) -> anyhow::Result<Device> {
+    anyhow::bail!(
+        "--device {}: this biseld was built without the `tch` feature (burn's LibTorch backend). \
+         Rebuild with `bash scripts/libtorch.sh` then `cargo build --release -p biseld --features tch` \
+         (docs/MODEL.md, \"Backends\"), or use --device flex",
+        which.name()
+    )
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn flex_always_works_and_names_round_trip() {
+        use clap::ValueEnum;
+        assert!(DeviceArg::Flex.device().is_ok());
+        for d in DeviceArg::value_variants() {
+            assert_eq!(DeviceArg::from_str(d.name(), false).ok(), Some(*d));
+        }
+    }
+
+    #[cfg(not(feature = "tch"))]
+    #[test]
+    fn a_backend_not_built_names_its_feature() {
+        let e = DeviceArg::Tch.device().err().map(|e| e.to_string()).unwrap_or_default();
+        assert!(e.contains("`tch` feature") && e.contains("--features tch"), "{e}");
+    }
+}
