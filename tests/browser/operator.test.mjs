@@ -68,11 +68,20 @@ test(`the operator view runs on the live input for ${SOAK_S} s with flat memory`
   if (Number.isFinite(early)) assert.ok(late <= early * 1.5 + 8 * 2 ** 20, `JS heap is flat (median ${mb(early)} → ${mb(late)} MB)`);
   assert.ok(last.log <= 200, "the log is bounded");
   if (last.log > 0) {
-    // The banner is re-mounted for every new alert (so its flash restarts): wait for it to
-    // be attached, not for a stable element.
-    await page.waitForSelector('[data-testid="alert"]', { state: "attached", timeout: 10000 });
+    // The banner restarts its flash for every new alert while the page is busy with the live
+    // input: read it in one evaluation, polled on a timer. (Playwright's waitForSelector polls
+    // on animation frames and timed out here after the soak at fda81de, with the banner on
+    // screen; the next frame came 220–280 ms after the request then. Why the frames are that
+    // slow on the 2-core VM is not known yet: docs/RELIABILITY.md.)
+    const t0 = Date.now();
+    const frame = await Promise.race([
+      page.evaluate(() => new Promise((r) => { const t = performance.now(); requestAnimationFrame(() => r(performance.now() - t)); })),
+      new Promise((r) => setTimeout(() => r(NaN), 5000)),
+    ]);
+    console.log(`operator: after the soak, next animation frame in ${Number(frame).toFixed(0)} ms, evaluate round trip ${Date.now() - t0} ms`);
+    const cls = await page.waitForFunction(() => document.querySelector('[data-testid="alert"]')?.dataset.class ?? null, null, { polling: 100, timeout: 10000 });
     assert.ok(last.alerts > 0);
-    assert.match(await page.$eval('[data-testid="alert"]', (e) => e.dataset.class), /^\d+$/);
+    assert.match(await cls.jsonValue(), /^\d+$/);
   }
   await page.screenshot({ path: join(ARTIFACTS, "app_operator.png") });
   await page.click('[data-testid="operator-mic"]');
