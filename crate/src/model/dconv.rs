@@ -62,8 +62,12 @@ impl DConv {
 pub fn pointwise_norm(conv: &Conv2d, norm: &BatchNorm, x: Tensor<4>) -> Tensor<4> {
     let training = x.device().is_autodiff() && norm.training.is_enabled();
     let pointwise = conv.kernel_size == [1, 1] && conv.stride == [1, 1] && conv.groups == 1 && conv.bias.is_none();
+    // On flex a 1×1 convolution is faster as a matrix product on the NCHW layout than through
+    // flex's convolution (which converts to NHWC and back): docs/BENCHMARKS.md.
+    let as_matmul = pointwise && super::depthwise::on_flex(&x.device());
     if training || !pointwise {
-        return norm.forward(conv.forward(x));
+        let y = if as_matmul { pointwise_matmul(conv.weight.val(), x) } else { conv.forward(x) };
+        return norm.forward(y);
     }
     let device = x.device();
     let std = norm.running_var.value().to_device(&device).add_scalar(norm.epsilon).sqrt();
@@ -71,13 +75,39 @@ pub fn pointwise_norm(conv: &Conv2d, norm: &BatchNorm, x: Tensor<4>) -> Tensor<4
     let shift = norm.beta.val() - norm.running_mean.value().to_device(&device) * scale.clone();
     let [o, _, _, _] = conv.weight.dims();
     let weight = conv.weight.val() * scale.reshape([o, 1, 1, 1]);
+    if as_matmul {
+        return pointwise_matmul(weight, x) + shift.reshape([1, o, 1, 1]);
+    }
     conv2d(x, weight, Some(shift), ConvOptions::new([1, 1], [0, 0], [1, 1], 1))
+}
+
+/// A bias-free 1×1 convolution as a matrix product: `weight` `[O, I, 1, 1]`, `x` `[B, I, T, F]`
+/// → `[B, O, T, F]`, `y[b] = W · x[b]` with `x[b]` as `[I, T·F]`.
+pub fn pointwise_matmul(weight: Tensor<4>, x: Tensor<4>) -> Tensor<4> {
+    let [b, i, t, f] = x.dims();
+    let o = weight.dims()[0];
+    weight.reshape([1, o, i]).matmul(x.reshape([b, i, t * f])).reshape([b, o, t, f])
 }
 
 #[cfg(test)]
 mod tests {
     use super::*;
     use burn::tensor::Distribution;
+
+    /// The matrix product equals burn's 1×1 convolution, values and gradients.
+    #[test]
+    fn pointwise_matmul_equals_the_1x1_convolution() {
+        let dev = Device::flex().autodiff();
+        let conv = Conv2dConfig::new([6, 5], [1, 1]).with_bias(false).init(&dev);
+        let x = Tensor::<4>::random([3, 6, 7, 4], Distribution::Normal(0.0, 1.0), &dev).require_grad();
+        let t = Tensor::<4>::random([3, 5, 7, 4], Distribution::Normal(0.0, 1.0), &dev);
+        let (ya, yb) = (pointwise_matmul(conv.weight.val(), x.clone()), conv.forward(x.clone()));
+        assert!((ya.clone() - yb.clone()).abs().max().into_scalar::<f32>() < 1e-5);
+        let (ga, gb) = ((ya * t.clone()).sum().backward(), (yb * t).sum().backward());
+        let d = |a: Tensor<4>, b: Tensor<4>| (a - b).abs().max().into_scalar::<f32>();
+        assert!(d(x.grad(&ga).unwrap(), x.grad(&gb).unwrap()) < 1e-4);
+        assert!(d(conv.weight.val().grad(&ga).unwrap(), conv.weight.val().grad(&gb).unwrap()) < 1e-4);
+    }
 
     /// The folded inference path equals the unfused one (a trained-looking norm: nonzero
     /// running statistics, γ ≠ 1, β ≠ 0).

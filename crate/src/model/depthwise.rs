@@ -72,7 +72,7 @@ fn kernels(x: Tensor<4>, weight: Tensor<4>) -> Tensor<4> {
 }
 
 /// Whether `device` (or the device under its autodiff) is flex.
-fn on_flex(device: &burn::tensor::Device) -> bool {
+pub fn on_flex(device: &burn::tensor::Device) -> bool {
     matches!(device.clone().inner().as_dispatch(), DispatchDevice::Flex(_))
 }
 
