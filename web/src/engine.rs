@@ -10,6 +10,8 @@ use biseld::model::Predictor;
 use burn::tensor::Device;
 use serde::{Deserialize, Serialize};
 
+use crate::backend::Backend;
+
 /// Output frames between the events' gaps that are bridged (docs/CONVENTIONS.md §7 / issue 5: one).
 pub const MAX_GAP_FRAMES: u32 = 1;
 
@@ -77,9 +79,9 @@ pub struct Analysis {
     pub outputs: Vec<f32>,
     pub events: Vec<Event>,
     pub timings: Timings,
-    /// Where the network ran: `webgpu` or `cpu`.
+    /// Where the network ran: [`Backend::WebGpu`] or [`Backend::Cpu`].
     #[serde(default)]
-    pub backend: String,
+    pub backend: Backend,
     /// Set when WebGPU failed on this file and the CPU analysed it instead: why.
     #[serde(default)]
     pub fallback: Option<String>,
@@ -105,7 +107,7 @@ fn timed<T>(clock: &dyn Fn() -> f64, f: impl FnOnce() -> T) -> (T, f64) {
 /// Network outputs and where they were computed.
 struct Run {
     outputs: Vec<f32>,
-    backend: &'static str,
+    backend: Backend,
     fallback: Option<String>,
 }
 
@@ -271,16 +273,16 @@ impl Engine {
     {
         let t0 = clock();
         let run = match gpu {
-            None => Run { outputs: self.cpu_outputs(&p.feats, progress)?, backend: "cpu", fallback: None },
+            None => Run { outputs: self.cpu_outputs(&p.feats, progress)?, backend: Backend::Cpu, fallback: None },
             Some(on_gpu) => {
                 progress("model", 0.0);
                 let want = p.feats.frames().div_ceil(biseld::model::config::TIME_POOL) * accdoa::N_OUTPUTS;
                 let got = on_gpu(&p.feats).await.and_then(|o| usable_outputs(o, want));
                 match got {
-                    Ok(outputs) => Run { outputs, backend: "webgpu", fallback: None },
+                    Ok(outputs) => Run { outputs, backend: Backend::WebGpu, fallback: None },
                     Err(e) => Run {
                         outputs: self.cpu_outputs(&p.feats, progress)?,
-                        backend: "cpu",
+                        backend: Backend::Cpu,
                         fallback: Some(format!("WebGPU failed on this file ({e}); the CPU analysed it instead.")),
                     },
                 }
@@ -298,7 +300,7 @@ impl Engine {
             events: self.events(&run.outputs),
             outputs: run.outputs,
             timings: Timings { decode_ms: p.decode_ms, btff_ms: p.btff_ms, model_ms },
-            backend: run.backend.into(),
+            backend: run.backend,
             fallback: run.fallback,
         };
         (p.feats, analysis)
@@ -321,7 +323,7 @@ impl Engine {
     ) -> Result<(Features, Analysis), String> {
         let p = self.prepare(bytes, pick, clock, progress)?;
         let (outputs, model_ms) = timed(clock, || self.cpu_outputs(&p.feats, progress));
-        let done = self.finish(p, Run { outputs: outputs?, backend: "cpu", fallback: None }, model_ms);
+        let done = self.finish(p, Run { outputs: outputs?, backend: Backend::Cpu, fallback: None }, model_ms);
         progress("done", 1.0);
         Ok(done)
     }

@@ -19,7 +19,7 @@ use wasm_bindgen_futures::JsFuture;
 use web_sys::{CanvasRenderingContext2d as Ctx, HtmlCanvasElement, HtmlInputElement};
 use yew::prelude::*;
 
-use crate::components::{select_value, SubMap};
+use crate::widgets::{select_value, SubMap};
 
 /// The bundled HRTF set (copied into the site by trunk).
 pub const HRTF_URL: &str = "./hrtf/mit_kemar.hrir";

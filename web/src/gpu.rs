@@ -9,6 +9,8 @@
 //! used a warm-up window must give the CPU's outputs (within [`GPU_TOLERANCE`]); any failure
 //! leaves the analysis on the CPU with a note saying why.
 
+pub use crate::backend::Backend;
+
 /// What the browser's `navigator.gpu.requestAdapter()` gave.
 #[derive(Debug, Clone, PartialEq, Eq)]
 pub struct Adapter {
@@ -29,18 +31,19 @@ pub enum Decision {
 /// [−1, 1]; docs/CONVENTIONS.md §13 records agreement within 1.1e-7 for a small CRNN).
 pub const GPU_TOLERANCE: f32 = 1e-3;
 
-/// The backend for a page choice (`auto`, `webgpu`, `cpu`) and what the adapter probe found.
-pub fn decide(choice: &str, adapter: &Result<Adapter, String>) -> Decision {
+/// The backend for a page choice ([`Backend`]: `auto`, `webgpu`, `cpu`) and what the adapter
+/// probe found.
+pub fn decide(choice: Backend, adapter: &Result<Adapter, String>) -> Decision {
     let name =
         |a: &Adapter| if a.description.is_empty() { "an unnamed adapter".to_string() } else { a.description.clone() };
     match (choice, adapter) {
-        ("cpu", _) => Decision::Cpu("CPU (burn flex in wasm, simd128), as chosen.".into()),
+        (Backend::Cpu, _) => Decision::Cpu("CPU (burn flex in wasm, simd128), as chosen.".into()),
         (_, Err(why)) => Decision::Cpu(format!("No WebGPU here ({why}): analysing on the CPU (burn flex in wasm).")),
-        ("webgpu", Ok(a)) if a.fallback => Decision::Gpu(format!(
+        (Backend::WebGpu, Ok(a)) if a.fallback => Decision::Gpu(format!(
             "WebGPU on {}, a software adapter: forced, and much slower than the CPU backend.",
             name(a)
         )),
-        ("webgpu", Ok(a)) => Decision::Gpu(format!("WebGPU on {}, as chosen.", name(a))),
+        (Backend::WebGpu, Ok(a)) => Decision::Gpu(format!("WebGPU on {}, as chosen.", name(a))),
         (_, Ok(a)) if a.fallback => Decision::Cpu(format!(
             "The only WebGPU adapter, {}, is a software one (far slower than the CPU here): analysing on the CPU. Choose webgpu to force it.",
             name(a)
@@ -328,27 +331,27 @@ mod tests {
 
     #[test]
     fn auto_uses_only_hardware_adapters() {
-        assert!(matches!(decide("auto", &hw()), Decision::Gpu(n) if n.contains("nvidia ampere")));
+        assert!(matches!(decide(Backend::Auto, &hw()), Decision::Gpu(n) if n.contains("nvidia ampere")));
         assert!(
-            matches!(decide("auto", &sw()), Decision::Cpu(n) if n.contains("software") && n.contains("swiftshader"))
+            matches!(decide(Backend::Auto, &sw()), Decision::Cpu(n) if n.contains("software") && n.contains("swiftshader"))
         );
         assert!(
-            matches!(decide("auto", &Err("no navigator.gpu".into())), Decision::Cpu(n) if n.contains("no navigator.gpu"))
+            matches!(decide(Backend::Auto, &Err("no navigator.gpu".into())), Decision::Cpu(n) if n.contains("no navigator.gpu"))
         );
     }
 
     #[test]
     fn forcing_webgpu_takes_software_adapters_and_says_so() {
-        assert!(matches!(decide("webgpu", &sw()), Decision::Gpu(n) if n.contains("software")));
-        assert!(matches!(decide("webgpu", &hw()), Decision::Gpu(_)));
+        assert!(matches!(decide(Backend::WebGpu, &sw()), Decision::Gpu(n) if n.contains("software")));
+        assert!(matches!(decide(Backend::WebGpu, &hw()), Decision::Gpu(_)));
         // Forcing cannot conjure an adapter.
-        assert!(matches!(decide("webgpu", &Err("none".into())), Decision::Cpu(_)));
+        assert!(matches!(decide(Backend::WebGpu, &Err("none".into())), Decision::Cpu(_)));
     }
 
     #[test]
     fn cpu_never_touches_webgpu() {
         for a in [hw(), sw(), Err("x".into())] {
-            assert!(matches!(decide("cpu", &a), Decision::Cpu(_)));
+            assert!(matches!(decide(Backend::Cpu, &a), Decision::Cpu(_)));
         }
     }
 

@@ -2,12 +2,18 @@
 //! (wasm-bindgen, web-sys, yew); all analysis is the core crate's.
 //!
 //! Two wasm binaries, both built by trunk from the root `index.html`: `app` (the Yew UI,
-//! UI thread) and `worker` (a Web Worker holding the model: decode + resample + BTFF +
-//! BiSELDnet on WebGPU or burn's flex CPU backend, see [`gpu`]). They talk through
-//! [`protocol`] messages.
+//! UI thread: [`app::App`]) and `worker` (a Web Worker holding the model: decoding,
+//! resampling, the BTFF and BiSELDnet on WebGPU or burn's flex CPU backend, see [`gpu`]).
+//! They talk through typed [`protocol`] messages.
+//!
+//! Modules, each importing only from modules listed before it: [`backend`] (the backend
+//! names), [`engine`] (the analysis, no browser API), [`protocol`], [`gpu`], [`client`];
+//! [`views`] (canvas drawing), [`widgets`] (shared components), [`live_view`],
+//! [`vam_view`], [`explorer`], [`operator`], and [`app`] on top.
 
+pub mod app;
+pub mod backend;
 pub mod client;
-pub mod components;
 pub mod engine;
 pub mod explorer;
 pub mod gpu;
@@ -16,10 +22,11 @@ pub mod operator;
 pub mod protocol;
 pub mod vam_view;
 pub mod views;
+pub mod widgets;
 
 /// Mounts the app on `<body>`.
 pub fn start() {
-    yew::Renderer::<components::App>::new().render();
+    yew::Renderer::<app::App>::new().render();
 }
 
 /// Milliseconds since page load (the browser's monotonic clock).

@@ -9,6 +9,7 @@ use biseld::btff::{Features, N_BANDS, N_CHANNELS};
 use wasm_bindgen::prelude::*;
 use wasm_bindgen_futures::JsFuture;
 
+use crate::backend::Backend;
 use crate::engine::{Analysis, LiveStep, Timings, MAX_GAP_FRAMES};
 
 /// Output frames kept for the live timeline and events (60 s).
@@ -114,7 +115,7 @@ impl LiveBuf {
             events,
             timings: Timings { model_ms: self.model_ms, ..Default::default() },
             // Live analysis always runs on the CPU (docs/APP.md, "Backends").
-            backend: "cpu".into(),
+            backend: Backend::Cpu,
             fallback: None,
         }
     }

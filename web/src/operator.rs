@@ -12,9 +12,9 @@ use wasm_bindgen::JsCast;
 use web_sys::HtmlInputElement;
 use yew::prelude::*;
 
-use crate::components::Sphere;
 use crate::engine::Analysis;
 use crate::live_view::{LogEntry, MicState, OperatorLog, DEFAULT_ALERT_CLASSES};
+use crate::widgets::Sphere;
 
 #[derive(Properties)]
 pub struct OperatorProps {

@@ -34,8 +34,8 @@ async fn webgpu_gives_the_native_outputs_on_swiftshader() {
     let adapter = gpu::probe_adapter().await.expect("a WebGPU adapter: web/webdriver.json enables SwiftShader");
     assert!(adapter.fallback, "headless Chromium here has only SwiftShader, a fallback adapter: {adapter:?}");
     // The page's policy: auto keeps a software adapter's work on the CPU; forcing takes it.
-    assert!(matches!(gpu::decide("auto", &Ok(adapter.clone())), Decision::Cpu(_)));
-    assert!(matches!(gpu::decide("webgpu", &Ok(adapter)), Decision::Gpu(_)));
+    assert!(matches!(gpu::decide(gpu::Backend::Auto, &Ok(adapter.clone())), Decision::Cpu(_)));
+    assert!(matches!(gpu::decide(gpu::Backend::WebGpu, &Ok(adapter)), Decision::Gpu(_)));
 
     let engine = Engine::from_bytes(MODEL).expect("the shipped model loads");
     let t0 = now();

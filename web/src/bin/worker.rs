@@ -1,5 +1,7 @@
 //! The analysis worker (trunk builds it with `data-type="worker"`): holds the model and
-//! runs decoding, the BTFF and BiSELDnet off the UI thread. Protocol: `biseld_web::protocol`.
+//! runs decoding, the BTFF and BiSELDnet off the UI thread. It reads the page's
+//! `biseld_web::protocol::ToWorker` messages and answers with `FromWorker` ones; a message it
+//! cannot read is answered with an error, never dropped.
 
 #[cfg(target_arch = "wasm32")]
 mod wasm {
@@ -8,24 +10,18 @@ mod wasm {
 
     use biseld::btff::Features;
     use biseld::live::LiveConfig;
+    use biseld_web::backend::Backend;
     use biseld_web::engine::{Engine, LiveSession};
     use biseld_web::gpu::js_text;
     use biseld_web::gpu::{self, Adapter, Decision, GpuWorker};
-    use biseld_web::protocol::{get, get_f64, get_str, listen, object, post, worker_scope as scope};
+    use biseld_web::protocol::{
+        listen, post_error_to_page as post_error, post_to_page as post, worker_scope as scope, FromWorker, Input,
+        Stage, ToWorker,
+    };
     use wasm_bindgen::prelude::*;
     use wasm_bindgen::JsCast;
     use wasm_bindgen_futures::JsFuture;
     use web_sys::{MessageEvent, Response};
-
-    fn post_error(during: &str, message: &str) {
-        post(&object(&[("kind", "error".into()), ("during", during.into()), ("message", message.into())]));
-    }
-
-    /// What an `analyze` message carries.
-    enum Input {
-        Bytes(Vec<u8>),
-        File(web_sys::Blob),
-    }
 
     /// Reads a Blob (an uploaded File) in slices with the worker's synchronous FileReader.
     struct BlobReader {
@@ -113,8 +109,8 @@ mod wasm {
         engine: RefCell<Option<Rc<Engine>>>,
         /// The model file as fetched (what the WebGPU worker is given).
         model: RefCell<Rc<Vec<u8>>>,
-        /// The page's backend choice (`auto`, `webgpu`, `cpu`).
-        choice: RefCell<String>,
+        /// The page's backend choice (`auto` until the page says otherwise).
+        choice: RefCell<Backend>,
         /// The adapter probe and the WebGPU worker with the model on its device: each done
         /// at most once per page (burn panics on a second device init in one worker; after
         /// WebGPU failed, the worker is ended and only the reason is kept).
@@ -124,15 +120,18 @@ mod wasm {
         on_gpu: Cell<bool>,
         /// A backend switch is running (a newer choice is picked up when it ends).
         switching: Cell<bool>,
+        /// The live session, while the microphone runs.
+        live: RefCell<Option<LiveSession>>,
+        /// The features of the last analysed file, for VAM requests about it.
+        last: RefCell<Option<Features>>,
     }
 
-    fn post_backend(name: &str, note: &str, pending: bool) {
-        post(&object(&[
-            ("kind", "backend".into()),
-            ("name", name.into()),
-            ("note", note.into()),
-            ("pending", pending.into()),
-        ]));
+    fn post_backend(name: Backend, note: &str, pending: bool) {
+        post(&FromWorker::Backend { name, note: note.into(), pending });
+    }
+
+    fn post_progress(stage: &str, fraction: f64) {
+        post(&FromWorker::Progress { stage: stage.into(), fraction });
     }
 
     /// Applies the page's latest backend choice (again, if the choice changed while it
@@ -142,11 +141,11 @@ mod wasm {
             return;
         }
         loop {
-            let choice = st.choice.borrow().clone();
+            let choice = *st.choice.borrow();
             let Some(engine) = st.engine.borrow().clone() else { break };
-            let (on_gpu, note) = switch_backend(&st, &engine, &choice).await;
+            let (on_gpu, note) = switch_backend(&st, &engine, choice).await;
             st.on_gpu.set(on_gpu);
-            post_backend(if on_gpu { "webgpu" } else { "cpu" }, &note, false);
+            post_backend(Backend::running_on(on_gpu), &note, false);
             if *st.choice.borrow() == choice {
                 break;
             }
@@ -157,9 +156,7 @@ mod wasm {
     /// The WebGPU worker with the model on its device, started on first use.
     async fn gpu_worker(st: &State) -> Result<Rc<GpuWorker>, String> {
         if st.gpu.borrow().is_none() {
-            let started = GpuWorker::spawn(|f| {
-                post(&object(&[("kind", "progress".into()), ("stage", "model".into()), ("fraction", f.into())]))
-            });
+            let started = GpuWorker::spawn(|f| post_progress("model", f));
             let loaded = match started {
                 Ok(w) => {
                     let model = st.model.borrow().clone();
@@ -174,8 +171,8 @@ mod wasm {
 
     /// Where file analysis runs for `choice` (true: WebGPU) and the note saying why. WebGPU
     /// is used only after its outputs of a warm-up window agree with this worker's CPU.
-    async fn switch_backend(st: &State, engine: &Engine, choice: &str) -> (bool, String) {
-        if choice != "cpu" && st.adapter.borrow().is_none() {
+    async fn switch_backend(st: &State, engine: &Engine, choice: Backend) -> (bool, String) {
+        if choice != Backend::Cpu && st.adapter.borrow().is_none() {
             let probed = gpu::probe_adapter().await;
             *st.adapter.borrow_mut() = Some(probed);
         }
@@ -184,7 +181,7 @@ mod wasm {
             Decision::Cpu(note) => return (false, note),
             Decision::Gpu(note) => note,
         };
-        let current = if st.on_gpu.get() { "webgpu" } else { "cpu" };
+        let current = Backend::running_on(st.on_gpu.get());
         post_backend(current, "Starting WebGPU and checking it against the CPU on a warm-up window…", true);
         // The CPU side of the check first: its failure says nothing about WebGPU, so it
         // must not mark WebGPU as failed for the rest of the page's life.
@@ -236,187 +233,149 @@ mod wasm {
 
     pub fn main() {
         // A panic (a bug) must reach the page as a message, not leave it waiting.
-        std::panic::set_hook(Box::new(|info| post_error("panic", &format!("the analysis crashed: {info}"))));
-        let st = Rc::new(State { choice: RefCell::new("auto".into()), ..State::default() });
-        let live: Rc<RefCell<Option<LiveSession>>> = Rc::new(RefCell::new(None));
-        // The features of the last analysed file, for VAM requests about it.
-        let last: Rc<RefCell<Option<Features>>> = Rc::new(RefCell::new(None));
-        let on_message = Closure::<dyn FnMut(MessageEvent)>::new(move |ev: MessageEvent| {
-            let msg = ev.data();
-            let engine = &st.engine;
-            let live = live.clone();
-            match get_str(&msg, "kind").as_str() {
-                "vam" => {
-                    let guard = engine.borrow();
-                    let Some(e) = guard.as_ref() else {
-                        return post_error("vam", "the model is not loaded yet");
-                    };
-                    let feats = last.borrow();
-                    let Some(f) = feats.as_ref() else {
-                        return post_error("vam", "analyse a file first: VAM explains a file's analysis");
-                    };
-                    let num = |k: &str| get_f64(&msg, k);
-                    let (class, start, end) = (num("class"), num("start"), num("end"));
-                    if ![class, start, end].iter().all(|v| v.is_finite() && *v >= 0.0) {
-                        return post_error("vam", "a VAM request needs a class and a span of output frames");
+        std::panic::set_hook(Box::new(|info| post_error(Stage::Worker, &format!("the analysis crashed: {info}"))));
+        let st = Rc::new(State::default());
+        let handler = Closure::<dyn FnMut(MessageEvent)>::new(move |ev: MessageEvent| on_message(&st, &ev.data()));
+        listen(handler);
+    }
+
+    /// One message from the page; one it cannot read is answered with an error.
+    fn on_message(st: &Rc<State>, data: &JsValue) {
+        let msg = match ToWorker::decode(data) {
+            Ok(m) => m,
+            Err(e) => return post_error(Stage::Message, &format!("the analysis worker could not read a message: {e}")),
+        };
+        match msg {
+            ToWorker::Load { url } => wasm_bindgen_futures::spawn_local(load(st.clone(), url)),
+            ToWorker::Backend { choice } => {
+                *st.choice.borrow_mut() = choice;
+                wasm_bindgen_futures::spawn_local(apply_backend(st.clone()));
+            }
+            ToWorker::Analyze { name, channels, input } => analyze(st, name, &channels, input),
+            ToWorker::Vam { class, start, end } => vam(st, class, start, end),
+            ToWorker::LiveStart { rate } => live_start(st, rate),
+            ToWorker::LiveChunk { t, left, right } => live_chunk(st, &left, &right, t),
+            ToWorker::LiveStop => *st.live.borrow_mut() = None,
+        }
+    }
+
+    /// Fetches and loads the model, then applies the page's backend choice.
+    async fn load(st: Rc<State>, url: String) {
+        let t0 = now();
+        let loaded = fetch_bytes(&url).await.and_then(|b| Engine::from_bytes(&b).map(|e| (e, b)));
+        match loaded {
+            Ok((e, bytes)) => {
+                *st.model.borrow_mut() = Rc::new(bytes);
+                let info = e.info();
+                *st.engine.borrow_mut() = Some(Rc::new(e));
+                post(&FromWorker::Ready { info, load_ms: now() - t0 });
+                apply_backend(st).await;
+            }
+            Err(e) => post_error(Stage::Load, &e),
+        }
+    }
+
+    /// The VAM of `class` over output frames `start..end` of the last analysed file.
+    fn vam(st: &State, class: usize, start: usize, end: usize) {
+        let Some(e) = st.engine.borrow().clone() else {
+            return post_error(Stage::Vam, "the model is not loaded yet");
+        };
+        let last = st.last.borrow();
+        let Some(f) = last.as_ref() else {
+            return post_error(Stage::Vam, "analyse a file first: VAM explains a file's analysis");
+        };
+        match e.vam(f, class, start, end, &now) {
+            Ok((info, map)) => post(&FromWorker::Vam { info, map }),
+            Err(err) => post_error(Stage::Vam, &err),
+        }
+    }
+
+    fn live_start(st: &State, rate: f64) {
+        let Some(e) = st.engine.borrow().clone() else {
+            return post_error(Stage::Live, "the model is not loaded yet");
+        };
+        if !(8000.0..=384_000.0).contains(&rate) {
+            return post_error(Stage::Live, &format!("the microphone's sample rate {rate} Hz is not usable"));
+        }
+        match e.live_start(rate as u32, LiveConfig::default()) {
+            Ok(s) => *st.live.borrow_mut() = Some(s),
+            Err(err) => post_error(Stage::Live, &err),
+        }
+    }
+
+    /// One block of microphone samples: its results, if it completed a hop (a block before
+    /// the session started, or after it stopped, is ignored).
+    fn live_chunk(st: &State, left: &[f32], right: &[f32], arrived: f64) {
+        let Some(e) = st.engine.borrow().clone() else { return };
+        let mut ls = st.live.borrow_mut();
+        let Some(s) = ls.as_mut() else { return };
+        match e.live_push(s, left, right, &now) {
+            Ok(mut step) => {
+                if step.n_frames == 0 && step.updates.is_empty() {
+                    return;
+                }
+                step.memory_bytes = (core::arch::wasm32::memory_size(0) * 65536) as f64;
+                let frames = std::mem::take(&mut step.frames);
+                post(&FromWorker::Live { step, arrived, frames });
+            }
+            Err(err) => {
+                *ls = None;
+                post_error(Stage::Live, &err);
+            }
+        }
+    }
+
+    /// Analyses a recording (on WebGPU when file analysis runs there) and sends the result.
+    fn analyze(st: &Rc<State>, name: String, channels: &str, input: Input) {
+        let pick = match channels.parse::<biseld::audio::ChannelPick>() {
+            Ok(p) => p,
+            Err(e) => return post_error(Stage::Analyze, &format!("{name}: ear channels {e}")),
+        };
+        let Some(e) = st.engine.borrow().clone() else {
+            return post_error(Stage::Analyze, "the model is not loaded yet");
+        };
+        let gpu = if st.on_gpu.get() { st.gpu.borrow().clone().and_then(Result::ok) } else { None };
+        let st = st.clone();
+        wasm_bindgen_futures::spawn_local(async move {
+            let mut progress = post_progress;
+            let prepared = match input {
+                Input::Bytes(bytes) => e.prepare(bytes, pick, &now, &mut progress),
+                // An uploaded file arrives as a File and is read in slices here.
+                Input::File(blob) => match open_blob(&blob, pick) {
+                    // A WAV of a common encoding: a second at a time.
+                    Ok(Some(blocks)) => e.prepare_blocks(blocks, &now, &mut progress),
+                    // Anything else (FLAC, OGG, unusual WAV layouts, not audio): whole.
+                    Ok(None) => read_blob(&blob).and_then(|b| e.prepare(b, pick, &now, &mut progress)),
+                    Err(err) => Err(err),
+                },
+            };
+            let on_gpu = gpu.as_ref().map(|w| |f: &Features| w.outputs(f, gpu_timeout_ms(f.frames()), true));
+            let result = match prepared {
+                Ok(p) => e.analyze_prepared(p, on_gpu, &now, &mut progress).await,
+                Err(err) => Err(err),
+            };
+            match result {
+                Ok((feats, analysis)) => {
+                    if let Some(why) = &analysis.fallback {
+                        // WebGPU failed on a file: stay on the CPU from now on, and end the
+                        // WebGPU worker (it may still be busy with the file that timed out)
+                        // once this task drops its handle.
+                        st.on_gpu.set(false);
+                        forget_gpu(&st, why);
+                        post_backend(Backend::Cpu, why, false);
                     }
-                    match e.vam(f, class as usize, start as usize, end as usize, &now) {
-                        Ok((info, map)) => {
-                            let map = js_sys::Float32Array::from(map.as_slice());
-                            let json = serde_json::to_string(&info).unwrap_or_default();
-                            let msg =
-                                object(&[("kind", "vam".into()), ("info", json.into()), ("map", map.clone().into())]);
-                            let _ = scope().post_message_with_transfer(&msg, &js_sys::Array::of1(&map.buffer()));
-                        }
-                        Err(err) => post_error("vam", &err),
+                    let msg = FromWorker::Result { name, analysis, features: feats };
+                    post(&msg);
+                    if let FromWorker::Result { features, .. } = msg {
+                        *st.last.borrow_mut() = Some(features);
                     }
                 }
-                "live-start" => {
-                    let rate = get_f64(&msg, "rate");
-                    let guard = engine.borrow();
-                    let Some(e) = guard.as_ref() else {
-                        return post_error("live", "the model is not loaded yet");
-                    };
-                    if !(8000.0..=384_000.0).contains(&rate) {
-                        return post_error("live", &format!("the microphone's sample rate {rate} Hz is not usable"));
-                    }
-                    match e.live_start(rate as u32, LiveConfig::default()) {
-                        Ok(s) => *live.borrow_mut() = Some(s),
-                        Err(err) => post_error("live", &err),
-                    }
+                Err(err) => {
+                    *st.last.borrow_mut() = None;
+                    post_error(Stage::Analyze, &format!("{name}: {err}"))
                 }
-                "live-stop" => *live.borrow_mut() = None,
-                "live-chunk" => {
-                    let guard = engine.borrow();
-                    let Some(e) = guard.as_ref() else { return };
-                    let mut ls = live.borrow_mut();
-                    let Some(s) = ls.as_mut() else { return };
-                    let left = js_sys::Float32Array::new(&get(&msg, "left")).to_vec();
-                    let right = js_sys::Float32Array::new(&get(&msg, "right")).to_vec();
-                    let arrived = get_f64(&msg, "t");
-                    match e.live_push(s, &left, &right, &now) {
-                        Ok(mut step) => {
-                            if step.n_frames == 0 && step.updates.is_empty() {
-                                return;
-                            }
-                            step.memory_bytes = (core::arch::wasm32::memory_size(0) * 65536) as f64;
-                            let frames = js_sys::Float32Array::from(step.frames.as_slice());
-                            let json = serde_json::to_string(&step).unwrap_or_default();
-                            let msg = object(&[
-                                ("kind", "live".into()),
-                                ("step", json.into()),
-                                ("frames", frames.clone().into()),
-                                ("arrived", arrived.into()),
-                            ]);
-                            let _ = scope().post_message_with_transfer(&msg, &js_sys::Array::of1(&frames.buffer()));
-                        }
-                        Err(err) => {
-                            *ls = None;
-                            post_error("live", &err);
-                        }
-                    }
-                }
-                "load" => {
-                    let url = get_str(&msg, "url");
-                    let st = st.clone();
-                    wasm_bindgen_futures::spawn_local(async move {
-                        let t0 = now();
-                        let loaded = fetch_bytes(&url).await.and_then(|b| Engine::from_bytes(&b).map(|e| (e, b)));
-                        match loaded {
-                            Ok((e, bytes)) => {
-                                *st.model.borrow_mut() = Rc::new(bytes);
-                                let info = serde_json::to_string(&e.info()).unwrap_or_default();
-                                *st.engine.borrow_mut() = Some(Rc::new(e));
-                                post(&object(&[
-                                    ("kind", "ready".into()),
-                                    ("info", info.into()),
-                                    ("load_ms", (now() - t0).into()),
-                                ]));
-                                apply_backend(st).await;
-                            }
-                            Err(e) => post_error("load", &e),
-                        }
-                    });
-                }
-                "backend" => {
-                    *st.choice.borrow_mut() = get_str(&msg, "choice");
-                    wasm_bindgen_futures::spawn_local(apply_backend(st.clone()));
-                }
-                "analyze" => {
-                    let name = get_str(&msg, "name");
-                    let pick = match get_str(&msg, "channels").parse::<biseld::audio::ChannelPick>() {
-                        Ok(p) => p,
-                        Err(e) => return post_error("analyze", &format!("{name}: ear channels {e}")),
-                    };
-                    // An uploaded file arrives as a File and is read in slices here; a demo
-                    // clip as its bytes.
-                    let file = get(&msg, "file");
-                    let input = match file.dyn_into::<web_sys::Blob>() {
-                        Ok(blob) => Input::File(blob),
-                        Err(_) => Input::Bytes(js_sys::Uint8Array::new(&get(&msg, "bytes")).to_vec()),
-                    };
-                    let Some(e) = engine.borrow().clone() else {
-                        return post_error("analyze", "the model is not loaded yet");
-                    };
-                    let gpu = if st.on_gpu.get() { st.gpu.borrow().clone().and_then(Result::ok) } else { None };
-                    let (st, last) = (st.clone(), last.clone());
-                    wasm_bindgen_futures::spawn_local(async move {
-                        let mut progress = |stage: &str, fraction: f64| {
-                            post(&object(&[
-                                ("kind", "progress".into()),
-                                ("stage", stage.into()),
-                                ("fraction", fraction.into()),
-                            ]));
-                        };
-                        let prepared = match input {
-                            Input::Bytes(bytes) => e.prepare(bytes, pick, &now, &mut progress),
-                            Input::File(blob) => match open_blob(&blob, pick) {
-                                // A WAV of a common encoding: a second at a time.
-                                Ok(Some(blocks)) => e.prepare_blocks(blocks, &now, &mut progress),
-                                // Anything else (FLAC, OGG, unusual WAV layouts, not audio): whole.
-                                Ok(None) => read_blob(&blob).and_then(|b| e.prepare(b, pick, &now, &mut progress)),
-                                Err(err) => Err(err),
-                            },
-                        };
-                        let on_gpu =
-                            gpu.as_ref().map(|w| |f: &Features| w.outputs(f, gpu_timeout_ms(f.frames()), true));
-                        let result = match prepared {
-                            Ok(p) => e.analyze_prepared(p, on_gpu, &now, &mut progress).await,
-                            Err(err) => Err(err),
-                        };
-                        match result {
-                            Ok((feats, analysis)) => {
-                                if let Some(why) = &analysis.fallback {
-                                    // WebGPU failed on a file: stay on the CPU from now on,
-                                    // and end the WebGPU worker (it may still be busy with
-                                    // the file that timed out) once this task drops its handle.
-                                    st.on_gpu.set(false);
-                                    forget_gpu(&st, why);
-                                    post_backend("cpu", why, false);
-                                }
-                                let features = js_sys::Float32Array::from(feats.as_slice());
-                                let json = serde_json::to_string(&analysis).unwrap_or_default();
-                                let msg = object(&[
-                                    ("kind", "result".into()),
-                                    ("name", name.into()),
-                                    ("analysis", json.into()),
-                                    ("features", features.clone().into()),
-                                ]);
-                                let transfer = js_sys::Array::of1(&features.buffer());
-                                let _ = scope().post_message_with_transfer(&msg, &transfer);
-                                *last.borrow_mut() = Some(feats);
-                            }
-                            Err(err) => {
-                                *last.borrow_mut() = None;
-                                post_error("analyze", &format!("{name}: {err}"))
-                            }
-                        }
-                    });
-                }
-                other => post_error("message", &format!("unknown message kind {other:?}")),
             }
         });
-        listen(on_message);
     }
 }
 
