@@ -387,6 +387,97 @@ fn select_setter<T: 'static>(state: &UseStateHandle<T>, find: fn(&str) -> Option
     })
 }
 
+/// The "own HRTF" file input: a SOFA file or a `.hrir` replaces the set; a file that is
+/// neither is an error and the loaded set stays.
+fn sofa_loader(
+    set: &UseStateHandle<Option<Rc<HrirSet>>>,
+    set_name: &UseStateHandle<String>,
+    error: &UseStateHandle<String>,
+) -> Callback<Event> {
+    let (set, set_name, error) = (set.clone(), set_name.clone(), error.clone());
+    Callback::from(move |e: Event| {
+        let Some(file) = e
+            .target()
+            .and_then(|t| t.dyn_into::<HtmlInputElement>().ok())
+            .and_then(|i| i.files())
+            .and_then(|f| f.get(0))
+        else {
+            return;
+        };
+        let (set, set_name, error) = (set.clone(), set_name.clone(), error.clone());
+        wasm_bindgen_futures::spawn_local(async move {
+            let name = file.name();
+            let bytes = match JsFuture::from(file.array_buffer()).await {
+                Ok(b) => js_sys::Uint8Array::new(&b).to_vec(),
+                Err(e) => return error.set(format!("{name} could not be read: {e:?}")),
+            };
+            match parse_hrtf(&bytes) {
+                Ok(s) => {
+                    error.set(String::new());
+                    set_name.set(format!("{name} ({} directions)", s.len()));
+                    set.set(Some(Rc::new(s)));
+                }
+                Err(e) => error.set(format!("{name} is not a usable HRTF set: {e}. The previous set stays loaded.")),
+            }
+        });
+    })
+}
+
+/// The front/back twin's line, with its "hear the twin" button.
+fn twin_line(twin: Option<&cues::FrontBackTwin>, on_play_twin: Callback<MouseEvent>) -> Html {
+    match twin {
+        Some(t) => html! {
+            <p class="readout" data-testid="explorer-twin" data-azimuth={format!("{:.0}", t.twin.azimuth)}
+                data-elevation={format!("{:.0}", t.twin.elevation)} data-itd-gap-ms={format!("{:.4}", (t.itd_ms[0] - t.itd_ms[1]).abs())}
+                data-spectral-db={format!("{:.2}", t.spectral_db)}>
+                {format!(
+                    "Its front/back twin on the same cone of confusion, azimuth {:.0}°, elevation {:.0}°: ITD {:+.3} vs {:+.3} ms, \
+                     ILD {:+.1} vs {:+.1} dB (HRIR pairs; the pinna shades the rear), and the ear spectra differ by {:.1} dB RMS \
+                     at 4–16 kHz — the cue that tells front from back. ",
+                    t.twin.azimuth, t.twin.elevation, t.itd_ms[0], t.itd_ms[1], t.ild_db[0], t.ild_db[1], t.spectral_db
+                )}
+                <button data-testid="explorer-play-twin" onclick={on_play_twin}>{"▶ hear the twin"}</button>
+            </p>
+        },
+        None => html! {},
+    }
+}
+
+/// The rendered sound's direction, ITD and ILD (or why there is none).
+fn readout(rendered: Option<&Result<Rendered, String>>) -> Html {
+    match rendered {
+        Some(Ok(r)) => html! {
+            <p class="readout">
+                {format!("measured direction used: azimuth {:.0}°, elevation {:.0}° — ", r.used.azimuth, r.used.elevation)}
+                <b data-testid="explorer-itd" data-ms={format!("{:.4}", r.itd_ms)}>{format!("ITD {:+.3} ms", r.itd_ms)}</b>
+                {format!(" ({})", if r.itd_ms > 0.01 { "right ear first" } else if r.itd_ms < -0.01 { "left ear first" } else { "both ears together" })}
+                {", "}
+                <b data-testid="explorer-ild" data-db={format!("{:.2}", r.ild_db)}>{format!("ILD {:+.1} dB", r.ild_db)}</b>
+                {" (medians of the rendered sound's ITD- and ILD-maps)"}
+            </p>
+        },
+        Some(Err(e)) => html! { <p class="error" role="alert">{format!("Rendering failed: {e}")}</p> },
+        None => html! { <p class="muted">{"Loading the HRTF set …"}</p> },
+    }
+}
+
+/// The three cue plots (ITD vs azimuth, ILD vs frequency, N1/N2 vs the median-plane angle).
+fn cue_plots(itd_ref: NodeRef, ild_ref: NodeRef, notch_ref: NodeRef) -> Html {
+    html! {
+        <div class="cue-plots">
+            <figure><canvas ref={itd_ref} data-testid="explorer-itd-plot" width="380" height="220" role="img"
+                aria-label="ITD versus azimuth on the horizontal plane, current direction marked"></canvas>
+                <figcaption>{"ITD vs azimuth on the horizontal plane (Fig. 4.2); the dot is this direction's HRIR pair"}</figcaption></figure>
+            <figure><canvas ref={ild_ref} data-testid="explorer-ild-plot" width="380" height="220" role="img"
+                aria-label="ILD versus frequency at the current direction"></canvas>
+                <figcaption>{"ILD vs frequency here (Fig. 4.4)"}</figcaption></figure>
+            <figure><canvas ref={notch_ref} data-testid="explorer-notch-plot" width="380" height="220" role="img"
+                aria-label="spectral notches N1 and N2 versus the median-plane angle"></canvas>
+                <figcaption>{"N1 (blue) / N2 (pink) vs median-plane angle (Fig. 4.7); the line marks this direction when it is on the median plane"}</figcaption></figure>
+        </div>
+    }
+}
+
 #[component]
 pub fn Explorer(props: &ExplorerProps) -> Html {
     let set = use_state(|| None::<Rc<HrirSet>>);
@@ -428,37 +519,7 @@ pub fn Explorer(props: &ExplorerProps) -> Html {
     let on_az = slider_setter(&az, -180.0, 180.0);
     let on_el = slider_setter(&el, -90.0, 90.0);
     let on_source = select_setter(&source, |v| Source::ALL.into_iter().find(|s| s.key() == v));
-    let on_sofa = {
-        let (set, set_name, error) = (set.clone(), set_name.clone(), error.clone());
-        Callback::from(move |e: Event| {
-            let Some(file) = e
-                .target()
-                .and_then(|t| t.dyn_into::<HtmlInputElement>().ok())
-                .and_then(|i| i.files())
-                .and_then(|f| f.get(0))
-            else {
-                return;
-            };
-            let (set, set_name, error) = (set.clone(), set_name.clone(), error.clone());
-            wasm_bindgen_futures::spawn_local(async move {
-                let name = file.name();
-                let bytes = match JsFuture::from(file.array_buffer()).await {
-                    Ok(b) => js_sys::Uint8Array::new(&b).to_vec(),
-                    Err(e) => return error.set(format!("{name} could not be read: {e:?}")),
-                };
-                match parse_hrtf(&bytes) {
-                    Ok(s) => {
-                        error.set(String::new());
-                        set_name.set(format!("{name} ({} directions)", s.len()));
-                        set.set(Some(Rc::new(s)));
-                    }
-                    Err(e) => {
-                        error.set(format!("{name} is not a usable HRTF set: {e}. The previous set stays loaded."))
-                    }
-                }
-            });
-        })
-    };
+    let on_sofa = sofa_loader(&set, &set_name, &error);
     let on_play = {
         let (rendered, error) = (rendered.clone(), error.clone());
         Callback::from(move |_: MouseEvent| {
@@ -485,22 +546,7 @@ pub fn Explorer(props: &ExplorerProps) -> Html {
             }
         })
     };
-    let twin_line = match twin.as_ref() {
-        Some(t) => html! {
-            <p class="readout" data-testid="explorer-twin" data-azimuth={format!("{:.0}", t.twin.azimuth)}
-                data-elevation={format!("{:.0}", t.twin.elevation)} data-itd-gap-ms={format!("{:.4}", (t.itd_ms[0] - t.itd_ms[1]).abs())}
-                data-spectral-db={format!("{:.2}", t.spectral_db)}>
-                {format!(
-                    "Its front/back twin on the same cone of confusion, azimuth {:.0}°, elevation {:.0}°: ITD {:+.3} vs {:+.3} ms, \
-                     ILD {:+.1} vs {:+.1} dB (HRIR pairs; the pinna shades the rear), and the ear spectra differ by {:.1} dB RMS \
-                     at 4–16 kHz — the cue that tells front from back. ",
-                    t.twin.azimuth, t.twin.elevation, t.itd_ms[0], t.itd_ms[1], t.ild_db[0], t.ild_db[1], t.spectral_db
-                )}
-                <button data-testid="explorer-play-twin" onclick={on_play_twin}>{"▶ hear the twin"}</button>
-            </p>
-        },
-        None => html! {},
-    };
+    let twin_line = twin_line(twin.as_ref().as_ref(), on_play_twin);
     let on_class = select_setter(&class, |v| SynthKind::ALL.into_iter().find(|k| k.name() == v));
     let on_localize = {
         let (set, class, error, emit) = (set.clone(), class.clone(), error.clone(), props.on_localize.clone());
@@ -514,20 +560,7 @@ pub fn Explorer(props: &ExplorerProps) -> Html {
             }
         })
     };
-    let readout = match rendered.as_ref() {
-        Some(Ok(r)) => html! {
-            <p class="readout">
-                {format!("measured direction used: azimuth {:.0}°, elevation {:.0}° — ", r.used.azimuth, r.used.elevation)}
-                <b data-testid="explorer-itd" data-ms={format!("{:.4}", r.itd_ms)}>{format!("ITD {:+.3} ms", r.itd_ms)}</b>
-                {format!(" ({})", if r.itd_ms > 0.01 { "right ear first" } else if r.itd_ms < -0.01 { "left ear first" } else { "both ears together" })}
-                {", "}
-                <b data-testid="explorer-ild" data-db={format!("{:.2}", r.ild_db)}>{format!("ILD {:+.1} dB", r.ild_db)}</b>
-                {" (medians of the rendered sound's ITD- and ILD-maps)"}
-            </p>
-        },
-        Some(Err(e)) => html! { <p class="error" role="alert">{format!("Rendering failed: {e}")}</p> },
-        None => html! { <p class="muted">{"Loading the HRTF set …"}</p> },
-    };
+    let readout = readout(rendered.as_ref().as_ref());
     let feats = match rendered.as_ref() {
         Some(Ok(r)) => Some(r.features.clone()),
         _ => None,
@@ -562,17 +595,7 @@ pub fn Explorer(props: &ExplorerProps) -> Html {
             if !error.is_empty() { <p class="error" role="alert" data-testid="explorer-error">{(*error).clone()}</p> }
             {readout}
             {twin_line}
-            <div class="cue-plots">
-                <figure><canvas ref={itd_ref} data-testid="explorer-itd-plot" width="380" height="220" role="img"
-                    aria-label="ITD versus azimuth on the horizontal plane, current direction marked"></canvas>
-                    <figcaption>{"ITD vs azimuth on the horizontal plane (Fig. 4.2); the dot is this direction's HRIR pair"}</figcaption></figure>
-                <figure><canvas ref={ild_ref} data-testid="explorer-ild-plot" width="380" height="220" role="img"
-                    aria-label="ILD versus frequency at the current direction"></canvas>
-                    <figcaption>{"ILD vs frequency here (Fig. 4.4)"}</figcaption></figure>
-                <figure><canvas ref={notch_ref} data-testid="explorer-notch-plot" width="380" height="220" role="img"
-                    aria-label="spectral notches N1 and N2 versus the median-plane angle"></canvas>
-                    <figcaption>{"N1 (blue) / N2 (pink) vs median-plane angle (Fig. 4.7); the line marks this direction when it is on the median plane"}</figcaption></figure>
-            </div>
+            { cue_plots(itd_ref, ild_ref, notch_ref) }
             <h3>{"BTFF of the rendered sound"}</h3>
             <section class="maps">
                 { for (0..btff::N_CHANNELS).map(|c| html! { <SubMap channel={c} feats={feats.clone()} /> }) }
