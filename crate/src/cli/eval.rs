@@ -11,7 +11,7 @@ use biseld::metrics::{Averaging, MetricsConfig, SeldAccumulator};
 use super::io::{load_model, write_atomic, DecodeArgs};
 use biseld::rng::{SplitMix64, GAMMA};
 
-use super::train::{features_cached, list_split, noise_files, noisy_features};
+use super::dataset::{features_cached, list_split, noise_files, noisy_features};
 
 #[derive(Debug, clap::Args)]
 pub struct Args {
@@ -65,7 +65,7 @@ pub fn run(a: Args) -> anyhow::Result<()> {
     let mut pred = load_model(&a.model, a.device)?;
     let items = list_split(&a.data, &a.split, a.max_files)?;
     let threshold = a.decode.apply(&mut pred);
-    let chunk = ChunkConfig::default().with_hop(a.hop);
+    let chunk = ChunkConfig::default().with_hop_frames(a.hop);
     chunk.validate()?;
     let averaging = if a.macro_average { Averaging::Macro } else { Averaging::Micro };
     let mut acc = SeldAccumulator::new(MetricsConfig { averaging, ..Default::default() });
@@ -79,7 +79,7 @@ pub fn run(a: Args) -> anyhow::Result<()> {
                 .collect::<Result<_, _>>()
                 .with_context(|| format!("--live {s}: give WINDOW,HOP in feature frames, e.g. 100,5"))?;
             let [window, hop] = v[..] else { anyhow::bail!("--live {s}: give exactly WINDOW,HOP") };
-            let c = biseld::live::LiveConfig { window, hop };
+            let c = biseld::live::LiveConfig { window, hop_frames: hop };
             c.validate().map_err(anyhow::Error::msg)?;
             Some(c)
         }
@@ -124,7 +124,7 @@ pub fn run(a: Args) -> anyhow::Result<()> {
         println!("mirror-averaged: each prediction averaged with the mirrored prediction for the ears swapped");
     }
     if let Some(c) = live {
-        println!("live: window {} frames, hop {} frames, newest outputs only", c.window, c.hop);
+        println!("live: window {} frames, hop {} frames, newest outputs only", c.window, c.hop_frames);
     }
     if let Some(snr) = a.snr {
         let dir = a.noise_dir.as_ref().map_or(String::new(), |d| d.display().to_string());

@@ -3,6 +3,8 @@
 
 mod corpus;
 #[cfg(feature = "model")]
+mod dataset;
+#[cfg(feature = "model")]
 mod device;
 #[cfg(feature = "model")]
 mod eval;

@@ -16,8 +16,8 @@ use std::time::Instant;
 use anyhow::{bail, Context as _};
 use biseld::btff::{BtffConfig, Features};
 use biseld::corpus::Split;
-use biseld::labels::{self, LabelRow};
-use biseld::metrics::{JointScores, MetricsConfig};
+use biseld::labels::LabelRow;
+use biseld::metrics::{MetricsConfig, Scores};
 use biseld::model::config::{ModelConfig, PRESETS};
 use biseld::model::fresh::{FreshBatches, FreshConfig, FreshData, Prefetch, Workspace};
 use biseld::model::mirror::Mirror;
@@ -26,8 +26,9 @@ use biseld::model::{ModelFile, ModelHeader, Standardization};
 use biseld::rng::{SplitMix64, GAMMA};
 use biseld::synth::{ClipSource as _, MemoryClips};
 
+use super::dataset::{cache_dir, features_cached, list_split, noise_files, noisy_features};
 use super::features::ScaleArg;
-use super::io::{read_audio_32k, write_atomic};
+use super::io::write_atomic;
 
 #[derive(Debug, clap::Args)]
 pub struct Args {
@@ -128,148 +129,6 @@ pub struct Args {
 struct FreshPaths {
     corpus: PathBuf,
     hrtf: PathBuf,
-}
-
-/// A labelled recording of a split.
-pub struct Item {
-    pub name: String,
-    pub wav: PathBuf,
-    pub labels: Vec<LabelRow>,
-}
-
-/// The WAV + CSV pairs of `DIR/split`, sorted by name.
-pub fn list_split(data: &Path, split: &str, max: Option<usize>) -> anyhow::Result<Vec<Item>> {
-    let dir = data.join(split);
-    let rd = std::fs::read_dir(&dir).with_context(|| {
-        format!(
-            "cannot read the split folder {} (expected DIR/{split}/*.wav with .csv labels, as `biseld synth` writes)",
-            dir.display()
-        )
-    })?;
-    let mut wavs: Vec<PathBuf> = rd
-        .filter_map(|e| e.ok().map(|e| e.path()))
-        .filter(|p| p.extension().is_some_and(|e| e.eq_ignore_ascii_case("wav")))
-        .collect();
-    wavs.sort();
-    if let Some(m) = max {
-        wavs.truncate(m);
-    }
-    let mut items = Vec::new();
-    for wav in wavs {
-        let csv = wav.with_extension("csv");
-        let text = std::fs::read_to_string(&csv).with_context(|| {
-            format!("{} has no label file {} (every WAV needs its same-name CSV)", wav.display(), csv.display())
-        })?;
-        let rows = labels::parse(&text).with_context(|| format!("bad labels in {}", csv.display()))?;
-        let name = wav.file_stem().map(|s| s.to_string_lossy().into_owned()).unwrap_or_default();
-        items.push(Item { name, wav, labels: rows });
-    }
-    if items.is_empty() {
-        bail!("{} holds no WAV files", dir.display());
-    }
-    Ok(items)
-}
-
-/// The raw BTFF of a recording, from `cache` when present there (NPY), else computed (and
-/// stored there when a cache folder is given).
-pub fn features_cached(item: &Item, btff: &BtffConfig, cache: Option<&Path>) -> anyhow::Result<Features> {
-    let path = cache.map(|c| c.join(format!("{}.npy", item.name)));
-    if let Some(p) = path.as_ref().filter(|p| p.exists()) {
-        let bytes = std::fs::read(p).with_context(|| format!("cannot read {}", p.display()))?;
-        let (shape, data) =
-            biseld::npy::read_f32(&bytes).with_context(|| format!("bad cache file {} (delete it)", p.display()))?;
-        if shape.len() == 3 && shape[0] == 8 && shape[2] == 64 {
-            if let Some(f) = Features::from_raw(data) {
-                return Ok(f);
-            }
-        }
-    }
-    let audio = read_audio_32k(&item.wav, None)?;
-    let f = btff
-        .init()
-        .compute(&audio.left, &audio.right)
-        .with_context(|| format!("BTFF of {} failed", item.wav.display()))?;
-    if let Some(p) = path {
-        write_atomic(&p, &biseld::npy::write_f32(&f.shape(), f.as_slice()))?;
-    }
-    Ok(f)
-}
-
-/// Prepares the cache folder for `btff`: a folder per configuration, so a changed
-/// configuration never reads stale features.
-fn cache_dir(run: &Path, split: &str, btff: &BtffConfig) -> anyhow::Result<PathBuf> {
-    let tag = match btff.sc_scale {
-        biseld::dsp::BandScale::Mel => "mel",
-        biseld::dsp::BandScale::Linear => "linear",
-    };
-    let dir = run.join("cache").join(tag).join(split);
-    std::fs::create_dir_all(&dir).with_context(|| format!("cannot create {}", dir.display()))?;
-    write_atomic(&dir.join("btff.json"), &serde_json::to_vec_pretty(btff)?)?;
-    Ok(dir)
-}
-
-/// Mixes a random segment of a random noise file into `item`'s audio at a random SNR and
-/// returns its BTFF.
-/// The BTFF of `item` with a random segment of a random background from `noise` mixed in
-/// at an SNR drawn from `snr` (dB). The SNR is measured over the whole file (training
-/// augmentation), or with `active_only` over the 100-ms label frames where an event is
-/// active, both channels — the definition `biseld synth` uses (evaluation).
-pub fn noisy_features(
-    item: &Item,
-    btff: &BtffConfig,
-    noise: &[PathBuf],
-    snr: (f64, f64),
-    rng: &mut SplitMix64,
-    active_only: bool,
-) -> anyhow::Result<Features> {
-    let audio = read_audio_32k(&item.wav, None)?;
-    let npath = &noise[(rng.next_u64() % noise.len() as u64) as usize];
-    let n = read_audio_32k(npath, None)?;
-    let len = audio.left.len();
-    let off = if n.left.len() > len { (rng.next_u64() % (n.left.len() - len) as u64) as usize } else { 0 };
-    let pick = |v: &[f32], i: usize| v[(off + i) % v.len().max(1)];
-    let frame = (biseld::SAMPLE_RATE / 10) as usize;
-    let mut active = vec![!active_only; len.div_ceil(frame)];
-    if active_only {
-        for r in &item.labels {
-            if let Some(a) = active.get_mut(r.frame as usize) {
-                *a = true;
-            }
-        }
-    }
-    let power = |a: &[f32], b: &[f32]| {
-        let (mut sum, mut cnt) = (0.0f64, 0usize);
-        for (i, (x, y)) in a.iter().zip(b).enumerate() {
-            if active[i / frame] {
-                sum += f64::from(*x).powi(2) + f64::from(*y).powi(2);
-                cnt += 2;
-            }
-        }
-        sum / cnt.max(1) as f64
-    };
-    let s_pow = power(&audio.left, &audio.right);
-    let nl: Vec<f32> = (0..len).map(|i| pick(&n.left, i)).collect();
-    let nr: Vec<f32> = (0..len).map(|i| pick(&n.right, i)).collect();
-    let n_pow = power(&nl, &nr).max(1e-24);
-    let snr_db = snr.0 + (snr.1 - snr.0) * rng.unit();
-    let g = (s_pow / n_pow / 10f64.powf(snr_db / 10.0)).sqrt() as f32;
-    let left: Vec<f32> = audio.left.iter().zip(&nl).map(|(s, x)| s + g * x).collect();
-    let right: Vec<f32> = audio.right.iter().zip(&nr).map(|(s, x)| s + g * x).collect();
-    Ok(btff.init().compute(&left, &right)?)
-}
-
-/// The two-channel WAVs of a noise folder, sorted.
-pub fn noise_files(dir: &Path) -> anyhow::Result<Vec<PathBuf>> {
-    let mut noise: Vec<PathBuf> = std::fs::read_dir(dir)
-        .with_context(|| format!("cannot read the noise folder {}", dir.display()))?
-        .filter_map(|e| e.ok().map(|e| e.path()))
-        .filter(|p| p.extension().is_some_and(|e| e.eq_ignore_ascii_case("wav")))
-        .collect();
-    noise.sort();
-    if noise.is_empty() {
-        bail!("{} holds no WAV files to use as background noise", dir.display());
-    }
-    Ok(noise)
 }
 
 fn write_checkpoint(run: &Path, ck: &Checkpoint) -> anyhow::Result<()> {
@@ -501,6 +360,14 @@ enum Batches {
 }
 
 impl Batches {
+    /// Seconds the trainer has waited for fresh batches so far (0 for a fixed set).
+    fn waited_s(&self) -> f64 {
+        match self {
+            Batches::Fresh { source, .. } => source.waited_s,
+            Batches::Fixed(_) => 0.0,
+        }
+    }
+
     fn per_epoch(&self, batch: usize) -> usize {
         match self {
             Batches::Fixed(d) => d.len().div_ceil(batch),
@@ -509,18 +376,85 @@ impl Batches {
     }
 }
 
+/// What a run starts from: its folder and configuration, whether it is resumed, the
+/// `--init` model file and the features it trains on.
+struct Setup {
+    run_dir: PathBuf,
+    config: TrainConfig,
+    resuming: bool,
+    init: Option<ModelFile>,
+    btff: BtffConfig,
+}
+
 pub fn run(a: Args) -> anyhow::Result<()> {
     let started = Instant::now();
+    let stop = watch_signals()?;
+    let mut setup = setup(&a)?;
+    let t0 = Instant::now();
+    let (mut batches, stats) = training_data(&a, &mut setup)?;
+    let valid = validation_set(&a, &setup.run_dir, &setup.btff, &stats)?;
+    eprintln!(
+        "data ready in {:.1} s ({} validation files; cache {})",
+        t0.elapsed().as_secs_f64(),
+        valid.len(),
+        setup.run_dir.join("cache").display()
+    );
+    write_atomic(&setup.run_dir.join("config.json"), &serde_json::to_vec_pretty(&setup.config)?)?;
+    let mut trainer = make_trainer(&a, &setup)?;
+    announce(&trainer, &setup.config, &batches, valid.len());
+    let log = EpochLog::new(&setup, stats, &batches, &trainer)?;
+    if setup.init.is_some() && !setup.resuming {
+        // Epoch 0: the starting weights, so the first epochs are judged against them.
+        let s = trainer.evaluate(&valid, MetricsConfig::default());
+        let best = trainer.record_validation(s.joint.seld_error);
+        log.end_epoch(&trainer, &s, None, best)?;
+    }
+    let mut ck = Checkpointing {
+        run_dir: &setup.run_dir,
+        every_s: a.checkpoint_minutes.max(0.1) * 60.0,
+        last: Instant::now(),
+        stop: &stop,
+    };
+    while !trainer.should_stop() {
+        let e0 = Instant::now();
+        let (loss, waited) = train_epoch(&mut trainer, &mut batches, &mut ck)?;
+        let s = trainer.evaluate(&valid, MetricsConfig::default());
+        let best = trainer.record_validation(s.joint.seld_error);
+        log.end_epoch(&trainer, &s, Some((loss, e0.elapsed().as_secs_f64(), waited)), best)?;
+        ck.last = Instant::now();
+        if a.max_minutes.is_some_and(|m| started.elapsed().as_secs_f64() >= m * 60.0) {
+            eprintln!("--max-minutes reached: stopping; continue with --resume {}", setup.run_dir.display());
+            return Ok(());
+        }
+    }
+    eprintln!(
+        "done: best validation SELD error {:.4} at epoch {} ({} epochs, {:.1} min of training); model {}",
+        trainer.state.best_seld,
+        trainer.state.best_epoch,
+        trainer.state.epoch,
+        trainer.state.elapsed_s / 60.0,
+        setup.run_dir.join("best.biseld").display()
+    );
+    Ok(())
+}
+
+/// A flag that SIGTERM and SIGINT raise (the trainer checkpoints and ends on it).
+fn watch_signals() -> anyhow::Result<Arc<AtomicBool>> {
     let stop = Arc::new(AtomicBool::new(false));
     for sig in [signal_hook::consts::SIGTERM, signal_hook::consts::SIGINT] {
         signal_hook::flag::register(sig, stop.clone()).context("cannot watch for SIGTERM")?;
     }
-    // The `--init` file of a new run, read once (a resumed run reads its config's below).
+    Ok(stop)
+}
+
+/// The run folder and configuration, the `--init` file (a new run's, or the one a resumed
+/// run's configuration names) checked against this run's features.
+fn setup(a: &Args) -> anyhow::Result<Setup> {
     let mut init = match (&a.resume, &a.init) {
         (None, Some(p)) => Some(read_init(p)?),
         _ => None,
     };
-    let (run_dir, mut config, resuming) = run_config(&a, init.as_ref())?;
+    let (run_dir, config, resuming) = run_config(a, init.as_ref())?;
     std::fs::create_dir_all(&run_dir).with_context(|| format!("cannot create {}", run_dir.display()))?;
     let btff = BtffConfig::default().with_sc_scale(a.sc_scale.into());
     if let (None, Some(p)) = (&init, &config.init) {
@@ -532,90 +466,193 @@ pub fn run(a: Args) -> anyhow::Result<()> {
     if let Ok(meta) = std::fs::read_to_string(a.data.join("meta.json")) {
         eprintln!("data: {} (meta.json {} bytes)", a.data.display(), meta.len());
     }
+    Ok(Setup { run_dir, config, resuming, init, btff })
+}
 
-    // Training data and standardization.
-    let t0 = Instant::now();
-    let (mut batches, stats) = match config.fresh.clone() {
-        Some(fc) => {
-            let data = fresh_data(&a, &run_dir, &fc, &btff, resuming)?;
-            let stats = fresh_standardization(&run_dir, &data, init.as_ref())?;
-            let (d, st, batch) = (data.clone(), stats.clone(), config.batch);
-            let source = Prefetch::new(move || Box::new(FreshBatches::new(d.clone(), st.clone(), batch)), 3);
-            (Batches::Fresh { source, steps: config.epoch_steps.unwrap_or(672).max(1) }, stats)
+/// The training data and the standardization statistics: fresh batches drawn ahead, or the
+/// fixed set's sequences (standardized with the `--init` file's statistics or its own, and
+/// the mirror augmentation set up).
+fn training_data(a: &Args, setup: &mut Setup) -> anyhow::Result<(Batches, Standardization)> {
+    let Setup { run_dir, config, resuming, init, btff } = setup;
+    if let Some(fc) = config.fresh.clone() {
+        let data = fresh_data(a, run_dir, &fc, btff, *resuming)?;
+        let stats = fresh_standardization(run_dir, &data, init.as_ref())?;
+        let (st, batch) = (stats.clone(), config.batch);
+        let source = Prefetch::new(move || Box::new(FreshBatches::new(data.clone(), st.clone(), batch)), 3);
+        return Ok((Batches::Fresh { source, steps: config.epoch_steps.unwrap_or(672).max(1) }, stats));
+    }
+    let train = fixed_training_set(a, run_dir, btff, config.seed)?;
+    let fitted = Standardization::fit(train.iter().map(|(f, _)| (f.as_slice(), f.frames())));
+    // The weights of --init were trained on inputs standardized with its statistics: keep them.
+    let stats = match init {
+        Some(f) => {
+            let gap = standardization_gap(&f.header.standardization, &fitted);
+            eprintln!(
+                "standardization: the --init file's (this data's own differ by at most {:.2} % of a std)",
+                100.0 * gap
+            );
+            f.header.standardization.clone()
         }
-        None => {
-            let train = fixed_training_set(&a, &run_dir, &btff, config.seed)?;
-            let fitted = Standardization::fit(train.iter().map(|(f, _)| (f.as_slice(), f.frames())));
-            // The weights of --init were trained on inputs standardized with its statistics: keep them.
-            let stats = match &init {
-                Some(f) => {
-                    let gap = standardization_gap(&f.header.standardization, &fitted);
-                    eprintln!(
-                        "standardization: the --init file's (this data's own differ by at most {:.2} % of a std)",
-                        100.0 * gap
-                    );
-                    f.header.standardization.clone()
-                }
-                None => fitted,
-            };
-            if resuming {
-                if a.mirror && config.mirror.is_none() {
-                    bail!("{} was started without --mirror: a resumed run keeps its augmentation; start a new run (--init) to add it", run_dir.display());
-                }
-            } else if a.mirror {
-                config.mirror = Some(Mirror::new(&stats));
-            }
-            let mut data: Vec<Sequence> = Vec::new();
-            for (f, labels) in &train {
-                let mut x = f.as_slice().to_vec();
-                stats.apply(&mut x);
-                data.extend(sequences(&x, f.frames(), labels, config.window));
-            }
-            (Batches::Fixed(data), stats)
-        }
+        None => fitted,
     };
-    let valid_items = list_split(&a.data, "valid", a.max_files)?;
-    let valid_cache = cache_dir(&run_dir, "valid", &btff)?;
+    if *resuming {
+        if a.mirror && config.mirror.is_none() {
+            bail!("{} was started without --mirror: a resumed run keeps its augmentation; start a new run (--init) to add it", run_dir.display());
+        }
+    } else if a.mirror {
+        config.mirror = Some(Mirror::new(&stats));
+    }
+    let mut data: Vec<Sequence> = Vec::new();
+    for (f, labels) in &train {
+        let mut x = f.as_slice().to_vec();
+        stats.apply(&mut x);
+        data.extend(sequences(&x, f.frames(), labels, config.window));
+    }
+    Ok((Batches::Fixed(data), stats))
+}
+
+/// The standardized features of DIR/valid (cached under RUN/cache).
+fn validation_set(
+    a: &Args,
+    run_dir: &Path,
+    btff: &BtffConfig,
+    stats: &Standardization,
+) -> anyhow::Result<Vec<EvalRecording>> {
+    let valid_cache = cache_dir(run_dir, "valid", btff)?;
     let mut valid = Vec::new();
-    for it in &valid_items {
-        let f = features_cached(it, &btff, Some(&valid_cache))?;
+    for it in &list_split(&a.data, "valid", a.max_files)? {
+        let f = features_cached(it, btff, Some(&valid_cache))?;
         let frames = f.frames();
         let mut x = f.into_vec();
         stats.apply(&mut x);
         valid.push(EvalRecording { features: x, frames, labels: it.labels.clone() });
     }
-    eprintln!(
-        "data ready in {:.1} s ({} validation files; cache {})",
-        t0.elapsed().as_secs_f64(),
-        valid.len(),
-        run_dir.join("cache").display()
-    );
+    Ok(valid)
+}
 
-    // The trainer.
-    write_atomic(&run_dir.join("config.json"), &serde_json::to_vec_pretty(&config)?)?;
+/// The trainer: from the run's checkpoint, or new (with the `--init` weights).
+fn make_trainer(a: &Args, setup: &Setup) -> anyhow::Result<Trainer> {
     let device = a.device.device()?;
     eprintln!("device: {}", a.device.name());
-    let mut trainer = if resuming {
-        let ck = read_checkpoint(&run_dir)?;
-        eprintln!("resuming {} at epoch {} batch {}", run_dir.display(), ck.state.epoch + 1, ck.state.batch_in_epoch);
-        Trainer::resume(config.clone(), device, &ck)?
-    } else {
-        let mut t = Trainer::new(config.clone(), device)?;
-        if let Some(f) = &init {
-            t.load_weights(&f.weights).context("--init: the file's weights do not fit its own network")?;
+    if setup.resuming {
+        let ck = read_checkpoint(&setup.run_dir)?;
+        eprintln!(
+            "resuming {} at epoch {} batch {}",
+            setup.run_dir.display(),
+            ck.state.epoch + 1,
+            ck.state.batch_in_epoch
+        );
+        return Ok(Trainer::resume(setup.config.clone(), device, &ck)?);
+    }
+    let mut t = Trainer::new(setup.config.clone(), device)?;
+    if let Some(f) = &setup.init {
+        t.load_weights(&f.weights).context("--init: the file's weights do not fit its own network")?;
+    }
+    Ok(t)
+}
+
+/// The line that says what is trained on what.
+fn announce(trainer: &Trainer, config: &TrainConfig, batches: &Batches, n_valid: usize) {
+    let params = burn::module::Module::num_params(&trainer.inference_model());
+    match batches {
+        Batches::Fixed(d) => eprintln!(
+            "training {} ({params} parameters) on {} sequences of 5 s{}, batch {}, lr {}, {n_valid} validation files",
+            config.model.name(),
+            d.len(),
+            if config.mirror.is_some() { " (half mirrored per epoch)" } else { "" },
+            config.batch,
+            config.lr,
+        ),
+        Batches::Fresh { steps, .. } => eprintln!(
+            "training {} ({params} parameters) on fresh 5-s sequences, {steps} steps of batch {} per epoch, lr {}, {n_valid} validation files",
+            config.model.name(),
+            config.batch,
+            config.lr,
+        ),
+    }
+}
+
+/// When to write a checkpoint inside an epoch: every `every_s` seconds, and at once on
+/// SIGTERM/SIGINT (then the process ends: resume with --resume RUN).
+struct Checkpointing<'a> {
+    run_dir: &'a Path,
+    every_s: f64,
+    last: Instant,
+    stop: &'a AtomicBool,
+}
+
+/// One epoch of training with its progress lines and in-epoch checkpoints; returns the mean
+/// loss and the seconds the trainer waited for fresh data.
+fn train_epoch(trainer: &mut Trainer, batches: &mut Batches, ck: &mut Checkpointing) -> anyhow::Result<(f64, f64)> {
+    let e0 = Instant::now();
+    let first_batch = trainer.state.batch_in_epoch;
+    let mut ck_err = None;
+    let base = trainer.state.elapsed_s;
+    let waited0 = batches.waited_s();
+    let mut after_batch = |t: &Trainer, done: usize, total: usize| {
+        if done.is_multiple_of(50) {
+            eprintln!(
+                "  batch {done}/{total}  mean loss {:.5}  {:.2} s per batch",
+                t.state.loss_sum / done as f64,
+                e0.elapsed().as_secs_f64() / (done - first_batch).max(1) as f64
+            );
         }
-        t
+        let signalled = ck.stop.load(Ordering::Relaxed);
+        if (ck.last.elapsed().as_secs_f64() >= ck.every_s && done < total) || signalled {
+            let written = t.checkpoint().map_err(|e| e.to_string()).and_then(|mut c| {
+                c.state.elapsed_s = base + e0.elapsed().as_secs_f64();
+                write_checkpoint(ck.run_dir, &c).map_err(|e| e.to_string())
+            });
+            match written {
+                Ok(()) => eprintln!("  checkpoint at batch {done}/{total}"),
+                Err(e) => ck_err = Some(e),
+            }
+            ck.last = Instant::now();
+            if signalled && ck_err.is_none() {
+                eprintln!("stopped by a signal after the checkpoint; continue with --resume {}", ck.run_dir.display());
+                std::process::exit(0);
+            }
+        }
     };
-    let per_epoch = batches.per_epoch(config.batch);
-    let train_desc = match &batches {
-        Batches::Fixed(d) => serde_json::json!(d.len()),
-        Batches::Fresh { .. } => serde_json::json!("fresh"),
+    let loss = match batches {
+        Batches::Fixed(data) => trainer.run_epoch(data, &mut after_batch)?,
+        Batches::Fresh { source, steps } => trainer.run_steps(source, *steps, &mut after_batch)?,
     };
-    let header = |tr: &Trainer| {
-        let mut h = ModelHeader::new(config.model.clone(), btff, stats.clone());
+    if let Some(e) = ck_err {
+        bail!("writing the checkpoint failed: {e}");
+    }
+    trainer.state.elapsed_s = base + e0.elapsed().as_secs_f64();
+    Ok((loss, batches.waited_s() - waited0))
+}
+
+/// What ends an epoch: the progress line, the `metrics.csv` row, the model files and the
+/// checkpoint.
+struct EpochLog<'a> {
+    setup: &'a Setup,
+    stats: Standardization,
+    csv_path: PathBuf,
+    per_epoch: usize,
+    train_desc: serde_json::Value,
+}
+
+impl<'a> EpochLog<'a> {
+    fn new(setup: &'a Setup, stats: Standardization, batches: &Batches, trainer: &Trainer) -> anyhow::Result<Self> {
+        let csv_path = setup.run_dir.join("metrics.csv");
+        prepare_metrics_csv(&csv_path, setup.resuming.then_some(trainer.state.epoch))?;
+        let train_desc = match batches {
+            Batches::Fixed(d) => serde_json::json!(d.len()),
+            Batches::Fresh { .. } => serde_json::json!("fresh"),
+        };
+        Ok(Self { setup, stats, csv_path, per_epoch: batches.per_epoch(setup.config.batch), train_desc })
+    }
+
+    /// The model file header of the trainer's weights, with the run's notes.
+    fn header(&self, tr: &Trainer) -> ModelHeader {
+        let config = &self.setup.config;
+        let mut h = ModelHeader::new(config.model.clone(), self.setup.btff, self.stats.clone());
         h.training = serde_json::json!({
             "model": config.model.name(), "epochs": tr.state.epoch, "best_epoch": tr.state.best_epoch,
-            "best_val_seld_error": tr.state.best_seld, "train_sequences": train_desc,
+            "best_val_seld_error": tr.state.best_seld, "train_sequences": self.train_desc,
             "lr": config.lr, "batch": config.batch, "seed": config.seed, "training_s": tr.state.elapsed_s,
             "mirror": config.mirror.is_some() || config.fresh.as_ref().is_some_and(|f| f.mirror),
             "steps": tr.state.steps,
@@ -624,47 +661,34 @@ pub fn run(a: Args) -> anyhow::Result<()> {
         if let Some(fc) = &config.fresh {
             h.training["fresh"] = serde_json::to_value(fc).unwrap_or_default();
         }
-        if let Some(f) = &init {
+        if let Some(f) = &self.setup.init {
             // What the starting weights had been through (their own `training` notes).
             h.training["init"] = serde_json::json!({ "file": config.init, "training": f.header.training });
         }
         h
-    };
-    match &batches {
-        Batches::Fixed(d) => eprintln!(
-            "training {} ({} parameters) on {} sequences of 5 s{}, batch {}, lr {}, {} validation files",
-            config.model.name(),
-            burn::module::Module::num_params(&trainer.inference_model()),
-            d.len(),
-            if config.mirror.is_some() { " (half mirrored per epoch)" } else { "" },
-            config.batch,
-            config.lr,
-            valid.len()
-        ),
-        Batches::Fresh { steps, .. } => eprintln!(
-            "training {} ({} parameters) on fresh 5-s sequences, {steps} steps of batch {} per epoch, lr {}, {} validation files",
-            config.model.name(),
-            burn::module::Module::num_params(&trainer.inference_model()),
-            config.batch,
-            config.lr,
-            valid.len()
-        ),
     }
-    let csv_path = run_dir.join("metrics.csv");
-    prepare_metrics_csv(&csv_path, resuming.then_some(trainer.state.epoch))?;
-    // Ends an epoch (epoch 0: the `--init` weights, not trained, so no loss or time): the
-    // progress line, the `metrics.csv` row, `best.biseld` if it is the best so far,
-    // `last.biseld` after a trained epoch, and the checkpoint.
-    let end_epoch = |trainer: &Trainer, s: &JointScores, trained: Option<(f64, f64, f64)>, best: bool| {
+
+    /// Ends an epoch (epoch 0: the `--init` weights, not trained, so no loss or time): the
+    /// progress line, the `metrics.csv` row, `best.biseld` if it is the best so far,
+    /// `last.biseld` after a trained epoch, the checkpoint and the curve.
+    fn end_epoch(
+        &self,
+        trainer: &Trainer,
+        scores: &Scores,
+        trained: Option<(f64, f64, f64)>,
+        best: bool,
+    ) -> anyhow::Result<()> {
+        let s = &scores.joint;
         let (what, tail) = match trained {
             Some((loss, epoch_s, waited_s)) => (
                 format!("loss {loss:.5}"),
-                format!("  ({epoch_s:.0} s, {per_epoch} batches, waited {waited_s:.1} s for data)"),
+                format!("  ({epoch_s:.0} s, {} batches, waited {waited_s:.1} s for data)", self.per_epoch),
             ),
             None => ("(--init weights)".to_string(), String::new()),
         };
+        let cone = &scores.cone;
         eprintln!(
-            "epoch {:>4}  {what}  val ER {:.3} F {:.1}% LE {:.1}° LR {:.1}% SELD {:.4}{}{tail}",
+            "epoch {:>4}  {what}  val ER {:.3} F {:.1}% LE {:.1}° LR {:.1}% SELD {:.4}{}  lateral {:.1}° polar {} front/back {}{tail}",
             trainer.state.epoch,
             s.er,
             100.0 * s.f,
@@ -672,130 +696,85 @@ pub fn run(a: Args) -> anyhow::Result<()> {
             100.0 * s.lr,
             s.seld_error,
             if best { " *best*" } else { "" },
+            cone.lateral_error,
+            cone.polar_error.map_or("-".into(), |p| format!("{p:.1}°")),
+            scores.front_back_confusion.map_or("-".into(), |f| format!("{:.1}%", 100.0 * f)),
         );
-        let (loss, epoch_s) = match trained {
-            Some((loss, epoch_s, _)) => (format!("{loss:.6}"), epoch_s),
-            None => (String::new(), 0.0),
-        };
-        let line = format!(
-            "{},{loss},{:.6},{:.6},{:.4},{:.6},{:.6},{:.6},{:.6},{epoch_s:.2},{:.1}\n",
-            trainer.state.epoch, s.er, s.f, s.le, s.lr, s.sed_error, s.doa_error, s.seld_error, trainer.state.elapsed_s
-        );
+        let line = metrics_row(trainer, scores, trained);
         use std::io::Write as _;
-        std::fs::OpenOptions::new().append(true).open(&csv_path)?.write_all(line.as_bytes())?;
-        let file = ModelFile::from_model(header(trainer), &trainer.inference_model())?.to_bytes();
+        std::fs::OpenOptions::new().append(true).open(&self.csv_path)?.write_all(line.as_bytes())?;
+        let file = ModelFile::from_model(self.header(trainer), &trainer.inference_model())?.to_bytes();
+        let run_dir = &self.setup.run_dir;
         if best {
             write_atomic(&run_dir.join("best.biseld"), &file)?;
         }
         if trained.is_some() {
             write_atomic(&run_dir.join("last.biseld"), &file)?;
         }
-        write_checkpoint(&run_dir, &trainer.checkpoint()?)?;
-        let _ = plot_curve(&csv_path, &run_dir.join("curve.png"));
-        anyhow::Ok(())
+        write_checkpoint(run_dir, &trainer.checkpoint()?)?;
+        let _ = plot_curve(&self.csv_path, &run_dir.join("curve.png"));
+        Ok(())
+    }
+}
+
+/// The `metrics.csv` columns ([`metrics_row`] writes them in this order).
+const METRICS_HEADER: &str = "epoch,train_loss,ER20,F20,LE_CD,LR_CD,SED_error,DOA_error,SELD_error,epoch_s,total_s,\
+lateral_error,polar_error,front_back";
+/// The header of runs started before the cone-of-confusion columns were added.
+const METRICS_HEADER_V1: &str = "epoch,train_loss,ER20,F20,LE_CD,LR_CD,SED_error,DOA_error,SELD_error,epoch_s,total_s";
+
+/// One `metrics.csv` row (empty fields where a value does not exist: no loss for epoch 0,
+/// no polar error or front/back rate without a qualifying pair).
+fn metrics_row(trainer: &Trainer, scores: &Scores, trained: Option<(f64, f64, f64)>) -> String {
+    let s = &scores.joint;
+    let (loss, epoch_s) = match trained {
+        Some((loss, epoch_s, _)) => (format!("{loss:.6}"), epoch_s),
+        None => (String::new(), 0.0),
     };
-    if init.is_some() && !resuming {
-        // Epoch 0: the starting weights, so the first epochs are judged against them.
-        let s = trainer.evaluate(&valid, MetricsConfig::default()).joint;
-        let best = trainer.record_validation(s.seld_error);
-        end_epoch(&trainer, &s, None, best)?;
-    }
-    let ck_every = a.checkpoint_minutes.max(0.1) * 60.0;
-    let mut last_ck = Instant::now();
-    let mut session_start_elapsed = trainer.state.elapsed_s;
-    while !trainer.should_stop() {
-        let e0 = Instant::now();
-        let first_batch = trainer.state.batch_in_epoch;
-        let mut ck_err = None;
-        let base = session_start_elapsed;
-        let sess = Instant::now();
-        let waited0 = match &batches {
-            Batches::Fresh { source, .. } => source.waited_s,
-            Batches::Fixed(_) => 0.0,
-        };
-        // Checkpoints inside an epoch: every --checkpoint-minutes, and at once on SIGTERM/SIGINT
-        // (then the process ends: resume with --resume RUN).
-        let mut after_batch = |t: &Trainer, done: usize, total: usize| {
-            if done.is_multiple_of(50) {
-                eprintln!(
-                    "  batch {done}/{total}  mean loss {:.5}  {:.2} s per batch",
-                    t.state.loss_sum / done as f64,
-                    e0.elapsed().as_secs_f64() / (done - first_batch).max(1) as f64
-                );
-            }
-            let signalled = stop.load(Ordering::Relaxed);
-            if (last_ck.elapsed().as_secs_f64() >= ck_every && done < total) || signalled {
-                let written = t.checkpoint().map_err(|e| e.to_string()).and_then(|mut ck| {
-                    ck.state.elapsed_s = base + sess.elapsed().as_secs_f64();
-                    write_checkpoint(&run_dir, &ck).map_err(|e| e.to_string())
-                });
-                match written {
-                    Ok(()) => eprintln!("  checkpoint at batch {done}/{total}"),
-                    Err(e) => ck_err = Some(e),
-                }
-                last_ck = Instant::now();
-                if signalled && ck_err.is_none() {
-                    eprintln!("stopped by a signal after the checkpoint; continue with --resume {}", run_dir.display());
-                    std::process::exit(0);
-                }
-            }
-        };
-        let loss = match &mut batches {
-            Batches::Fixed(data) => trainer.run_epoch(data, &mut after_batch)?,
-            Batches::Fresh { source, steps } => trainer.run_steps(source, *steps, &mut after_batch)?,
-        };
-        if let Some(e) = ck_err {
-            bail!("writing the checkpoint failed: {e}");
-        }
-        let waited = match &batches {
-            Batches::Fresh { source, .. } => source.waited_s - waited0,
-            Batches::Fixed(_) => 0.0,
-        };
-        trainer.state.elapsed_s = base + sess.elapsed().as_secs_f64();
-        session_start_elapsed = trainer.state.elapsed_s;
-        let s = trainer.evaluate(&valid, MetricsConfig::default()).joint;
-        let best = trainer.record_validation(s.seld_error);
-        end_epoch(&trainer, &s, Some((loss, e0.elapsed().as_secs_f64(), waited)), best)?;
-        last_ck = Instant::now();
-        if a.max_minutes.is_some_and(|m| started.elapsed().as_secs_f64() >= m * 60.0) {
-            eprintln!("--max-minutes reached: stopping; continue with --resume {}", run_dir.display());
-            return Ok(());
-        }
-    }
-    eprintln!(
-        "done: best validation SELD error {:.4} at epoch {} ({} epochs, {:.1} min of training); model {}",
-        trainer.state.best_seld,
-        trainer.state.best_epoch,
+    let polar = scores.cone.polar_error.map_or(String::new(), |p| format!("{p:.4}"));
+    let fb = scores.front_back_confusion.map_or(String::new(), |f| format!("{f:.6}"));
+    format!(
+        "{},{loss},{:.6},{:.6},{:.4},{:.6},{:.6},{:.6},{:.6},{epoch_s:.2},{:.1},{:.4},{polar},{fb}\n",
         trainer.state.epoch,
-        trainer.state.elapsed_s / 60.0,
-        run_dir.join("best.biseld").display()
-    );
-    Ok(())
+        s.er,
+        s.f,
+        s.le,
+        s.lr,
+        s.sed_error,
+        s.doa_error,
+        s.seld_error,
+        trainer.state.elapsed_s,
+        scores.cone.lateral_error
+    )
 }
 
 /// Creates `metrics.csv` with its header, or, for a run resumed after `done` epochs, drops
 /// rows its checkpoint does not cover (a run killed between appending an epoch's row and
-/// writing that epoch's checkpoint redoes the epoch), so no epoch is listed twice.
+/// writing that epoch's checkpoint redoes the epoch), so no epoch is listed twice. A file
+/// with the older header (no cone-of-confusion columns) gets the new one, its rows empty
+/// fields there.
 fn prepare_metrics_csv(csv_path: &Path, done: Option<usize>) -> anyhow::Result<()> {
     if let (Some(done), true) = (done, csv_path.exists()) {
         let text = std::fs::read_to_string(csv_path)?;
+        let old_header = text.lines().next() == Some(METRICS_HEADER_V1);
         let kept: String = text
             .lines()
             .enumerate()
             .filter(|(i, l)| {
                 *i == 0 || l.split(',').next().and_then(|e| e.parse::<usize>().ok()).is_some_and(|e| e <= done)
             })
-            .map(|(_, l)| format!("{l}\n"))
+            .map(|(i, l)| match (i, old_header) {
+                (0, true) => format!("{METRICS_HEADER}\n"),
+                (_, true) => format!("{l},,,\n"),
+                _ => format!("{l}\n"),
+            })
             .collect();
         if kept != text {
             write_atomic(csv_path, kept.as_bytes())?;
         }
     }
     if !csv_path.exists() {
-        std::fs::write(
-            csv_path,
-            "epoch,train_loss,ER20,F20,LE_CD,LR_CD,SED_error,DOA_error,SELD_error,epoch_s,total_s\n",
-        )?;
+        std::fs::write(csv_path, format!("{METRICS_HEADER}\n"))?;
     }
     Ok(())
 }
@@ -807,34 +786,41 @@ fn read_init(path: &Path) -> anyhow::Result<ModelFile> {
         .with_context(|| format!("--init: {} is not a usable BiSELD model file", path.display()))
 }
 
-/// Training curve: train loss and validation SELD error per epoch.
+/// Training curve, two panels: train loss (relative to the first epoch) and validation SELD
+/// error per epoch; below, the validation direction errors on the cone of confusion
+/// (lateral and polar, degrees) and the front/back confusion rate (%).
 fn plot_curve(csv: &Path, png: &Path) -> anyhow::Result<()> {
     use plotters::prelude::*;
     let text = std::fs::read_to_string(csv)?;
     let rows: Vec<Vec<f64>> = text
         .lines()
         .skip(1)
-        // Positional: an `--init` run's epoch 0 has no train loss (an empty field → NaN).
+        // Positional: an `--init` run's epoch 0 has no train loss (an empty field → NaN), and
+        // rows of older runs have no cone columns.
         .map(|l| l.split(',').map(|v| v.parse().unwrap_or(f64::NAN)).collect())
         .filter(|r: &Vec<f64>| r.len() >= 9 && r[0].is_finite() && r[8].is_finite())
         .collect();
     if rows.is_empty() {
         return Ok(());
     }
-    let (w, h) = (900u32, 420u32);
+    let col = |r: &Vec<f64>, i: usize| r.get(i).copied().unwrap_or(f64::NAN);
+    let (w, h) = (900u32, 720u32);
     let mut buf = vec![0u8; (w * h * 3) as usize];
     // Text needs a registered font: the one bundled for the BTFF figures.
     let _ =
         plotters::style::register_font("sans-serif", FontStyle::Normal, include_bytes!("../../assets/DejaVuSans.ttf"));
+    let orange = RGBColor(230, 120, 0);
+    let green = RGBColor(0, 140, 60);
     let draw = |buf: &mut [u8]| -> Result<(), String> {
         let root = BitMapBackend::with_buffer(buf, (w, h)).into_drawing_area();
         root.fill(&WHITE).map_err(|e| e.to_string())?;
+        let (top, bottom) = root.split_vertically(420);
         let max_e = rows.last().map_or(1.0, |r| r[0]).max(1.0);
         let l0 = rows.iter().map(|r| r[1]).find(|l| l.is_finite()).unwrap_or(1.0).max(1e-12);
         let max_y =
             rows.iter().flat_map(|r| [r[1] / l0, r[8]]).filter(|v| v.is_finite()).fold(0.0f64, f64::max).max(1e-3)
                 * 1.05;
-        let mut chart = ChartBuilder::on(&root)
+        let mut chart = ChartBuilder::on(&top)
             .caption(
                 "training: loss relative to the first epoch (blue), validation SELD error (orange)",
                 ("sans-serif", 18),
@@ -847,12 +833,61 @@ fn plot_curve(csv: &Path, png: &Path) -> anyhow::Result<()> {
         chart.configure_mesh().x_desc("epoch").draw().map_err(|e| e.to_string())?;
         let losses = rows.iter().filter(|r| r[1].is_finite()).map(|r| (r[0], r[1] / l0));
         chart.draw_series(LineSeries::new(losses, &BLUE)).map_err(|e| e.to_string())?;
-        chart
-            .draw_series(LineSeries::new(rows.iter().map(|r| (r[0], r[8])), &RGBColor(230, 120, 0)))
+        chart.draw_series(LineSeries::new(rows.iter().map(|r| (r[0], r[8])), &orange)).map_err(|e| e.to_string())?;
+        // Lateral (col 11) and polar (col 12) error in degrees, front/back (col 13) in %.
+        let series = |i: usize, scale: f64| -> Vec<(f64, f64)> {
+            rows.iter().map(|r| (r[0], col(r, i) * scale)).filter(|(_, v)| v.is_finite()).collect()
+        };
+        let (lat, pol, fb) = (series(11, 1.0), series(12, 1.0), series(13, 100.0));
+        let max_d = lat.iter().chain(&pol).chain(&fb).map(|p| p.1).fold(0.0f64, f64::max).max(10.0) * 1.05;
+        let mut chart = ChartBuilder::on(&bottom)
+            .caption(
+                "validation: lateral error (blue) and polar error (orange), degrees; front/back confusion (green), %",
+                ("sans-serif", 16),
+            )
+            .margin(10)
+            .x_label_area_size(30)
+            .y_label_area_size(50)
+            .build_cartesian_2d(0.0..max_e, 0.0..max_d)
             .map_err(|e| e.to_string())?;
+        chart.configure_mesh().x_desc("epoch").draw().map_err(|e| e.to_string())?;
+        for (pts, color) in [(lat, BLUE), (pol, orange), (fb, green)] {
+            chart.draw_series(LineSeries::new(pts, &color)).map_err(|e| e.to_string())?;
+        }
         root.present().map_err(|e| e.to_string())?;
         Ok(())
     };
     draw(&mut buf).map_err(|e| anyhow::anyhow!("plotting the training curve failed: {e}"))?;
     write_atomic(png, &super::plot::encode_png(buf, w, h)?)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// A resumed run's `metrics.csv` of the older format: the rows past the checkpoint go,
+    /// the header becomes the new one, the kept rows get empty cone fields; a second call
+    /// changes nothing; the curve plots both formats.
+    #[test]
+    fn metrics_csv_of_an_older_run_gets_the_new_columns() {
+        let d = std::env::temp_dir().join(format!("biseld-metrics-csv-{}", std::process::id()));
+        std::fs::create_dir_all(&d).unwrap();
+        let csv = d.join("metrics.csv");
+        let row = |e: usize| format!("{e},0.01,0.9,0.1,40.0,0.2,0.9,0.5,0.7,300.00,{}.0", 300 * e);
+        std::fs::write(&csv, format!("{METRICS_HEADER_V1}\n{}\n{}\n{}\n", row(1), row(2), row(3))).unwrap();
+        prepare_metrics_csv(&csv, Some(2)).unwrap();
+        let want = format!("{METRICS_HEADER}\n{},,,\n{},,,\n", row(1), row(2));
+        assert_eq!(std::fs::read_to_string(&csv).unwrap(), want);
+        prepare_metrics_csv(&csv, Some(2)).unwrap();
+        assert_eq!(std::fs::read_to_string(&csv).unwrap(), want);
+        assert_eq!(METRICS_HEADER.split(',').count(), 14);
+        // A new-format row, as `metrics_row` writes it, after the old ones: the plot reads both.
+        let mut text = want.clone();
+        text.push_str(&format!("{},12.5,30.25,0.125\n", row(3)));
+        std::fs::write(&csv, &text).unwrap();
+        plot_curve(&csv, &d.join("curve.png")).unwrap();
+        let png = std::fs::read(d.join("curve.png")).unwrap();
+        assert_eq!(&png[1..4], b"PNG");
+        let _ = std::fs::remove_dir_all(&d);
+    }
 }

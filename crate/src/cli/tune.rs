@@ -11,8 +11,8 @@ use biseld::chunk::ChunkConfig;
 use biseld::metrics::{MetricsConfig, SeldAccumulator};
 use biseld::model::ModelFile;
 
+use super::dataset::{features_cached, list_split};
 use super::io::{load_model, write_atomic};
-use super::train::{features_cached, list_split};
 
 #[derive(Debug, clap::Args)]
 pub struct Args {
@@ -86,8 +86,8 @@ pub fn run(a: Args) -> anyhow::Result<()> {
                 100.0 * j.lr,
                 j.seld_error
             );
-            if f64::from(j.seld_error) < best.0 {
-                best = (f64::from(j.seld_error), t, mirror);
+            if j.seld_error < best.0 {
+                best = (j.seld_error, t, mirror);
             }
         }
     }
