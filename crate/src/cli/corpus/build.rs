@@ -15,7 +15,7 @@ use std::time::Instant;
 use anyhow::{bail, Context as _};
 use biseld::audio::{self, Decoded, Stereo};
 use biseld::corpus::attribution;
-use biseld::corpus::manifest::{sha256_hex, Role};
+use biseld::corpus::manifest::{sha256_hex, Manifest, Role};
 use biseld::corpus::synth_sounds::{self, SynthKind};
 use biseld::corpus::{signal, split, Background, CorpusIndex, EventClip, Split, BACKGROUND_SECONDS, EVENT_SAMPLES};
 use biseld::rng::{hash_str, mix64, Rng};
@@ -78,6 +78,7 @@ fn to_mono_32k(d: &Decoded, what: &str) -> anyhow::Result<Vec<f32>> {
     Ok(signal::trim_silence(&r.left).to_vec())
 }
 
+#[allow(clippy::too_many_arguments)] // the fields of one Sample, named at each call
 fn finish_sample(
     mut audio: Vec<f32>,
     id: String,
@@ -104,15 +105,126 @@ fn join_licences<'a>(it: impl IntoIterator<Item = &'a str>) -> String {
     set.into_iter().collect::<Vec<_>>().join(" AND ")
 }
 
+/// A background before its file is written.
+struct Bg {
+    id: String,
+    family: String,
+    split: Split,
+    synthetic: bool,
+    source: String,
+    licence: String,
+    left: Vec<f32>,
+    right: Vec<f32>,
+}
+
+/// The output folder, the package cache and the scratch folder of a build.
+struct Dirs {
+    out: PathBuf,
+    index: PathBuf,
+    cache: PathBuf,
+    work: PathBuf,
+}
+
+/// The speech synthesizers' versions (they go into the clips' sources and the attribution).
+struct Tools {
+    espeak: String,
+    flite: String,
+}
+
+/// The Debian packages of the manifest, fetched into the cache.
+struct Packages {
+    paths: BTreeMap<String, PathBuf>,
+    bytes: u64,
+    downloaded_now: u64,
+}
+
 pub fn run(a: BuildArgs) -> anyhow::Result<()> {
     let t0 = Instant::now();
     let (manifest, text) = super::load_manifest(a.manifest.as_ref())?;
     let manifest_sha = sha256_hex(text.as_bytes());
+    let dirs = prepare_dirs(&a)?;
+    eprintln!(
+        "corpus build → {} (manifest {} files, sha256 {}…, seed {})",
+        dirs.out.display(),
+        manifest.files.len(),
+        &manifest_sha[..12],
+        a.seed
+    );
+    let mut apt_updated = false;
+    let tools = ensure_tools(a.no_install, &mut apt_updated)?;
+
+    let t = Instant::now();
+    let packages = fetch_packages(&manifest, &dirs.cache, &mut apt_updated)?;
+    let dl_s = t.elapsed().as_secs_f64();
+    let t = Instant::now();
+    let decoded = decode_packages(&manifest, &packages, &dirs.work)?;
+    let ex_s = t.elapsed().as_secs_f64();
+
+    let t = Instant::now();
+    let mut samples = recorded_samples(&manifest, &decoded, a.seed)?;
+    eprintln!("[events] {} recorded samples from {} manifest units", samples.len(), manifest.event_units().len());
+    samples.extend(speech_samples(&tools, a.seed, &dirs.work)?);
+    let procedural = procedural_samples(&samples, a.per_class, a.seed);
+    samples.extend(procedural);
+    let ev_s = t.elapsed().as_secs_f64();
+    let (split_of, split_notes) = assign_splits(&samples, a.seed)?;
+    check_band_mix(&samples)?;
+
+    let t = Instant::now();
+    let mut bgs = recorded_backgrounds(&manifest, &decoded, a.seed)?;
+    bgs.extend(synthetic_backgrounds(&manifest, &decoded, &samples, &split_of, a.seed)?);
+    let bg_s = t.elapsed().as_secs_f64();
+
+    let t = Instant::now();
+    let mut expected: BTreeSet<PathBuf> = BTreeSet::new();
+    let clips = write_events(&dirs.out, &mut samples, &split_of, &mut expected)?;
+    let backgrounds = write_backgrounds(&dirs.out, &bgs, &mut expected)?;
+    let removed = remove_stale(&dirs.out, &expected)?;
+    if removed > 0 {
+        eprintln!("[clean] removed {removed} files of an earlier build");
+    }
+    let wr_s = t.elapsed().as_secs_f64();
+
+    let index = CorpusIndex { version: CorpusIndex::VERSION, manifest_sha256: manifest_sha, clips, backgrounds };
+    let timings = [
+        ("packages", dl_s),
+        ("extract+verify+decode", ex_s),
+        ("events", ev_s),
+        ("backgrounds", bg_s),
+        ("write", wr_s),
+        ("total", t0.elapsed().as_secs_f64()),
+    ];
+    let report = render_report(
+        &index,
+        &samples,
+        &split_notes,
+        packages.bytes,
+        packages.downloaded_now,
+        &timings,
+        &tools.espeak,
+        &tools.flite,
+        a.seed,
+    );
+    write_index(&manifest, &dirs, &index, &tools, &report)?;
+    eprintln!("{report}");
+    eprintln!(
+        "done in {:.0} s: {} event clips, {} backgrounds → {}",
+        t0.elapsed().as_secs_f64(),
+        index.clips.len(),
+        index.backgrounds.len(),
+        dirs.index.display()
+    );
+    Ok(())
+}
+
+/// Creates the output folder and a clean scratch folder, and removes an old `corpus.json`
+/// (written last: an interrupted build never looks complete).
+fn prepare_dirs(a: &BuildArgs) -> anyhow::Result<Dirs> {
     let out = a.out.clone();
     std::fs::create_dir_all(&out).with_context(|| format!("cannot create the output folder {}", out.display()))?;
-    let index_path = out.join("corpus.json");
-    if index_path.exists() {
-        std::fs::remove_file(&index_path).with_context(|| format!("cannot remove the old {}", index_path.display()))?;
+    let index = out.join("corpus.json");
+    if index.exists() {
+        std::fs::remove_file(&index).with_context(|| format!("cannot remove the old {}", index.display()))?;
     }
     let cache = a.cache.clone().unwrap_or_else(|| out.join(".cache"));
     let work = out.join(".work.partial");
@@ -120,44 +232,40 @@ pub fn run(a: BuildArgs) -> anyhow::Result<()> {
         std::fs::remove_dir_all(&work).with_context(|| format!("cannot clean {}", work.display()))?;
     }
     std::fs::create_dir_all(&work).with_context(|| format!("cannot create {}", work.display()))?;
-    eprintln!(
-        "corpus build → {} (manifest {} files, sha256 {}…, seed {})",
-        out.display(),
-        manifest.files.len(),
-        &manifest_sha[..12],
-        a.seed
-    );
+    Ok(Dirs { out, index, cache, work })
+}
 
-    // Tools.
-    let mut updated = false;
+/// Checks for apt-get and dpkg-deb, installs espeak-ng and flite when missing (unless
+/// `no_install`), and reads their versions.
+fn ensure_tools(no_install: bool, apt_updated: &mut bool) -> anyhow::Result<Tools> {
     for tool in ["apt-get", "dpkg-deb"] {
         if !debs::have(tool) {
             bail!("`{tool}` is not available: the corpus is built from Debian packages and needs apt-get and dpkg-deb (a Debian or Ubuntu system)");
         }
     }
     if !debs::have("espeak-ng") || !debs::have("flite") {
-        if a.no_install {
+        if no_install {
             bail!("espeak-ng and flite are needed for the speech clips: install them (apt-get install espeak-ng flite) or drop --no-install");
         }
         eprintln!("[tools] installing espeak-ng and flite with apt-get …");
-        debs::apt_install(&["espeak-ng", "flite"], &mut updated)?;
+        debs::apt_install(&["espeak-ng", "flite"], apt_updated)?;
     }
-    let espeak_v = debs::package_version("espeak-ng").unwrap_or_else(|| "unknown".into());
-    let flite_v = debs::package_version("flite").unwrap_or_else(|| "unknown".into());
-    eprintln!("[tools] espeak-ng {espeak_v}, flite {flite_v}");
+    let espeak = debs::package_version("espeak-ng").unwrap_or_else(|| "unknown".into());
+    let flite = debs::package_version("flite").unwrap_or_else(|| "unknown".into());
+    eprintln!("[tools] espeak-ng {espeak}, flite {flite}");
+    Ok(Tools { espeak, flite })
+}
 
-    // 1. Packages.
-    let t_dl = Instant::now();
+/// Phase 1: the manifest's packages, from the cache or downloaded into it.
+fn fetch_packages(manifest: &Manifest, cache: &Path, apt_updated: &mut bool) -> anyhow::Result<Packages> {
     let pkgs = manifest.packages();
-    let mut deb_paths = BTreeMap::new();
-    let mut deb_bytes = 0u64;
-    let mut downloaded_now = 0u64;
+    let mut p = Packages { paths: BTreeMap::new(), bytes: 0, downloaded_now: 0 };
     for (i, (pkg, ver)) in pkgs.iter().enumerate() {
-        let (path, fresh) = debs::ensure_deb(&cache, pkg, ver, &mut updated)?;
+        let (path, fresh) = debs::ensure_deb(cache, pkg, ver, apt_updated)?;
         let size = std::fs::metadata(&path).map(|m| m.len()).unwrap_or(0);
-        deb_bytes += size;
+        p.bytes += size;
         if fresh {
-            downloaded_now += size;
+            p.downloaded_now += size;
         }
         eprintln!(
             "[package {}/{}] {pkg} {ver}: {:.1} MB {}",
@@ -166,15 +274,17 @@ pub fn run(a: BuildArgs) -> anyhow::Result<()> {
             size as f64 / 1e6,
             if fresh { "downloaded" } else { "cached" }
         );
-        deb_paths.insert(pkg.to_string(), path);
+        p.paths.insert(pkg.to_string(), path);
     }
-    let dl_s = t_dl.elapsed().as_secs_f64();
+    Ok(p)
+}
 
-    // 2. Extract, verify, decode.
-    let t_ex = Instant::now();
+/// Phase 2: the manifest's files extracted from their packages, checked against their
+/// sha256 and decoded, by manifest index.
+fn decode_packages(manifest: &Manifest, packages: &Packages, work: &Path) -> anyhow::Result<HashMap<usize, Decoded>> {
     let mut decoded: HashMap<usize, Decoded> = HashMap::new();
-    for (i, (pkg, path)) in deb_paths.iter().enumerate() {
-        let files = debs::read_package_files(&manifest, pkg, path, &work)?;
+    for (i, (pkg, path)) in packages.paths.iter().enumerate() {
+        let files = debs::read_package_files(manifest, pkg, path, work)?;
         let n = files.len();
         for (idx, bytes) in files {
             let f = &manifest.files[idx];
@@ -182,12 +292,14 @@ pub fn run(a: BuildArgs) -> anyhow::Result<()> {
                 .with_context(|| format!("cannot decode {pkg}:{} (sha256 verified)", f.path))?;
             decoded.insert(idx, d);
         }
-        eprintln!("[verify {}/{}] {pkg}: {n} files, sha256 ok", i + 1, deb_paths.len());
+        eprintln!("[verify {}/{}] {pkg}: {n} files, sha256 ok", i + 1, packages.paths.len());
     }
-    let ex_s = t_ex.elapsed().as_secs_f64();
+    Ok(decoded)
+}
 
-    // 3. Real events.
-    let t_ev = Instant::now();
+/// Phase 3: the recorded event samples, up to [`MAX_WINDOWS`] loud windows of each
+/// manifest unit (one file, or several concatenated with short gaps).
+fn recorded_samples(manifest: &Manifest, decoded: &HashMap<usize, Decoded>, seed: u64) -> anyhow::Result<Vec<Sample>> {
     let mut samples: Vec<Sample> = Vec::new();
     let mut per_family: HashMap<String, usize> = HashMap::new();
     for unit in manifest.event_units() {
@@ -209,7 +321,7 @@ pub fn run(a: BuildArgs) -> anyhow::Result<()> {
         for &s in &starts {
             let id = format!("{}-{}", slug(&f0.family), *k);
             *k += 1;
-            let mut rng = Rng::new(hash_str(&format!("{}/{id}", a.seed)));
+            let mut rng = Rng::new(hash_str(&format!("{seed}/{id}")));
             let clip = signal::fit_to_length(&x, EVENT_SAMPLES, s, rng.f64());
             let window = if x.len() > EVENT_SAMPLES {
                 format!(" @{:.2}s", s as f64 / f64::from(SAMPLE_RATE))
@@ -224,27 +336,29 @@ pub fn run(a: BuildArgs) -> anyhow::Result<()> {
             }
         }
     }
-    let n_real = samples.len();
-    eprintln!("[events] {n_real} recorded samples from {} manifest units", manifest.event_units().len());
+    Ok(samples)
+}
 
-    // 4. Speech synthesis.
+/// Phase 4: the speech clips, rendered by espeak-ng and flite.
+fn speech_samples(tools: &Tools, seed: u64, work: &Path) -> anyhow::Result<Vec<Sample>> {
     let voices = tts::voices();
     let n_utt: usize = voices.iter().map(|v| v.clips).sum();
+    let mut samples = Vec::new();
     let mut done = 0;
     for v in &voices {
         for k in 0..v.clips {
-            let utt = tts::render(v, k, a.seed, &work)?;
+            let utt = tts::render(v, k, seed, work)?;
             let d =
                 audio::decode_all(&utt.wav).with_context(|| format!("cannot decode the output of {}", utt.recipe))?;
             let x = to_mono_32k(&d, &utt.recipe)?;
             let start = signal::loud_windows(&x, EVENT_SAMPLES, 1)[0];
             let id = format!("{}-{k}", slug(&v.family()));
-            let mut rng = Rng::new(hash_str(&format!("{}/{id}", a.seed)));
+            let mut rng = Rng::new(hash_str(&format!("{seed}/{id}")));
             let clip = signal::fit_to_length(&x, EVENT_SAMPLES, start, rng.f64());
             let (ver, lic) = if v.program == "espeak-ng" {
-                (&espeak_v, "GPL-3.0-or-later")
+                (&tools.espeak, "GPL-3.0-or-later")
             } else {
-                (&flite_v, "LicenseRef-CMU-Flite")
+                (&tools.flite, "LicenseRef-CMU-Flite")
             };
             let source = format!("tts:{} {ver}: {}", v.program, utt.recipe);
             if let Some(s) =
@@ -257,90 +371,70 @@ pub fn run(a: BuildArgs) -> anyhow::Result<()> {
         eprint!("\r[speech] {done}/{n_utt} utterances");
     }
     eprintln!();
+    Ok(samples)
+}
 
-    // 5. Procedural top-up.
-    let mut have = [0usize; 12];
-    for s in &samples {
-        have[s.class] += 1;
+/// Phase 5: procedural clips for every class with fewer than `per_class` samples in `have`
+/// (settings of [`VARIANTS_PER_SETTING`] variants each), rendered on worker threads.
+fn procedural_samples(have: &[Sample], per_class: usize, seed: u64) -> Vec<Sample> {
+    let mut count = [0usize; 12];
+    for s in have {
+        count[s.class] += 1;
     }
     let mut tasks: Vec<(SynthKind, usize, usize)> = Vec::new();
     for kind in SynthKind::ALL {
-        let need = a.per_class.saturating_sub(have[kind.class()]);
-        let settings = need.div_ceil(VARIANTS_PER_SETTING);
-        for s in 0..settings {
+        let need = per_class.saturating_sub(count[kind.class()]);
+        for s in 0..need.div_ceil(VARIANTS_PER_SETTING) {
             for v in 0..VARIANTS_PER_SETTING {
                 tasks.push((kind, s, v));
             }
         }
     }
-    let seed = a.seed;
     let total_tasks = tasks.len();
     let progress = std::sync::atomic::AtomicUsize::new(0);
+    let render = |&(kind, s, v): &(SynthKind, usize, usize)| {
+        let setting = mix64(seed ^ hash_str(kind.name())).wrapping_add(s as u64);
+        let x = kind.render(setting, v as u64);
+        let family = format!("synth-{}-s{s:02}", kind.name().replace('_', "-"));
+        let id = format!("{family}-v{v}");
+        let source = format!("synth:{} setting {s} variant {v} (seed {seed})", kind.name());
+        let n = progress.fetch_add(1, std::sync::atomic::Ordering::Relaxed) + 1;
+        if n.is_multiple_of(25) || n == total_tasks {
+            eprint!("\r[synthesis] {n}/{total_tasks} clips");
+        }
+        finish_sample(x, id, kind.class(), family, Origin::Procedural, source, "CC0-1.0".into(), SAMPLE_RATE)
+    };
     let threads = std::thread::available_parallelism().map(|n| n.get()).unwrap_or(1).clamp(1, 8);
     let chunk = total_tasks.div_ceil(threads).max(1);
     let synth: Vec<Option<Sample>> = std::thread::scope(|sc| {
-        let handles: Vec<_> = tasks
-            .chunks(chunk)
-            .map(|part| {
-                let progress = &progress;
-                sc.spawn(move || {
-                    part.iter()
-                        .map(|&(kind, s, v)| {
-                            let setting = mix64(seed ^ hash_str(kind.name())).wrapping_add(s as u64);
-                            let x = kind.render(setting, v as u64);
-                            let family = format!("synth-{}-s{s:02}", kind.name().replace('_', "-"));
-                            let id = format!("{family}-v{v}");
-                            let source = format!("synth:{} setting {s} variant {v} (seed {seed})", kind.name());
-                            let n = progress.fetch_add(1, std::sync::atomic::Ordering::Relaxed) + 1;
-                            if n % 25 == 0 || n == total_tasks {
-                                eprint!("\r[synthesis] {n}/{total_tasks} clips");
-                            }
-                            finish_sample(
-                                x,
-                                id,
-                                kind.class(),
-                                family,
-                                Origin::Procedural,
-                                source,
-                                "CC0-1.0".into(),
-                                SAMPLE_RATE,
-                            )
-                        })
-                        .collect::<Vec<_>>()
-                })
-            })
-            .collect();
+        let render = &render;
+        let handles: Vec<_> =
+            tasks.chunks(chunk).map(|part| sc.spawn(move || part.iter().map(render).collect::<Vec<_>>())).collect();
         handles.into_iter().flat_map(|h| h.join().unwrap_or_default()).collect()
     });
     eprintln!();
-    samples.extend(synth.into_iter().flatten());
-    let ev_s = t_ev.elapsed().as_secs_f64();
+    synth.into_iter().flatten().collect()
+}
 
-    // 6. Splits (`assign_splits`), then the band-limitation rule per class.
-    let (split_of, split_notes) = assign_splits(&samples, a.seed)?;
-    for class in 0..CLASS_NAMES.len() {
+/// The band-limitation rule per class: band-limited sources (≤ 16 kHz sample rate) must
+/// be a minority.
+fn check_band_mix(samples: &[Sample]) -> anyhow::Result<()> {
+    for (class, name) in CLASS_NAMES.iter().enumerate() {
         let rates: Vec<u32> = samples.iter().filter(|s| s.class == class).map(|s| s.rate_orig).collect();
         if let Err((narrow, total)) = signal::check_band_mix(&rates) {
             bail!(
-                "class {}: {narrow} of {total} samples come from band-limited sources (≤ 16 kHz sample rate); they must be a minority \
-                 (ILD/SC cues live in 5–16 kHz): add full-band sources for this class to the manifest",
-                CLASS_NAMES[class]
+                "class {name}: {narrow} of {total} samples come from band-limited sources (≤ 16 kHz sample rate); they must be a minority \
+                 (ILD/SC cues live in 5–16 kHz): add full-band sources for this class to the manifest"
             );
         }
     }
+    Ok(())
+}
 
-    // 7. Backgrounds.
-    let t_bg = Instant::now();
+/// Phase 6: the manifest's background recordings, 32 kHz, looped to
+/// [`BACKGROUND_SECONDS`] and levelled, each family in a split of its own draw.
+fn recorded_backgrounds(manifest: &Manifest, decoded: &HashMap<usize, Decoded>, seed: u64) -> anyhow::Result<Vec<Bg>> {
     let bg_len = BACKGROUND_SECONDS * SAMPLE_RATE as usize;
-    struct Bg {
-        id: String,
-        family: String,
-        synthetic: bool,
-        source: String,
-        licence: String,
-        left: Vec<f32>,
-        right: Vec<f32>,
-    }
     let mut bgs: Vec<Bg> = Vec::new();
     for (i, f) in manifest.files.iter().enumerate().filter(|(_, f)| f.role == Role::Background) {
         let d = &decoded[&i];
@@ -362,6 +456,7 @@ pub fn run(a: BuildArgs) -> anyhow::Result<()> {
         bgs.push(Bg {
             id: slug(&f.family),
             family: f.family.clone(),
+            split: Split::Train,
             synthetic: false,
             source: format!(
                 "deb:{}={}:{} ({} ch, {} Hz{looped})",
@@ -376,19 +471,34 @@ pub fn run(a: BuildArgs) -> anyhow::Result<()> {
             right: r,
         });
     }
-    let real_bg_fams: Vec<(String, usize)> = bgs.iter().map(|b| (b.family.clone(), 1)).collect();
-    let mut bg_split: HashMap<String, Split> = split::assign(&real_bg_fams, a.seed ^ 0xB6).into_iter().collect();
-    // Synthetic ambiences: traffic (procedural + the manifest's passing-vehicle recordings),
-    // babble (speech clips of the same split), street (both).
-    let mut synth_fams: Vec<(String, usize)> = Vec::new();
+    let families: Vec<(String, usize)> = bgs.iter().map(|b| (b.family.clone(), 1)).collect();
+    let split_of: HashMap<String, Split> = split::assign(&families, seed ^ 0xB6).into_iter().collect();
+    for b in &mut bgs {
+        b.split = split_of[&b.family];
+    }
+    Ok(bgs)
+}
+
+/// Phase 7: synthetic ambiences, each in its own split: traffic (procedural + the
+/// manifest's passing-vehicle recordings), babble (speech clips of the same split), street
+/// (both).
+fn synthetic_backgrounds(
+    manifest: &Manifest,
+    decoded: &HashMap<usize, Decoded>,
+    samples: &[Sample],
+    split_of: &HashMap<String, Split>,
+    seed: u64,
+) -> anyhow::Result<Vec<Bg>> {
+    let bg_len = BACKGROUND_SECONDS * SAMPLE_RATE as usize;
+    let mut families: Vec<(String, usize)> = Vec::new();
     for k in 0..6 {
-        synth_fams.push((format!("synth-traffic-s{k}"), 1));
-        synth_fams.push((format!("synth-babble-s{k}"), 1));
+        families.push((format!("synth-traffic-s{k}"), 1));
+        families.push((format!("synth-babble-s{k}"), 1));
     }
     for k in 0..4 {
-        synth_fams.push((format!("synth-street-s{k}"), 1));
+        families.push((format!("synth-street-s{k}"), 1));
     }
-    let synth_assign = split::assign(&synth_fams, a.seed ^ 0xB7);
+    let assigned = split::assign(&families, seed ^ 0xB7);
     let ingredients: Vec<(Vec<f32>, &str, String)> = manifest
         .files
         .iter()
@@ -398,9 +508,10 @@ pub fn run(a: BuildArgs) -> anyhow::Result<()> {
             Ok((to_mono_32k(&decoded[&i], &f.path)?, f.licence.as_str(), format!("{}:{}", f.package, f.path)))
         })
         .collect::<anyhow::Result<_>>()?;
-    for (fam, _) in &synth_fams {
-        let sp = synth_assign[fam];
-        let s_seed = hash_str(&format!("{}/{fam}", a.seed));
+    let mut bgs = Vec::new();
+    for (fam, _) in &families {
+        let sp = assigned[fam];
+        let s_seed = hash_str(&format!("{seed}/{fam}"));
         let mut rng = Rng::new(s_seed);
         let (mut l, mut r) = (vec![0.0f32; bg_len], vec![0.0f32; bg_len]);
         let mut licences: BTreeSet<String> = BTreeSet::new();
@@ -447,23 +558,29 @@ pub fn run(a: BuildArgs) -> anyhow::Result<()> {
             ));
         }
         signal::normalize_stereo(&mut l, &mut r, BACKGROUND_DBFS);
-        bg_split.insert(fam.clone(), sp);
         bgs.push(Bg {
             id: fam.clone(),
             family: fam.clone(),
+            split: sp,
             synthetic: true,
-            source: format!("synth: {} (seed {})", parts.join(" + "), a.seed),
+            source: format!("synth: {} (seed {seed})", parts.join(" + ")),
             licence: join_licences(licences.iter().map(String::as_str)),
             left: l,
             right: r,
         });
     }
-    let bg_s = t_bg.elapsed().as_secs_f64();
+    Ok(bgs)
+}
 
-    // 8. Write files.
-    let t_wr = Instant::now();
+/// Phase 8a: the event clips' WAVs (sorted by class and id), listed in `expected`; returns
+/// their index entries sorted by split, class and id.
+fn write_events(
+    out: &Path,
+    samples: &mut [Sample],
+    split_of: &HashMap<String, Split>,
+    expected: &mut BTreeSet<PathBuf>,
+) -> anyhow::Result<Vec<EventClip>> {
     let mut clips: Vec<EventClip> = Vec::new();
-    let mut expected: BTreeSet<PathBuf> = BTreeSet::new();
     let mut seen_ids: BTreeSet<String> = BTreeSet::new();
     samples.sort_by(|x, y| (x.class, &x.id).cmp(&(y.class, &y.id)));
     for (n, s) in samples.iter().enumerate() {
@@ -493,17 +610,23 @@ pub fn run(a: BuildArgs) -> anyhow::Result<()> {
         }
     }
     eprintln!();
+    clips.sort_by(|x, y| (x.split, x.class, &x.id).cmp(&(y.split, y.class, &y.id)));
+    Ok(clips)
+}
+
+/// Phase 8b: the backgrounds' WAVs, listed in `expected`; returns their index entries
+/// sorted by split and id.
+fn write_backgrounds(out: &Path, bgs: &[Bg], expected: &mut BTreeSet<PathBuf>) -> anyhow::Result<Vec<Background>> {
     let mut backgrounds = Vec::new();
-    for b in &bgs {
-        let sp = bg_split[&b.family];
-        let rel = format!("background/{}/{}.wav", sp.name(), b.id);
+    for b in bgs {
+        let rel = format!("background/{}/{}.wav", b.split.name(), b.id);
         let path = out.join(&rel);
         let st = Stereo { left: b.left.clone(), right: b.right.clone(), sample_rate: SAMPLE_RATE };
         write_atomic(&path, &audio::encode_wav_f32(&st))?;
         expected.insert(path);
         backgrounds.push(Background {
             id: b.id.clone(),
-            split: sp,
+            split: b.split,
             path: rel,
             source: b.source.clone(),
             synthetic: b.synthetic,
@@ -512,47 +635,29 @@ pub fn run(a: BuildArgs) -> anyhow::Result<()> {
         });
     }
     eprintln!("[write] {} backgrounds", backgrounds.len());
-    let removed = remove_stale(&out, &expected)?;
-    if removed > 0 {
-        eprintln!("[clean] removed {removed} files of an earlier build");
-    }
-    let wr_s = t_wr.elapsed().as_secs_f64();
-
-    clips.sort_by(|x, y| (x.split, x.class, &x.id).cmp(&(y.split, y.class, &y.id)));
     backgrounds.sort_by(|x, y| (x.split, &x.id).cmp(&(y.split, &y.id)));
-    let index =
-        CorpusIndex { version: CorpusIndex::VERSION, manifest_sha256: manifest_sha.clone(), clips, backgrounds };
+    Ok(backgrounds)
+}
 
-    // 9. Attribution, report, index (last).
+/// Phase 9: ATTRIBUTION.md, REPORT.md, and `corpus.json` last (its presence says the build
+/// is complete); the scratch folder goes.
+fn write_index(
+    manifest: &Manifest,
+    dirs: &Dirs,
+    index: &CorpusIndex,
+    tools: &Tools,
+    report: &str,
+) -> anyhow::Result<()> {
     let attr = attribution::render(
-        &manifest,
-        &super::generated_sources(&espeak_v, &flite_v),
+        manifest,
+        &super::generated_sources(&tools.espeak, &tools.flite),
         "# Attribution of this corpus\n\nGenerated by `biseld corpus build` from the committed manifest.",
     );
-    write_atomic(&out.join("ATTRIBUTION.md"), attr.as_bytes())?;
-    let total_s = t0.elapsed().as_secs_f64();
-    let timings = [
-        ("packages", dl_s),
-        ("extract+verify+decode", ex_s),
-        ("events", ev_s),
-        ("backgrounds", bg_s),
-        ("write", wr_s),
-        ("total", total_s),
-    ];
-    let report =
-        render_report(&index, &samples, &split_notes, deb_bytes, downloaded_now, &timings, &espeak_v, &flite_v, a.seed);
-    write_atomic(&out.join("REPORT.md"), report.as_bytes())?;
-    let json = serde_json::to_vec_pretty(&index).context("cannot serialize corpus.json")?;
-    let _ = std::fs::remove_dir_all(&work);
-    write_atomic(&index_path, &json)?;
-    eprintln!("{report}");
-    eprintln!(
-        "done in {total_s:.0} s: {} event clips, {} backgrounds → {}",
-        index.clips.len(),
-        index.backgrounds.len(),
-        index_path.display()
-    );
-    Ok(())
+    write_atomic(&dirs.out.join("ATTRIBUTION.md"), attr.as_bytes())?;
+    write_atomic(&dirs.out.join("REPORT.md"), report.as_bytes())?;
+    let json = serde_json::to_vec_pretty(index).context("cannot serialize corpus.json")?;
+    let _ = std::fs::remove_dir_all(&dirs.work);
+    write_atomic(&dirs.index, &json)
 }
 
 /// Splits the samples' families, per class: recorded and generated families separately,
