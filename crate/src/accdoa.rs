@@ -17,6 +17,9 @@ pub const N_CLASSES: usize = 12;
 pub const N_OUTPUTS: usize = 3 * N_CLASSES;
 /// The default activity threshold on the vector norm.
 pub const DEFAULT_THRESHOLD: f32 = 0.5;
+/// Feature frames (20 ms hop) per output frame (100 ms, the label frame): the network pools
+/// time by this factor, windows and live hops are multiples of it.
+pub const FRAMES_PER_OUTPUT: usize = 5;
 
 /// One active class in one output frame.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]

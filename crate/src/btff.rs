@@ -154,7 +154,7 @@ impl Features {
 
     /// Wraps `[8, T, 64]` data. Returns `None` when the length is not a multiple of 512.
     pub fn from_raw(data: Vec<f32>) -> Option<Self> {
-        (data.len() % FRAME_LEN == 0).then(|| Self { frames: data.len() / FRAME_LEN, data })
+        data.len().is_multiple_of(FRAME_LEN).then_some(Self { frames: data.len() / FRAME_LEN, data })
     }
 
     /// Number of frames T.
@@ -291,7 +291,7 @@ impl Btff {
     /// and every frame twice (with [`fast_atan2`]: 104 → 77 ms for 60 s, docs/BENCHMARKS.md).
     pub fn compute(&mut self, left: &[f32], right: &[f32]) -> Result<Features, BtffError> {
         check_block(left, right, 0)?;
-        let StftConfig { hop, win_len, .. } = self.config.stft;
+        let StftConfig { hop_samples: hop, win_len, .. } = self.config.stft;
         let lead = self.config.stft.lead();
         let (n, t) = (left.len(), self.config.frames(left.len()));
         let mut data = vec![0.0f32; FRAME_LEN * t];
@@ -454,7 +454,7 @@ impl BtffStream {
         check_block(left, right, self.framer_l.samples_pushed())?;
         self.framer_l.push(left);
         self.framer_r.push(right);
-        let mut out = Vec::with_capacity(left.len() / self.btff.config.stft.hop + 1);
+        let mut out = Vec::with_capacity(left.len() / self.btff.config.stft.hop_samples + 1);
         self.drain(false, &mut out);
         Ok(out)
     }
@@ -548,7 +548,7 @@ pub struct ResampledBtffStream {
 
 /// Errors of [`ResampledBtffStream`]: the resampler's or the extractor's.
 #[derive(Debug, thiserror::Error)]
-pub enum StreamError {
+pub enum FeatureStreamError {
     #[error(transparent)]
     Audio(#[from] crate::AudioError),
     #[error(transparent)]
@@ -570,11 +570,11 @@ impl ResampledBtffStream {
     /// the resampler gives `ceil(samples · 32000 / rate)` samples, the BTFF one frame per hop.
     pub fn frames_for(&self, samples: u64) -> u64 {
         let n32 = crate::audio::resampled_len(samples, self.rate, crate::SAMPLE_RATE);
-        n32.div_ceil(self.btff.config().stft.hop as u64)
+        n32.div_ceil(self.btff.config().stft.hop_samples as u64)
     }
 
     /// One block of both ears' samples at the stream's rate; returns the frames now final.
-    pub fn push(&mut self, left: &[f32], right: &[f32]) -> Result<Vec<BtffFrame>, StreamError> {
+    pub fn push(&mut self, left: &[f32], right: &[f32]) -> Result<Vec<BtffFrame>, FeatureStreamError> {
         match &mut self.resampler {
             Some(rs) => {
                 let (l, r) = rs.push(left, right)?;
@@ -585,7 +585,7 @@ impl ResampledBtffStream {
     }
 
     /// Ends the input: the remaining frames.
-    pub fn finish(&mut self) -> Result<Vec<BtffFrame>, StreamError> {
+    pub fn finish(&mut self) -> Result<Vec<BtffFrame>, FeatureStreamError> {
         let mut frames = Vec::new();
         if let Some(rs) = &mut self.resampler {
             let (l, r) = rs.finish()?;
@@ -674,7 +674,7 @@ mod tests {
     /// A straightforward f64 implementation of docs/BTFF.md with a naive DFT and the per-bin
     /// V definition (difference of S per bin, then Mel), for a short signal.
     fn reference(left: &[f32], right: &[f32], cfg: &BtffConfig, btff: &Btff) -> Vec<[[f64; N_BANDS]; N_CHANNELS]> {
-        let (hop, win, nfft) = (cfg.stft.hop, cfg.stft.win_len, cfg.stft.n_fft);
+        let (hop, win, nfft) = (cfg.stft.hop_samples, cfg.stft.win_len, cfg.stft.n_fft);
         let t = cfg.frames(left.len());
         let bins = nfft / 2 + 1;
         let spec = |x: &[f32], m: usize| -> Vec<(f64, f64)> {

@@ -3,8 +3,8 @@
 //!
 //! The network sees windows of [`ChunkConfig::window`] feature frames (250 = 5 s) and
 //! returns `window / ratio` output frames (50). The feature sequence is zero-padded at the
-//! end to a multiple of `ratio` (5) frames, and the last window is zero-padded to full
-//! length; windows start every `hop` frames (250 by default: no overlap). With a smaller hop,
+//! end to a multiple of `ratio` ([`FRAMES_PER_OUTPUT`]) frames, and the last window is zero-padded to full
+//! length; windows start every `hop_frames` frames (250 by default: no overlap). With a smaller hop,
 //! outputs of overlapping windows are averaged frame by frame.
 //!
 //! The model itself is a closure, so this module knows nothing of burn: it receives a batch
@@ -13,7 +13,7 @@
 use serde::{Deserialize, Serialize};
 use thiserror::Error;
 
-use crate::accdoa::N_OUTPUTS;
+use crate::accdoa::{FRAMES_PER_OUTPUT, N_OUTPUTS};
 use crate::btff::{N_BANDS, N_CHANNELS};
 
 /// How a long feature sequence is cut into model windows.
@@ -22,8 +22,9 @@ pub struct ChunkConfig {
     /// Feature frames per window (250).
     pub window: usize,
     /// Feature frames between window starts (250; smaller values overlap and average).
-    pub hop: usize,
-    /// Feature frames per output frame (5).
+    #[serde(alias = "hop")]
+    pub hop_frames: usize,
+    /// Feature frames per output frame ([`FRAMES_PER_OUTPUT`]).
     pub ratio: usize,
     /// Windows per model call.
     pub batch: usize,
@@ -31,7 +32,7 @@ pub struct ChunkConfig {
 
 impl Default for ChunkConfig {
     fn default() -> Self {
-        Self { window: 250, hop: 250, ratio: 5, batch: 8 }
+        Self { window: 250, hop_frames: 250, ratio: FRAMES_PER_OUTPUT, batch: 8 }
     }
 }
 
@@ -49,8 +50,8 @@ pub enum ChunkError {
 }
 
 impl ChunkConfig {
-    pub fn with_hop(mut self, hop: usize) -> Self {
-        self.hop = hop;
+    pub fn with_hop_frames(mut self, hop_frames: usize) -> Self {
+        self.hop_frames = hop_frames;
         self
     }
 
@@ -58,16 +59,16 @@ impl ChunkConfig {
     /// the ratio within (0, window].
     pub fn validate(&self) -> Result<(), ChunkError> {
         let bad = |m: String| Err(ChunkError::Config(m));
-        if self.ratio == 0 || self.window == 0 || self.window % self.ratio != 0 {
+        if self.ratio == 0 || self.window == 0 || !self.window.is_multiple_of(self.ratio) {
             return bad(format!(
                 "window {} must be a positive multiple of the pooling ratio {}",
                 self.window, self.ratio
             ));
         }
-        if self.hop == 0 || self.hop > self.window || self.hop % self.ratio != 0 {
+        if self.hop_frames == 0 || self.hop_frames > self.window || !self.hop_frames.is_multiple_of(self.ratio) {
             return bad(format!(
                 "hop {} must be a multiple of {} between {} and the window length {}",
-                self.hop, self.ratio, self.ratio, self.window
+                self.hop_frames, self.ratio, self.ratio, self.window
             ));
         }
         if self.batch == 0 {
@@ -86,7 +87,7 @@ impl ChunkConfig {
         let padded = self.output_frames(frames) * self.ratio;
         let mut starts = vec![0];
         while starts[starts.len() - 1] + self.window < padded {
-            let next = starts[starts.len() - 1] + self.hop;
+            let next = starts[starts.len() - 1] + self.hop_frames;
             starts.push(next);
         }
         starts
@@ -315,7 +316,7 @@ impl StreamChunker {
             }
         }
         self.batch_starts.push(s);
-        self.next_start += self.config.hop;
+        self.next_start += self.config.hop_frames;
         while self.base < self.next_start && !self.frames.is_empty() {
             self.frames.pop_front();
             self.base += 1;
@@ -386,7 +387,7 @@ mod tests {
                 for t in 0..per {
                     let m: f32 =
                         (0..cfg.ratio).map(|k| win[(4 * w + t * cfg.ratio + k) * 64]).sum::<f32>() / cfg.ratio as f32;
-                    out.extend(std::iter::repeat(m).take(36));
+                    out.extend(std::iter::repeat_n(m, 36));
                 }
             }
             Ok(out)
@@ -414,7 +415,7 @@ mod tests {
         assert_eq!(cfg.window_starts(3000), (0..12).map(|i| i * 250).collect::<Vec<_>>());
         assert_eq!(cfg.output_frames(3000), 600);
         assert_eq!(cfg.output_frames(3001), 601);
-        let o = ChunkConfig::default().with_hop(125);
+        let o = ChunkConfig::default().with_hop_frames(125);
         assert_eq!(o.window_starts(500), vec![0, 125, 250]);
     }
 
@@ -438,7 +439,7 @@ mod tests {
         // The fake model is frame-local, so overlapped averaging must give the same values.
         let frames = 777;
         let plain = ChunkConfig::default();
-        let over = ChunkConfig::default().with_hop(50);
+        let over = ChunkConfig::default().with_hop_frames(50);
         let a = run_chunked(&features(frames), frames, &plain, fake_model(plain)).unwrap();
         let b = run_chunked(&features(frames), frames, &over, fake_model(over)).unwrap();
         assert_eq!(a.len(), b.len());
@@ -450,12 +451,12 @@ mod tests {
         let counting = |_: &[f32], n: usize| {
             let mut v = Vec::new();
             for _ in 0..n {
-                v.extend(std::iter::repeat(call).take(50 * 36));
+                v.extend(std::iter::repeat_n(call, 50 * 36));
                 call += 1.0;
             }
             Ok(v)
         };
-        let cfg = ChunkConfig { hop: 125, batch: 1, ..Default::default() };
+        let cfg = ChunkConfig { hop_frames: 125, batch: 1, ..Default::default() };
         let out = run_chunked(&features(500), 500, &cfg, counting).unwrap();
         // Windows 0 (frames 0–49), 1 (25–74), 2 (50–99): output 30 is the mean of 0 and 1.
         assert_eq!(out[10 * 36], 0.0);
@@ -469,9 +470,9 @@ mod tests {
         let cfg = ChunkConfig::default();
         assert!(matches!(run_chunked(&[0.0; 10], 3, &cfg, fake_model(cfg)), Err(ChunkError::FeatureShape { .. })));
         for bad in [
-            ChunkConfig { hop: 0, ..cfg },
-            ChunkConfig { hop: 7, ..cfg },
-            ChunkConfig { hop: 255, ..cfg },
+            ChunkConfig { hop_frames: 0, ..cfg },
+            ChunkConfig { hop_frames: 7, ..cfg },
+            ChunkConfig { hop_frames: 255, ..cfg },
             ChunkConfig { window: 252, ..cfg },
         ] {
             assert!(matches!(bad.validate(), Err(ChunkError::Config(_))), "{bad:?}");
@@ -488,7 +489,7 @@ mod tests {
     /// what [`run_chunked`] gives, reports its progress, and refuses a misfit answer.
     #[test]
     fn chunked_by_hand_equals_run_chunked() {
-        let cfg = ChunkConfig { hop: 125, batch: 3, ..ChunkConfig::default() };
+        let cfg = ChunkConfig { hop_frames: 125, batch: 3, ..ChunkConfig::default() };
         let frames = 1234;
         let f = features(frames);
         let want = run_chunked(&f, frames, &cfg, fake_model(cfg)).unwrap();
@@ -517,7 +518,7 @@ mod tests {
     fn stream_chunker_equals_run_chunked() {
         for hop in [250, 125, 50] {
             for batch in [1, 3, 8] {
-                let cfg = ChunkConfig { hop, batch, ..ChunkConfig::default() };
+                let cfg = ChunkConfig { hop_frames: hop, batch, ..ChunkConfig::default() };
                 for frames in [0, 1, 4, 5, 249, 250, 251, 499, 500, 1234, 2001] {
                     let f = features(frames);
                     let (mut calls_whole, mut calls_stream) = (Vec::new(), Vec::new());

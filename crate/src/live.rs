@@ -1,8 +1,8 @@
 //! Live (streaming) inference over the newest feature frames (the browser's microphone view).
 //!
 //! The network sees a sliding window of the last [`LiveConfig::window`] feature frames (or
-//! fewer at the start); every [`LiveConfig::hop`] new frames it runs once and only the
-//! outputs of the newest `hop / 5` output frames are reported. Those frames have no future
+//! fewer at the start); every [`LiveConfig::hop_frames`] new frames it runs once and only the
+//! outputs of the newest `hop_frames / 5` output frames are reported. Those frames have no future
 //! context for the BiGRU (offline analysis gives every frame up to 5 s of both sides), so
 //! they are less accurate: `biseld eval --live WINDOW,HOP` measures by how much, with the
 //! same metrics as the offline run.
@@ -14,37 +14,44 @@ use std::collections::VecDeque;
 
 use serde::{Deserialize, Serialize};
 
-use crate::accdoa::N_OUTPUTS;
+use crate::accdoa::{FRAMES_PER_OUTPUT, N_OUTPUTS};
 use crate::btff::{BtffFrame, Features, N_BANDS, N_CHANNELS};
 
 /// Feature frames per output frame.
-const RATIO: usize = 5;
+const RATIO: usize = FRAMES_PER_OUTPUT;
 
 /// Window and hop of live inference, in feature frames (20 ms); both multiples of 5.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
 pub struct LiveConfig {
+    /// Feature frames the network sees.
     pub window: usize,
-    pub hop: usize,
+    /// New feature frames between two runs.
+    #[serde(alias = "hop")]
+    pub hop_frames: usize,
 }
 
 impl Default for LiveConfig {
     /// 2 s of context, a new result every 100 ms (measured in docs/BENCHMARKS.md).
     fn default() -> Self {
-        Self { window: 100, hop: 5 }
+        Self { window: 100, hop_frames: 5 }
     }
 }
 
 impl LiveConfig {
     /// Checks that window and hop are positive multiples of 5 with hop ≤ window.
     pub fn validate(&self) -> Result<(), String> {
-        if self.window == 0 || self.hop == 0 || self.window % RATIO != 0 || self.hop % RATIO != 0 {
+        if self.window == 0
+            || self.hop_frames == 0
+            || !self.window.is_multiple_of(RATIO)
+            || !self.hop_frames.is_multiple_of(RATIO)
+        {
             return Err(format!(
                 "live window {} and hop {} must be positive multiples of 5 feature frames",
-                self.window, self.hop
+                self.window, self.hop_frames
             ));
         }
-        if self.hop > self.window {
-            return Err(format!("live hop {} is longer than the window {}", self.hop, self.window));
+        if self.hop_frames > self.window {
+            return Err(format!("live hop {} is longer than the window {}", self.hop_frames, self.window));
         }
         Ok(())
     }
@@ -81,7 +88,7 @@ impl LiveWindow {
     }
 
     /// Adds one feature frame; when a hop is complete, runs `model` on the window and
-    /// returns the newest `hop / 5` output frames.
+    /// returns the newest `hop_frames / 5` output frames.
     pub fn push<F>(&mut self, frame: &BtffFrame, mut model: F) -> Result<Option<LiveUpdate>, String>
     where
         F: FnMut(&[f32], usize) -> Result<Vec<f32>, String>,
@@ -91,7 +98,7 @@ impl LiveWindow {
         }
         self.frames.push_back(*frame);
         self.seen += 1;
-        if self.seen % self.config.hop as u64 != 0 {
+        if !self.seen.is_multiple_of(self.config.hop_frames as u64) {
             return Ok(None);
         }
         let len = self.frames.len();
@@ -105,7 +112,7 @@ impl LiveWindow {
         if out.len() != len / RATIO * N_OUTPUTS {
             return Err(format!("the model returned {} values for a window of {len} frames", out.len()));
         }
-        let newest = (self.config.hop / RATIO).min(len / RATIO);
+        let newest = (self.config.hop_frames / RATIO).min(len / RATIO);
         let outputs = out[out.len() - newest * N_OUTPUTS..].to_vec();
         let first = (self.seen / RATIO as u64) as u32 - newest as u32;
         Ok(Some(LiveUpdate { first, outputs }))
@@ -163,7 +170,7 @@ mod tests {
     #[test]
     fn newest_frames_land_at_their_own_time() {
         let f = ramp(60);
-        let out = simulate(&f, LiveConfig { window: 20, hop: 10 }, probe).unwrap();
+        let out = simulate(&f, LiveConfig { window: 20, hop_frames: 10 }, probe).unwrap();
         assert_eq!(out.len(), 12 * N_OUTPUTS);
         for k in 0..12 {
             // Output frame k covers feature frames 5k..5k+5: mean 5k + 2.
@@ -176,14 +183,14 @@ mod tests {
 
     #[test]
     fn a_trailing_partial_hop_stays_zero_and_bad_configs_are_errors() {
-        let out = simulate(&ramp(23), LiveConfig { window: 10, hop: 10 }, probe).unwrap();
+        let out = simulate(&ramp(23), LiveConfig { window: 10, hop_frames: 10 }, probe).unwrap();
         assert_eq!(out.len(), 5 * N_OUTPUTS);
         assert_eq!(out[3 * N_OUTPUTS], 17.0);
         assert_eq!(out[4 * N_OUTPUTS], 0.0);
-        assert!(LiveConfig { window: 12, hop: 5 }.validate().is_err());
-        assert!(LiveConfig { window: 10, hop: 15 }.validate().is_err());
-        assert!(LiveConfig { window: 10, hop: 0 }.validate().is_err());
-        let bad = simulate(&ramp(10), LiveConfig { window: 10, hop: 5 }, |_, _| Ok(vec![0.0; 3]));
+        assert!(LiveConfig { window: 12, hop_frames: 5 }.validate().is_err());
+        assert!(LiveConfig { window: 10, hop_frames: 15 }.validate().is_err());
+        assert!(LiveConfig { window: 10, hop_frames: 0 }.validate().is_err());
+        let bad = simulate(&ramp(10), LiveConfig { window: 10, hop_frames: 5 }, |_, _| Ok(vec![0.0; 3]));
         assert!(bad.unwrap_err().contains("returned 3 values"));
     }
 }

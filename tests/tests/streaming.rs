@@ -2,6 +2,10 @@
 //! (`audio::WavBlocks`) gives the samples the whole-file decoder gives, with the same
 //! checks, and the streamed pipeline (`model::PredictStream`: resampler → BTFF → windows →
 //! network) gives the whole-file outputs bit for bit, whatever the block sizes.
+
+// An integration test: a panic is its failure report (the workspace's `unwrap_used` lint
+// covers library code).
+#![allow(clippy::unwrap_used, clippy::expect_used, clippy::type_complexity)]
 #![cfg(feature = "model")]
 
 use biseld::audio::{self, ChannelPick, WavBlocks};
@@ -130,11 +134,11 @@ fn the_streamed_pipeline_gives_the_whole_file_outputs() {
     }
     // 48 kHz, 45.1 s: resampled, 10 windows (more than a batch of 8), and overlapping windows.
     let long = wav(48_000, 16, false, 2, 45.1);
-    for chunk in [chunk, ChunkConfig::default().with_hop(125)] {
+    for chunk in [chunk, ChunkConfig::default().with_hop_frames(125)] {
         let want = whole_outputs(&p, &long, &chunk);
         let (got, frames) = streamed_outputs(&p, &long, &chunk, &[48_000, 960, 12_345]);
         assert_eq!(frames, 2255);
         assert_eq!(got.len(), 451 * 36);
-        assert_eq!(got, want, "48-kHz clip, hop {}", chunk.hop);
+        assert_eq!(got, want, "48-kHz clip, hop {}", chunk.hop_frames);
     }
 }

@@ -38,7 +38,7 @@ pub fn run(a: Args) -> anyhow::Result<()> {
     let t_load = Instant::now();
     let mut pred = load_model(&a.model, a.device)?;
     let threshold = a.decode.apply(&mut pred);
-    let chunk = ChunkConfig::default().with_hop(a.hop);
+    let chunk = ChunkConfig::default().with_hop_frames(a.hop);
     chunk.validate()?;
     let t_decode = Instant::now();
     let (outputs, duration_s, timing) = match open_wav_blocks(&a.input, a.channels)? {

@@ -145,7 +145,7 @@ pub fn btff_png(feats: &Features, btff: &Btff, title: &str) -> anyhow::Result<Ve
         let root = BitMapBackend::with_buffer(&mut rgb, (w, h)).into_drawing_area();
         root.fill(&WHITE).map_err(err)?;
         let root = root.titled(title, ("sans-serif", 22)).map_err(err)?;
-        let frame_s = btff.config().stft.hop as f64 / f64::from(btff.config().sample_rate);
+        let frame_s = btff.config().stft.hop_samples as f64 / f64::from(btff.config().sample_rate);
         for (c, area) in root.split_evenly((4, 2)).iter().enumerate() {
             let values = feats.channel(c);
             let symmetric = BtffConfig::channel_is_signed(c);

@@ -206,7 +206,7 @@ fn vam_png(feats: &Features, btff: &Btff, channel: usize, vam: &Vam, name: &str)
         );
         let root = root.titled(&title, ("sans-serif", 20)).map_err(err)?;
         let values = feats.channel(channel);
-        let frame_s = btff.config().stft.hop as f64 / f64::from(btff.config().sample_rate);
+        let frame_s = btff.config().stft.hop_samples as f64 / f64::from(btff.config().sample_rate);
         let range = viz::color_range(values, btff::BtffConfig::channel_is_signed(channel));
         let max = vam.map.iter().copied().fold(0.0f32, f32::max);
         let (lo, hi) = btff.config().channel_range_hz(channel);

@@ -17,8 +17,10 @@ use serde::{Deserialize, Serialize};
 /// the model expects.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
 pub struct StftConfig {
-    /// Samples between frame starts (640 = 20 ms at 32 kHz).
-    pub hop: usize,
+    /// Samples between frame starts (640 = 20 ms at 32 kHz). Stored as `hop` (model files
+    /// and feature caches keep their format).
+    #[serde(rename = "hop")]
+    pub hop_samples: usize,
     /// Periodic Hann window length (1280 = 40 ms).
     pub win_len: usize,
     /// FFT size (2048: 1025 bins 15.625 Hz apart at 32 kHz).
@@ -27,14 +29,14 @@ pub struct StftConfig {
 
 impl Default for StftConfig {
     fn default() -> Self {
-        Self { hop: 640, win_len: 1280, n_fft: 2048 }
+        Self { hop_samples: 640, win_len: 1280, n_fft: 2048 }
     }
 }
 
 impl StftConfig {
     /// Number of frames of a signal of `samples` samples: `ceil(samples / hop)`.
     pub fn frames(&self, samples: usize) -> usize {
-        samples.div_ceil(self.hop)
+        samples.div_ceil(self.hop_samples)
     }
 
     /// Number of non-negative-frequency bins, `n_fft/2 + 1`.
@@ -44,7 +46,7 @@ impl StftConfig {
 
     /// Offset of the window start before the frame's hop start (hop/2 = 320).
     pub fn lead(&self) -> usize {
-        self.hop / 2
+        self.hop_samples / 2
     }
 
     pub fn init(&self) -> Stft {
@@ -73,7 +75,7 @@ impl Stft {
     /// Plans the FFT. Panics only on a configuration with `win_len > n_fft` or `hop == 0`,
     /// which are programming errors (the shipped configurations are fixed).
     pub fn new(config: StftConfig) -> Self {
-        assert!(config.hop > 0 && config.win_len <= config.n_fft, "invalid STFT configuration {config:?}");
+        assert!(config.hop_samples > 0 && config.win_len <= config.n_fft, "invalid STFT configuration {config:?}");
         let fft = RealFftPlanner::<f32>::new().plan_fft_forward(config.n_fft);
         let window = hann_scaled(config.win_len);
         let input = fft.make_input_vec();
@@ -131,7 +133,7 @@ impl std::fmt::Debug for StereoStft {
 
 impl StereoStft {
     pub fn new(config: StftConfig) -> Self {
-        assert!(config.hop > 0 && config.win_len <= config.n_fft, "invalid STFT configuration {config:?}");
+        assert!(config.hop_samples > 0 && config.win_len <= config.n_fft, "invalid STFT configuration {config:?}");
         let fft = FftPlanner::<f32>::new().plan_fft_forward(config.n_fft);
         let window = hann_scaled(config.win_len);
         let scratch = vec![Complex32::default(); fft.get_inplace_scratch_len()];
@@ -253,7 +255,7 @@ impl Framer {
 
     /// Advances past the frame last returned (call after using it).
     pub fn advance(&mut self) {
-        self.pos = (self.pos + self.config.hop).min(self.buf.len());
+        self.pos = (self.pos + self.config.hop_samples).min(self.buf.len());
     }
 
     pub fn frames_emitted(&self) -> u64 {

@@ -41,7 +41,7 @@ pub struct Header {
 /// The convention string stored in every header: the convention of docs/CONVENTIONS.md §2. Its
 /// wording predates that file and stays as it is, so that the committed
 /// `public/hrtf/mit_kemar.hrir` remains what an import writes.
-pub const CONVENTION: &str = "SPEC §2: azimuth 0° front, +90° right, (-180, 180]; elevation +90° up";
+pub const CONVENTION: &str = "docs/CONVENTIONS.md §2: azimuth 0° front, +90° right, (-180, 180]; elevation +90° up";
 
 /// FNV-1a, 64 bit.
 pub fn fnv1a64(bytes: &[u8]) -> u64 {

@@ -115,7 +115,7 @@ pub fn import(bytes: &[u8], cfg: &ImportConfig) -> Result<HrirSet, HrtfError> {
     let attr = |k: &str| h.get_attribute(k).map(str::trim).filter(|s| !s.is_empty()).map(str::to_string);
     let mut filter_len = len;
     let mut notes = vec![
-        "SOFA azimuth (counter-clockwise, 90° = left) converted to SPEC (+90° = right)".to_string(),
+        "SOFA azimuth (counter-clockwise, 90° = left) converted to docs/CONVENTIONS.md §2 (+90° = right)".to_string(),
         format!("resampled to 32000 Hz by sofar ({n} taps)"),
     ];
     if max_delay > 0 {

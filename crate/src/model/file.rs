@@ -88,7 +88,10 @@ impl Standardization {
 
     /// Standardizes an `[8, T, 64]` buffer in place (a buffer of another length is left as is).
     pub fn apply(&self, buf: &mut [f32]) {
-        if buf.len() % (N_CHANNELS * N_BANDS) != 0 || self.mean.len() != N_CHANNELS || self.std.len() != N_CHANNELS {
+        if !buf.len().is_multiple_of(N_CHANNELS * N_BANDS)
+            || self.mean.len() != N_CHANNELS
+            || self.std.len() != N_CHANNELS
+        {
             return;
         }
         let per = buf.len() / N_CHANNELS;
@@ -297,9 +300,10 @@ impl ModelFile {
                 check.bad
             )));
         }
-        let probe = net
-            .valid()
-            .forward(burn::tensor::Tensor::<4>::zeros([1, crate::btff::N_CHANNELS, 5, crate::btff::N_BANDS], device));
+        let probe = net.valid().forward(burn::tensor::Tensor::<4>::zeros(
+            [1, crate::btff::N_CHANNELS, super::config::TIME_POOL, crate::btff::N_BANDS],
+            device,
+        ));
         let out: Vec<f32> = probe.into_data().try_into_vec().unwrap_or_default();
         if out.is_empty() || out.iter().any(|v| !v.is_finite()) {
             return Err(ModelFileError::Weights("the network gives non-finite outputs on silence".into()));

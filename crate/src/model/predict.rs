@@ -179,11 +179,11 @@ pub enum StreamError {
     Chunk(#[from] ChunkError),
 }
 
-impl From<crate::btff::StreamError> for StreamError {
-    fn from(e: crate::btff::StreamError) -> Self {
+impl From<crate::btff::FeatureStreamError> for StreamError {
+    fn from(e: crate::btff::FeatureStreamError) -> Self {
         match e {
-            crate::btff::StreamError::Audio(e) => Self::Audio(e),
-            crate::btff::StreamError::Btff(e) => Self::Btff(e),
+            crate::btff::FeatureStreamError::Audio(e) => Self::Audio(e),
+            crate::btff::FeatureStreamError::Btff(e) => Self::Btff(e),
         }
     }
 }
@@ -289,12 +289,12 @@ pub async fn run_net_async(net: &BiseldNet, device: &Device, batch: &[f32], n: u
 /// The input tensor `[n, 8, W, 64]` of a flat batch, after checking its shape.
 fn input_tensor(device: &Device, batch: &[f32], n: usize) -> Result<Tensor<4>, String> {
     let per = n.max(1) * N_CHANNELS * N_BANDS;
-    if batch.len() % per != 0 || batch.is_empty() {
+    if !batch.len().is_multiple_of(per) || batch.is_empty() {
         return Err(format!("a batch of {} values is not {n} windows of [8, W, 64]", batch.len()));
     }
     let w = batch.len() / per;
-    if w % 5 != 0 {
-        return Err(format!("window length {w} is not a multiple of 5 frames"));
+    if !w.is_multiple_of(super::config::TIME_POOL) {
+        return Err(format!("window length {w} is not a multiple of {} frames", super::config::TIME_POOL));
     }
     Ok(Tensor::<4>::from_data(TensorData::new(batch.to_vec(), [n, N_CHANNELS, w, N_BANDS]), device))
 }

@@ -13,6 +13,7 @@ use burn::tensor::{Bytes, Device, Tensor, TensorData};
 use serde::{Deserialize, Serialize};
 use thiserror::Error;
 
+use super::config::TIME_POOL;
 use super::mirror::Mirror;
 use super::predict::run_net;
 use super::{BiseldNet, ModelConfig};
@@ -108,15 +109,15 @@ pub struct Sequence {
 /// Cuts a recording (standardized `[8, frames, 64]` and its label rows) into consecutive
 /// sequences of `window` frames; a shorter tail is zero-padded (its labels end with it).
 pub fn sequences(features: &[f32], frames: usize, labels: &[LabelRow], window: usize) -> Vec<Sequence> {
-    let per = window / 5;
-    let n_out = frames.div_ceil(5);
+    let per = window / TIME_POOL;
+    let n_out = frames.div_ceil(TIME_POOL);
     let targets = accdoa::encode(labels, n_out.div_ceil(per) * per);
     let mut out = Vec::new();
     let mut start = 0;
     while start < frames {
         let mut f = vec![0.0f32; N_CHANNELS * window * N_BANDS];
         crate::chunk::window_into(features, frames, start, window, &mut f);
-        let o = start / 5;
+        let o = start / TIME_POOL;
         out.push(Sequence { features: f, targets: targets[o * N_OUTPUTS..(o + per) * N_OUTPUTS].to_vec() });
         start += window;
     }
@@ -214,11 +215,11 @@ impl Trainer {
         config.model.validate().map_err(TrainError::Config)?;
         if config.batch == 0
             || config.window == 0
-            || config.window % 5 != 0
+            || !config.window.is_multiple_of(TIME_POOL)
             || !(config.lr > 0.0 && config.lr.is_finite())
         {
             return Err(TrainError::Config(format!(
-                "batch {} must be ≥ 1, window {} a positive multiple of 5, learning rate {} positive",
+                "batch {} must be ≥ 1, window {} a positive multiple of {TIME_POOL}, learning rate {} positive",
                 config.batch, config.window, config.lr
             )));
         }
@@ -294,7 +295,7 @@ impl Trainer {
         }
         let w = self.config.window;
         let mut x = Vec::with_capacity(n * N_CHANNELS * w * N_BANDS);
-        let mut y = Vec::with_capacity(n * (w / 5) * N_OUTPUTS);
+        let mut y = Vec::with_capacity(n * (w / TIME_POOL) * N_OUTPUTS);
         let (mut mx, mut my) = (Vec::new(), Vec::new());
         for (s, &m) in batch.iter().zip(mirrored) {
             match &self.config.mirror {
@@ -311,7 +312,7 @@ impl Trainer {
             }
         }
         let x = Tensor::<4>::from_data(TensorData::new(x, [n, N_CHANNELS, w, N_BANDS]), &self.device);
-        let y = Tensor::<3>::from_data(TensorData::new(y, [n, w / 5, N_OUTPUTS]), &self.device);
+        let y = Tensor::<3>::from_data(TensorData::new(y, [n, w / TIME_POOL, N_OUTPUTS]), &self.device);
         let model = self.model.take().expect("model present");
         let loss = (model.forward(x) - y).square().mean();
         let value = loss.clone().into_scalar::<f32>();
@@ -437,7 +438,7 @@ pub fn evaluate_model(
             Ok(out) => accdoa::decode(&out, 0, threshold),
             Err(_) => Vec::new(),
         };
-        acc.add(&r.labels, &pred, Some(r.frames.div_ceil(5) as u32));
+        acc.add(&r.labels, &pred, Some(r.frames.div_ceil(TIME_POOL) as u32));
     }
     acc.scores()
 }
