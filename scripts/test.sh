@@ -14,6 +14,10 @@ bash scripts/install-tools.sh all
 phase "rustfmt"
 cargo fmt --all --check
 
+phase "clippy (the lints the workspace declares; warnings are errors), native and wasm32"
+cargo clippy --workspace --all-targets --features biseld-tests/model -- -D warnings
+cargo clippy -p biseld-web -p biseld-web-gpu --target wasm32-unknown-unknown --all-targets -- -D warnings
+
 phase "native tests (cargo test --workspace)"
 # Every feature but `tch` (it links libtorch: the LibTorch phase below).
 cargo test --workspace --features biseld-tests/model --no-fail-fast 2>&1 | tee /tmp/biseld-native-tests.log

@@ -363,7 +363,7 @@ fn decode_wav(bytes: &[u8]) -> Result<Decoded, AudioError> {
             bad
         }
     };
-    if truncated || got < u64::from(expected_frames) * n_ch as u64 {
+    if truncated || got < expected_frames * n_ch as u64 {
         return Err(AudioError::Truncated { expected: expected_frames, got: got / n_ch as u64 });
     }
     Ok(Decoded { channels, sample_rate: spec.sample_rate })
@@ -429,6 +429,9 @@ impl Pcm {
         }
     }
 }
+
+/// One block of samples of both ears: (left, right), equally long.
+pub type EarBlock = (Vec<f32>, Vec<f32>);
 
 /// A WAV file read block by block (`biseld infer` on long files: memory bounded by a block,
 /// not the recording). Handles the encodings [`fast_pcm`] reads (little-endian RIFF, 16-,
@@ -497,7 +500,7 @@ impl<R: std::io::Read> WavBlocks<R> {
     }
 
     /// The next up to `max_frames` sample frames of both ears, or `None` at the end.
-    pub fn next_block(&mut self, max_frames: usize) -> Result<Option<(Vec<f32>, Vec<f32>)>, AudioError> {
+    pub fn next_block(&mut self, max_frames: usize) -> Result<Option<EarBlock>, AudioError> {
         let n = (self.frames - self.frames_read).min(max_frames.max(1) as u64) as usize;
         if n == 0 {
             return Ok(None);
@@ -714,7 +717,7 @@ impl Resampler {
         }
         fn smooth(mut n: u64, primes: &[u64]) -> bool {
             for p in primes {
-                while n % p == 0 {
+                while n.is_multiple_of(*p) {
                     n /= p;
                 }
             }
@@ -917,7 +920,7 @@ mod tests {
         assert_eq!(Resampler::chunk(7_919, 32_000), Resampler::CHUNK);
         for from in [8_000, 11_025, 22_050, 24_000, 44_100, 48_000, 88_200, 96_000, 192_000] {
             let c = Resampler::chunk(from, 32_000);
-            assert!(c >= Resampler::CHUNK && c < 4 * Resampler::CHUNK, "{from} Hz: chunk {c}");
+            assert!((Resampler::CHUNK..4 * Resampler::CHUNK).contains(&c), "{from} Hz: chunk {c}");
         }
     }
 

@@ -138,6 +138,18 @@ pub fn overlay_rgba(
     out
 }
 
+/// One colour per class (docs/CONVENTIONS.md §3 order) for markers, bars and tracks: the eight
+/// Okabe–Ito colours (chosen to stay distinct under the common colour-vision deficiencies) and
+/// four more from Paul Tol's muted scheme. The UI never relies on colour alone: every marker
+/// and bar also carries the class's short label ([`CLASS_SHORT`]).
+pub const CLASS_COLORS: [&str; 12] = [
+    "#E69F00", "#56B4E9", "#009E73", "#F0E442", "#0072B2", "#D55E00", "#CC79A7", "#882255", "#44AA99", "#999933",
+    "#332288", "#AA4499",
+];
+
+/// Short labels of the classes (two or three letters) drawn beside markers and bars.
+pub const CLASS_SHORT: [&str; 12] = ["AL", "BB", "CG", "CR", "DG", "FSc", "FSp", "FI", "KN", "MSc", "MSp", "PH"];
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -216,15 +228,3 @@ mod tests {
         assert_eq!(&img[0..4], &[130, 130, 130, 255]);
     }
 }
-
-/// One colour per class (docs/CONVENTIONS.md §3 order) for markers, bars and tracks: the eight
-/// Okabe–Ito colours (chosen to stay distinct under the common colour-vision deficiencies) and
-/// four more from Paul Tol's muted scheme. The UI never relies on colour alone: every marker
-/// and bar also carries the class's short label ([`CLASS_SHORT`]).
-pub const CLASS_COLORS: [&str; 12] = [
-    "#E69F00", "#56B4E9", "#009E73", "#F0E442", "#0072B2", "#D55E00", "#CC79A7", "#882255", "#44AA99", "#999933",
-    "#332288", "#AA4499",
-];
-
-/// Short labels of the classes (two or three letters) drawn beside markers and bars.
-pub const CLASS_SHORT: [&str; 12] = ["AL", "BB", "CG", "CR", "DG", "FSc", "FSp", "FI", "KN", "MSc", "MSp", "PH"];

@@ -2,7 +2,7 @@
 //! rejected gives a non-zero exit and a message that names the problem (never "panicked
 //! at"); every odd-but-valid input gives exit 0 and finite output. Runs the real binary.
 //! The table it produces is docs/RELIABILITY.md's CLI matrix.
-#![allow(clippy::unwrap_used)]
+#![allow(clippy::unwrap_used, clippy::expect_used, clippy::type_complexity)]
 
 use std::path::{Path, PathBuf};
 use std::process::Command;

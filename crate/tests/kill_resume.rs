@@ -9,7 +9,7 @@
 //! source checks the build's manifest integrity: a file with another sha256, or missing
 //! from its package, stops the build with a message that names it.
 #![cfg(all(unix, feature = "model"))]
-#![allow(clippy::unwrap_used)]
+#![allow(clippy::unwrap_used, clippy::expect_used, clippy::type_complexity)]
 
 use std::path::Path;
 use std::process::{Command, Stdio};
@@ -439,7 +439,7 @@ fn local_package_source(d: &Path) -> (std::path::PathBuf, std::path::PathBuf) {
         let r = rate as f32;
         match name {
             "alarm.wav" => write_wav(&path, ch, rate, n, |i, _| {
-                if (i * 10 / rate as usize) % 2 == 0 {
+                if (i * 10 / rate as usize).is_multiple_of(2) {
                     0.5 * (tau * 2_000.0 * i as f32 / r).sin()
                 } else {
                     0.0

@@ -26,7 +26,7 @@ pub fn fractional_delay(x: &[f32], d: f64, fs: f64) -> Vec<f32> {
     for (k, z) in spec.iter_mut().enumerate() {
         let w = 2.0 * std::f64::consts::PI * k as f64 * fs / n as f64;
         *z *= realfft::num_complex::Complex64::from_polar(1.0, -w * d);
-        if n % 2 == 0 && k == last {
+        if n.is_multiple_of(2) && k == last {
             z.im = 0.0; // the Nyquist bin of an even-length real FFT must stay real
         }
     }

@@ -1,5 +1,9 @@
 //! Audio input through the public API: formats, rates, channels, errors (issue 2).
 
+// An integration test: a panic is its failure report (the workspace's `unwrap_used` lint
+// covers library code).
+#![allow(clippy::unwrap_used, clippy::expect_used, clippy::type_complexity)]
+
 use biseld::audio::{decode, decode_32k, ChannelPick};
 use biseld::AudioError;
 use biseld_tests::{gaussian_noise, wav_bytes};

@@ -1,5 +1,9 @@
 //! BTFF against analytic signals with known answers (issue 2), edge cases, streaming.
 
+// An integration test: a panic is its failure report (the workspace's `unwrap_used` lint
+// covers library code).
+#![allow(clippy::unwrap_used, clippy::expect_used, clippy::type_complexity)]
+
 use biseld::btff::{ch, BtffConfig, Features, CHANNELS};
 use biseld_tests::{fractional_delay, gaussian_noise, median};
 

@@ -4,6 +4,10 @@
 //! the split rule gives 14:3:3; the attribution lists every file. When a built corpus is
 //! at `data/corpus` (or `$BISELD_CORPUS`), its index and files are checked too.
 
+// An integration test: a panic is its failure report (the workspace's `unwrap_used` lint
+// covers library code).
+#![allow(clippy::unwrap_used, clippy::expect_used, clippy::type_complexity)]
+
 use std::collections::{BTreeMap, BTreeSet};
 use std::path::PathBuf;
 

@@ -5,7 +5,7 @@
 //! not wrap) and a positive ILD-map; the median plane gives ITD ≈ ILD ≈ 0; and the N1
 //! notch of the SC-map rises with elevation (thesis §4.1.3, Fig. 4.15–4.16).
 
-#![allow(clippy::unwrap_used)]
+#![allow(clippy::unwrap_used, clippy::expect_used, clippy::type_complexity)]
 
 use biseld::btff::{ch, BtffConfig, Features, N_BANDS};
 use biseld::geometry::Direction;
@@ -102,7 +102,7 @@ fn btff_itd_and_ild_signs_follow_spec() {
         let itd = median_map(&f, &btff, ch::ITD, below_700);
         let ild = median_map(&f, &btff, ch::ILD, all);
         report.push_str(&format!("az {az:>5} el {el:>4}: ITD<700Hz {itd:+.3} ms, ILD {ild:+.2} dB\n"));
-        let side = (az as f32).to_radians().sin() * (el as f32).to_radians().cos();
+        let side = az.to_radians().sin() * el.to_radians().cos();
         if side.abs() > 0.5 {
             // The interaural axis: |ITD| ≈ 0.6–0.7 ms for KEMAR at ±90°, larger than sin·0.3.
             assert!(itd * side.signum() > 0.3 * side.abs(), "ITD sign at ({az}, {el}): {itd}\n{report}");

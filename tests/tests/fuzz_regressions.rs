@@ -1,6 +1,10 @@
 //! Replays the fuzz corpus seeds and every crash reproducer (fuzz/corpus, fuzz/regressions)
 //! through the fuzz targets' bodies on stable: what once broke stays fixed (issue 8).
 
+// An integration test: a panic is its failure report (the workspace's `unwrap_used` lint
+// covers library code).
+#![allow(clippy::unwrap_used, clippy::expect_used, clippy::type_complexity)]
+
 use std::path::Path;
 
 fn inputs(target: &str) -> Vec<(String, Vec<u8>)> {

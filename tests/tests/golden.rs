@@ -3,6 +3,10 @@
 //! scripts/make_golden.py). The wasm build is held to the same file and tolerance
 //! (web/tests/golden_wasm.rs), so native and wasm agree.
 
+// An integration test: a panic is its failure report (the workspace's `unwrap_used` lint
+// covers library code).
+#![allow(clippy::unwrap_used, clippy::expect_used, clippy::type_complexity)]
+
 use biseld::audio::{decode_32k, ChannelPick};
 use biseld::btff::{ch, BtffConfig};
 

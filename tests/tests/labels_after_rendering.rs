@@ -13,7 +13,12 @@
 //!   impact and its decay, a siren's two tones), the HRIR's frequency response changes
 //!   frame levels relative to the loudest by up to ≈ 13 dB, so frames near the 30-dB
 //!   activity threshold flip: ≈ 0.8 % of frames, almost all from active to inactive.
+//!
 //! The numbers are printed (`-- --nocapture`) and quoted in docs/DATA.md.
+
+// An integration test: a panic is its failure report (the workspace's `unwrap_used` lint
+// covers library code).
+#![allow(clippy::unwrap_used, clippy::expect_used, clippy::type_complexity)]
 
 use biseld::corpus::signal::{self, ACTIVITY_RANGE_DB, FRAME_SAMPLES};
 use biseld::corpus::synth_sounds::SynthKind;

@@ -2,6 +2,10 @@
 //! configuration and class list of this build, is rejected with a clear error when damaged,
 //! reproduces its committed golden outputs (the same file the wasm test compares against),
 //! and finds the reference events of the bundled demo clips at the right directions.
+
+// An integration test: a panic is its failure report (the workspace's `unwrap_used` lint
+// covers library code).
+#![allow(clippy::unwrap_used, clippy::expect_used, clippy::type_complexity)]
 #![cfg(feature = "model")]
 
 use biseld::accdoa;

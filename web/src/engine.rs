@@ -615,6 +615,7 @@ mod tests {
             assert_eq!((a.outputs, a.events), (cpu.outputs.clone(), cpu.events.clone()));
         }
         let p = e.prepare(bytes, ChannelPick::Stereo, &clock, &mut |_, _| {}).unwrap();
+        #[allow(clippy::type_complexity)]
         let none: Option<fn(&Features) -> std::future::Ready<Result<Vec<f32>, String>>> = None;
         let a = run_now(e.analyze_prepared(p, none, &clock, &mut |_, _| {})).unwrap().1;
         assert_eq!((a.backend.as_str(), a.outputs), ("cpu", cpu.outputs));

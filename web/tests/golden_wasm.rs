@@ -3,6 +3,8 @@
 //! native build produced. Run: `CHROMEDRIVER=$(command -v chromedriver) cargo test -p
 //! biseld-web --target wasm32-unknown-unknown --test golden_wasm`.
 #![cfg(target_arch = "wasm32")]
+// An integration test: a panic is its failure report.
+#![allow(clippy::unwrap_used, clippy::expect_used, clippy::type_complexity)]
 
 use wasm_bindgen_test::wasm_bindgen_test;
 

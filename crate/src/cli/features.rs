@@ -100,7 +100,7 @@ fn stream_npy(blocks: &mut WavFileBlocks, cfg: BtffConfig, out: &std::path::Path
     write_atomic_with(out, |f| {
         f.write_all(&header)?;
         f.set_len((header.len() + N_CHANNELS * t * row) as u64)?;
-        let mut rows: Vec<Vec<u8>> = vec![Vec::with_capacity(FLUSH_FRAMES * row); N_CHANNELS];
+        let mut rows: Vec<Vec<u8>> = (0..N_CHANNELS).map(|_| Vec::with_capacity(FLUSH_FRAMES * row)).collect();
         let (mut done, mut first) = (0usize, 0usize);
         let flush = |f: &mut std::fs::File, rows: &mut [Vec<u8>], first: usize| -> std::io::Result<()> {
             for (c, r) in rows.iter_mut().enumerate() {

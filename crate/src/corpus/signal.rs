@@ -45,7 +45,7 @@ pub fn concat_with_gaps(parts: &[Vec<f32>], gap: usize) -> Vec<f32> {
     let mut out = Vec::new();
     for (i, p) in parts.iter().enumerate() {
         if i > 0 {
-            out.extend(std::iter::repeat(0.0).take(gap));
+            out.extend(std::iter::repeat_n(0.0, gap));
         }
         out.extend_from_slice(p);
     }
@@ -76,7 +76,7 @@ pub fn loud_windows(x: &[f32], n: usize, max: usize) -> Vec<usize> {
     let count = x.len() / n;
     let mut wins: Vec<(usize, f32)> = (0..count).map(|i| (i * n, rms_db(&x[i * n..i * n + n]))).collect();
     // A last window flush with the end covers the tail.
-    if x.len() % n != 0 {
+    if !x.len().is_multiple_of(n) {
         let s = x.len() - n;
         wins.push((s, rms_db(&x[s..])));
     }

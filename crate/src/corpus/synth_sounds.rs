@@ -289,6 +289,7 @@ fn voiced(f0: &[f64], env: &[f64], formants: &[(f64, f64, f64)], breath: f64, rn
 
 /// A smooth pitch contour over `len` samples: rises from `start` to `peak` at `peak_at`
 /// (fraction), falls to `end`, with vibrato and slow random jitter.
+#[allow(clippy::too_many_arguments)] // one call per voice, each argument a named shape parameter
 fn contour(
     len: usize,
     start: f64,
@@ -334,7 +335,7 @@ fn alarm(ps: &mut Rng, vr: &mut Rng) -> Vec<f32> {
     let t0 = start_for(vr, dur);
     let len = secs(dur);
     match kind {
-        0 | 1 | 2 => {
+        0..=2 => {
             let f_lo = ps.range(450.0, 850.0);
             let f_hi = f_lo * ps.range(1.5, 2.2);
             let period = if kind == 0 { ps.range(2.0, 5.0) } else { ps.range(0.15, 0.4) };
@@ -347,7 +348,7 @@ fn alarm(ps: &mut Rng, vr: &mut Rng) -> Vec<f32> {
                         0 => f_lo + (f_hi - f_lo) * (0.5 - 0.5 * (TAU * (t / period + phase)).cos()),
                         1 => f_lo + (f_hi - f_lo) * (t / period + phase).fract(),
                         _ => {
-                            if ((t / step) as usize) % 2 == 0 {
+                            if ((t / step) as usize).is_multiple_of(2) {
                                 f_lo
                             } else {
                                 f_lo * ps_ratio(f_hi / f_lo)
@@ -783,8 +784,9 @@ fn phone(ps: &mut Rng, vr: &mut Rng) -> Vec<f32> {
             let mut start = t0;
             while start < 5.0 {
                 let n = secs(on.min(5.0 - start));
-                let f0: Vec<f64> =
-                    (0..n).map(|i| if ((i as f64 / SR * warble * 2.0) as usize) % 2 == 0 { f1 } else { f2 }).collect();
+                let f0: Vec<f64> = (0..n)
+                    .map(|i| if ((i as f64 / SR * warble * 2.0) as usize).is_multiple_of(2) { f1 } else { f2 })
+                    .collect();
                 let mut x = square(&f0, 0.0);
                 filt(&mut x, Biquad::lowpass(ps.range(8000.0, 14000.0), 0.7));
                 let env = envelope(n, 0.01, 0.02);

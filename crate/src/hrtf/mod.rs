@@ -116,11 +116,9 @@ impl HrirSet {
             )));
         }
         for d in &directions {
-            if !d.azimuth.is_finite()
-                || !d.elevation.is_finite()
-                || !(-90.0..=90.0).contains(&d.elevation)
-                || !(d.azimuth > -180.0 && d.azimuth <= 180.0)
-            {
+            // NaN fails every comparison: the ranges refuse it too.
+            let inside = (-90.0..=90.0).contains(&d.elevation) && d.azimuth > -180.0 && d.azimuth <= 180.0;
+            if !inside {
                 return Err(invalid(format!(
                     "direction (azimuth {}, elevation {}) is outside azimuth (-180, 180], elevation [-90, 90]",
                     d.azimuth, d.elevation

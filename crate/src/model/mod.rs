@@ -30,7 +30,9 @@ pub use predict::{PredictStream, Predictor, StreamError};
 pub use trinity::{Trinity, TrinityConfig, TrinityNet};
 pub use vam::{LayerMap, LayerMaps, Vam, VamError, VamRequest};
 
-/// Either network, behind one type (the model file says which).
+/// Either network, behind one type (the model file says which). Built once per model file,
+/// so the size gap between the variants costs nothing worth a `Box`.
+#[allow(clippy::large_enum_variant)]
 #[derive(Module, Debug)]
 pub enum BiseldNet {
     Trinity(TrinityNet),

@@ -7,6 +7,8 @@
 //! `CHROMEDRIVER=$(command -v chromedriver) WASM_BINDGEN_TEST_TIMEOUT=600 cargo test
 //! -p biseld-web-gpu --target wasm32-unknown-unknown`.
 #![cfg(target_arch = "wasm32")]
+// An integration test: a panic is its failure report.
+#![allow(clippy::unwrap_used, clippy::expect_used, clippy::type_complexity)]
 
 use biseld_web::engine::Engine;
 use biseld_web::gpu::{self, Decision};
