@@ -22,23 +22,39 @@ apt_need() { # apt_need PKG... : installs the packages that are not installed
 
 core() {
   command -v cargo >/dev/null || { echo "cargo not found: install Rust with rustup (stable >= 1.95) first" >&2; exit 1; }
+  for c in clippy rustfmt; do
+    cargo "${c/rustfmt/fmt}" --version >/dev/null 2>&1 || { log "rustup component add $c"; rustup component add "$c"; }
+  done
   # espeak-ng/flite: `biseld corpus build` makes its speech clips with them (and its kill test runs it);
   # dpkg-dev's dpkg-deb ships with every Debian, listed for minimal images.
   apt_need libmysofa1 fonts-dejavu-core espeak-ng flite dpkg
+}
+# Build tools are compiled from crates.io (no prebuilt binaries reach this machine). Without
+# trunk's fat LTO and single codegen unit, and with both builds side by side, they take about
+# half the time (docs/BENCHMARKS.md, "Setup"); they are build tools, not what the page runs.
+quick_install() {
+  CARGO_PROFILE_RELEASE_LTO=false CARGO_PROFILE_RELEASE_CODEGEN_UNITS=16 \
+    cargo install ${TOOLS_ROOT:+--root "$TOOLS_ROOT"} "$@"
 }
 web() {
   # python3 runs trunk's post-build hook (scripts/strip_wasm_names.py).
   command -v python3 >/dev/null || apt_need python3
   rustup target list --installed | grep -qx wasm32-unknown-unknown || { log "rustup target add wasm32-unknown-unknown"; rustup target add wasm32-unknown-unknown; }
+  local pids=() names=()
   if ! wasm-bindgen --version 2>/dev/null | grep -q "$WASM_BINDGEN_VERSION"; then
-    log "cargo install wasm-bindgen-cli $WASM_BINDGEN_VERSION (about 7 min)"
+    log "cargo install wasm-bindgen-cli $WASM_BINDGEN_VERSION (in the background)"
     # Not --locked: its lock file pins a webpki-roots release that crates.io no longer serves.
-    cargo install wasm-bindgen-cli --version "$WASM_BINDGEN_VERSION"
+    quick_install wasm-bindgen-cli --version "$WASM_BINDGEN_VERSION" & pids+=($!); names+=(wasm-bindgen-cli)
   fi
   if ! trunk --version 2>/dev/null | grep -q '^trunk 0\.21'; then
-    log "cargo install trunk $TRUNK_VERSION (about 10 min)"
-    cargo install --locked trunk --version "$TRUNK_VERSION"
+    log "cargo install trunk $TRUNK_VERSION (in the background)"
+    quick_install --locked trunk --version "$TRUNK_VERSION" & pids+=($!); names+=(trunk)
   fi
+  local i failed=0
+  for i in "${!pids[@]}"; do
+    if wait "${pids[$i]}"; then log "${names[$i]} installed"; else log "installing ${names[$i]} failed"; failed=1; fi
+  done
+  [ "$failed" -eq 0 ] || { echo "a build tool failed to install: see the cargo output above" >&2; exit 1; }
 }
 browser() {
   apt_need chromium chromium-driver
