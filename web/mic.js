@@ -1,4 +1,4 @@
-// The live microphone (called from Rust, web/src/components.rs): stereo getUserMedia with
+// The live microphone (called from Rust, web/src/live_view.rs): stereo getUserMedia with
 // echo cancellation, noise suppression and auto gain OFF (they destroy binaural cues), an
 // AudioWorklet that hands over blocks of both ears' samples (~20 ms), and a stop function.
 // Audio stays in this page: the blocks go to the analysis worker, nowhere else.
