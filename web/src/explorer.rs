@@ -493,7 +493,7 @@ pub fn Explorer(props: &ExplorerProps) -> Html {
         let (set, error) = (set.clone(), error.clone());
         use_effect_with((), move |_| {
             wasm_bindgen_futures::spawn_local(async move {
-                match fetch(HRTF_URL).await.and_then(|b| parse_hrtf(&b)) {
+                match crate::fetch_bytes(HRTF_URL).await.and_then(|b| parse_hrtf(&b)) {
                     Ok(s) => set.set(Some(Rc::new(s))),
                     Err(e) => error.set(format!("The HRTF set could not be loaded: {e}")),
                 }
@@ -602,17 +602,6 @@ pub fn Explorer(props: &ExplorerProps) -> Html {
             </section>
         </section>
     }
-}
-
-async fn fetch(url: &str) -> Result<Vec<u8>, String> {
-    let w = web_sys::window().ok_or("no window")?;
-    let resp = JsFuture::from(w.fetch_with_str(url)).await.map_err(|e| format!("{e:?}"))?;
-    let resp: web_sys::Response = resp.dyn_into().map_err(|_| "fetch returned no response".to_string())?;
-    if !resp.ok() {
-        return Err(format!("{url}: HTTP {}", resp.status()));
-    }
-    let buf = JsFuture::from(resp.array_buffer().map_err(|e| format!("{e:?}"))?).await.map_err(|e| format!("{e:?}"))?;
-    Ok(js_sys::Uint8Array::new(&buf).to_vec())
 }
 
 #[cfg(test)]

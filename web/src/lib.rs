@@ -33,3 +33,21 @@ pub fn start() {
 pub fn now_ms() -> f64 {
     web_sys::window().and_then(|w| w.performance()).map_or(0.0, |p| p.now())
 }
+
+/// The bytes at `url` (same origin: the model, demo clips, the default HRTF set); the error
+/// names the URL and what failed.
+pub async fn fetch_bytes(url: &str) -> Result<Vec<u8>, String> {
+    let win = web_sys::window().ok_or("no window")?;
+    let resp = wasm_bindgen_futures::JsFuture::from(win.fetch_with_str(url))
+        .await
+        .map_err(|e| format!("cannot fetch {url}: {e:?}"))?;
+    let resp: web_sys::Response =
+        wasm_bindgen::JsCast::dyn_into(resp).map_err(|_| "fetch returned no response".to_string())?;
+    if !resp.ok() {
+        return Err(format!("{url}: HTTP {}", resp.status()));
+    }
+    let buf = wasm_bindgen_futures::JsFuture::from(resp.array_buffer().map_err(|e| format!("{e:?}"))?)
+        .await
+        .map_err(|e| format!("reading {url} failed: {e:?}"))?;
+    Ok(js_sys::Uint8Array::new(&buf).to_vec())
+}

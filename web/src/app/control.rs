@@ -9,14 +9,14 @@ use std::rc::Rc;
 
 use biseld::btff::Features;
 use biseld::labels;
-use wasm_bindgen::JsCast;
-use wasm_bindgen_futures::{spawn_local, JsFuture};
+use wasm_bindgen_futures::spawn_local;
 use yew::functional::UseReducerDispatcher;
 
 use crate::app::state::{Action, Demo, Shown, Status, View};
 use crate::backend::Backend;
 use crate::client::Client;
 use crate::engine::{LiveStep, ModelInfo};
+use crate::fetch_bytes;
 use crate::live_view::{LiveBuf, MicHandle, MicState};
 use crate::protocol::{FromWorker, Input, Stage};
 use crate::vam_view::VamState;
@@ -39,19 +39,6 @@ fn model_url() -> String {
         Some(p) if !p.contains(':') && !p.starts_with("//") && !p.is_empty() => p,
         _ => MODEL_URL.to_string(),
     }
-}
-
-async fn fetch_bytes(url: &str) -> Result<Vec<u8>, String> {
-    let win = web_sys::window().ok_or("no window")?;
-    let resp = JsFuture::from(win.fetch_with_str(url)).await.map_err(|e| format!("cannot fetch {url}: {e:?}"))?;
-    let resp: web_sys::Response = resp.dyn_into().map_err(|_| "fetch returned no response".to_string())?;
-    if !resp.ok() {
-        return Err(format!("{url}: HTTP {}", resp.status()));
-    }
-    let buf = JsFuture::from(resp.array_buffer().map_err(|e| format!("{e:?}"))?)
-        .await
-        .map_err(|e| format!("reading {url} failed: {e:?}"))?;
-    Ok(js_sys::Uint8Array::new(&buf).to_vec())
 }
 
 /// `first` as a sentence (a full stop added when it has none), then `more`.
