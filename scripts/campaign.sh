@@ -2,7 +2,7 @@
 # The training campaign (docs/MODEL.md "Fresh data every step"): one resumable run of
 # trinity-lite on fresh data, carried across sessions and machines through the resume state
 # committed in models/campaign/ (weights, Adam state, progress, standardization, config,
-# metrics: a few MB).
+# metrics, the loss of every step: a few MB).
 #
 #   bash scripts/campaign.sh resume   # build what is missing, then continue the run (foreground;
 #                                     # SIGTERM or Ctrl-C: checkpoint and stop)
@@ -28,6 +28,7 @@ save() {
   cp "$RUN/ckpt/model.bpk" "$RUN/ckpt/optim.bpk" "$RUN/ckpt/state.json" "$STATE/ckpt/"
   cp "$RUN/config.json" "$RUN/standardization.json" "$RUN/metrics.csv" "$STATE/"
   [ -f "$RUN/curve.png" ] && cp "$RUN/curve.png" "$STATE/curve.png"
+  [ -f "$RUN/steps.csv" ] && cp "$RUN/steps.csv" "$STATE/steps.csv"
   log "saved the resume state of $RUN into $STATE/ ($(du -sh "$STATE" | cut -f1)): commit it"
 }
 
@@ -51,6 +52,7 @@ resume() {
     mkdir -p "$RUN/ckpt"
     cp "$STATE/ckpt/"* "$RUN/ckpt/"
     cp "$STATE/config.json" "$STATE/standardization.json" "$STATE/metrics.csv" "$RUN/"
+    [ -f "$STATE/steps.csv" ] && cp "$STATE/steps.csv" "$RUN/"
   fi
   local more=()
   [ -n "${MAX_MINUTES:-}" ] && more=(--max-minutes "$MAX_MINUTES")

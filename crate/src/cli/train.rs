@@ -4,6 +4,7 @@
 //! computed once and cached as NPY under `RUN/cache/` (with the BTFF configuration beside
 //! it), so epochs and resumed runs do not recompute it. Writes into `RUN/`:
 //! `config.json` (the training configuration), `metrics.csv` (one row per epoch),
+//! `steps.csv` (the loss of every optimizer step),
 //! `best.biseld` (best validation SELD error) and `last.biseld` (model files), `ckpt/`
 //! (weights, Adam state and progress; rewritten every epoch and at least every
 //! `--checkpoint-minutes` inside an epoch) and `curve.png`.
@@ -21,7 +22,10 @@ use biseld::metrics::{MetricsConfig, Scores};
 use biseld::model::config::{ModelConfig, PRESETS};
 use biseld::model::fresh::{FreshBatches, FreshConfig, FreshData, Prefetch, Workspace};
 use biseld::model::mirror::Mirror;
-use biseld::model::train::{sequences, Checkpoint, EvalRecording, Sequence, TrainConfig, TrainState, Trainer};
+use biseld::model::train::{
+    sequences, BatchSource as _, Checkpoint, EvalRecording, Sequence, TrainConfig, TrainState, Trainer,
+    BURN_ADAM_EPSILON,
+};
 use biseld::model::{ModelFile, ModelHeader, Standardization};
 use biseld::rng::{SplitMix64, GAMMA};
 use biseld::synth::{ClipSource as _, MemoryClips};
@@ -122,6 +126,16 @@ pub struct Args {
     /// With --fresh: each event's random smooth colour EQ, at most ± this many dB (0: off).
     #[arg(long, default_value_t = 6.0)]
     pub eq_db: f32,
+    /// Adam's ε, the term added to √v̂ in the update (burn's default 1e-5, PyTorch's 1e-8).
+    /// A new run stores it (default 1e-5); a resumed run keeps its own unless this is given.
+    #[arg(long)]
+    pub adam_epsilon: Option<f32>,
+    /// With --fresh: write the batches of the first --epochs × --epoch-steps steps to DIR
+    /// and stop without training: `x_STEP.npy` (standardized features [batch, 8, 250, 64])
+    /// and `y_STEP.npy` (ACCDOA targets [batch, 50, 36]), the data a run with the same
+    /// arguments trains on (for bench/torch_parity.py).
+    #[arg(long, value_name = "DIR", requires = "fresh", conflicts_with = "resume")]
+    pub dump_batches: Option<PathBuf>,
 }
 
 /// Where a fresh-data run reads its corpus and HRTF (`RUN/fresh.json`).
@@ -196,6 +210,7 @@ fn run_config(a: &Args, init: Option<&ModelFile>) -> anyhow::Result<(PathBuf, Tr
                 max_epochs: a.epochs,
                 patience: a.patience,
                 seed: a.seed,
+                adam_epsilon: a.adam_epsilon.unwrap_or(BURN_ADAM_EPSILON),
                 ..TrainConfig::new(model)
             };
             (o.clone(), cfg, false)
@@ -205,6 +220,9 @@ fn run_config(a: &Args, init: Option<&ModelFile>) -> anyhow::Result<(PathBuf, Tr
     if resuming {
         config.max_epochs = a.epochs.max(config.max_epochs.min(a.epochs));
         config.patience = a.patience;
+        if let Some(eps) = a.adam_epsilon {
+            config.adam_epsilon = eps;
+        }
         if a.fresh && config.fresh.is_none() {
             bail!("{} was started on a fixed training set: a resumed run keeps its data; start a new run (--init) with --fresh", run_dir.display());
         }
@@ -392,6 +410,9 @@ pub fn run(a: Args) -> anyhow::Result<()> {
     let mut setup = setup(&a)?;
     let t0 = Instant::now();
     let (mut batches, stats) = training_data(&a, &mut setup)?;
+    if let Some(dir) = &a.dump_batches {
+        return dump_batches(&mut batches, &setup.config, a.epochs, dir);
+    }
     let valid = validation_set(&a, &setup.run_dir, &setup.btff, &stats)?;
     eprintln!(
         "data ready in {:.1} s ({} validation files; cache {})",
@@ -435,6 +456,29 @@ pub fn run(a: Args) -> anyhow::Result<()> {
         trainer.state.elapsed_s / 60.0,
         setup.run_dir.join("best.biseld").display()
     );
+    Ok(())
+}
+
+/// `--dump-batches`: the first `epochs` epochs' batches of a fresh-data run as NPY files.
+fn dump_batches(batches: &mut Batches, config: &TrainConfig, epochs: usize, dir: &Path) -> anyhow::Result<()> {
+    let Batches::Fresh { source, steps } = batches else { bail!("--dump-batches needs --fresh") };
+    std::fs::create_dir_all(dir).with_context(|| format!("cannot create {}", dir.display()))?;
+    let total = epochs as u64 * *steps as u64;
+    let (w, t0) = (config.window, Instant::now());
+    for step in 0..total {
+        let batch = source.batch(step)?;
+        let x: Vec<f32> = batch.iter().flat_map(|s| s.features.iter().copied()).collect();
+        let y: Vec<f32> = batch.iter().flat_map(|s| s.targets.iter().copied()).collect();
+        let n = batch.len();
+        let xs = [n, biseld::btff::N_CHANNELS, w, biseld::btff::N_BANDS];
+        write_atomic(&dir.join(format!("x_{step:06}.npy")), &biseld::npy::write_f32(&xs, &x))?;
+        let ys = [n, w / biseld::accdoa::FRAMES_PER_OUTPUT, biseld::accdoa::N_OUTPUTS];
+        write_atomic(&dir.join(format!("y_{step:06}.npy")), &biseld::npy::write_f32(&ys, &y))?;
+        if (step + 1) % 100 == 0 || step + 1 == total {
+            eprintln!("  dumped {}/{total} batches ({:.0} s)", step + 1, t0.elapsed().as_secs_f64());
+        }
+    }
+    eprintln!("{total} batches of {} sequences in {}", config.batch, dir.display());
     Ok(())
 }
 
@@ -589,7 +633,9 @@ fn train_epoch(trainer: &mut Trainer, batches: &mut Batches, ck: &mut Checkpoint
     let mut ck_err = None;
     let base = trainer.state.elapsed_s;
     let waited0 = batches.waited_s();
+    let mut steps_log = StepsLog::open(ck.run_dir)?;
     let mut after_batch = |t: &Trainer, done: usize, total: usize| {
+        steps_log.record(t);
         if done.is_multiple_of(50) {
             eprintln!(
                 "  batch {done}/{total}  mean loss {:.5}  {:.2} s per batch",
@@ -601,7 +647,8 @@ fn train_epoch(trainer: &mut Trainer, batches: &mut Batches, ck: &mut Checkpoint
         if (ck.last.elapsed().as_secs_f64() >= ck.every_s && done < total) || signalled {
             let written = t.checkpoint().map_err(|e| e.to_string()).and_then(|mut c| {
                 c.state.elapsed_s = base + e0.elapsed().as_secs_f64();
-                write_checkpoint(ck.run_dir, &c).map_err(|e| e.to_string())
+                write_checkpoint(ck.run_dir, &c).map_err(|e| e.to_string())?;
+                steps_log.flush().map_err(|e| e.to_string())
             });
             match written {
                 Ok(()) => eprintln!("  checkpoint at batch {done}/{total}"),
@@ -621,8 +668,45 @@ fn train_epoch(trainer: &mut Trainer, batches: &mut Batches, ck: &mut Checkpoint
     if let Some(e) = ck_err {
         bail!("writing the checkpoint failed: {e}");
     }
+    // The epoch's checkpoint follows (EpochLog::end_epoch): the log stays in step with it.
+    steps_log.flush()?;
     trainer.state.elapsed_s = base + e0.elapsed().as_secs_f64();
     Ok((loss, batches.waited_s() - waited0))
+}
+
+/// `RUN/steps.csv`: the loss of every optimizer step (`step,loss`; the batch's MSE before
+/// its update, which with fresh data is a held-out loss). Lines are kept in memory and
+/// appended when a checkpoint is written and at the end of each epoch. A run killed between
+/// an epoch's end and its checkpoint redoes steps on resume, and lists them again: the last
+/// line of a step is the one the run kept.
+struct StepsLog {
+    path: PathBuf,
+    pending: String,
+}
+
+impl StepsLog {
+    fn open(run_dir: &Path) -> anyhow::Result<Self> {
+        let path = run_dir.join("steps.csv");
+        if !path.exists() {
+            write_atomic(&path, b"step,loss\n")?;
+        }
+        Ok(Self { path, pending: String::new() })
+    }
+
+    fn record(&mut self, t: &Trainer) {
+        self.pending += &format!("{},{:.6}\n", t.state.steps, t.last_loss);
+    }
+
+    fn flush(&mut self) -> anyhow::Result<()> {
+        use std::io::Write as _;
+        std::fs::OpenOptions::new()
+            .append(true)
+            .open(&self.path)
+            .and_then(|mut f| f.write_all(self.pending.as_bytes()))
+            .with_context(|| format!("cannot append to {}", self.path.display()))?;
+        self.pending.clear();
+        Ok(())
+    }
 }
 
 /// What ends an epoch: the progress line, the `metrics.csv` row, the model files and the
@@ -655,7 +739,7 @@ impl<'a> EpochLog<'a> {
             "best_val_seld_error": tr.state.best_seld, "train_sequences": self.train_desc,
             "lr": config.lr, "batch": config.batch, "seed": config.seed, "training_s": tr.state.elapsed_s,
             "mirror": config.mirror.is_some() || config.fresh.as_ref().is_some_and(|f| f.mirror),
-            "steps": tr.state.steps,
+            "steps": tr.state.steps, "adam_epsilon": config.adam_epsilon,
             "command": std::env::args().collect::<Vec<_>>().join(" "),
         });
         if let Some(fc) = &config.fresh {

@@ -55,6 +55,17 @@ pub struct TrainConfig {
     /// With fresh data: optimizer steps per epoch (one validation per epoch).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub epoch_steps: Option<usize>,
+    /// Adam's ε (added to √v̂ in the update's denominator). burn's default is 1e-5,
+    /// PyTorch's 1e-8; runs made before this was stored ran with burn's, and read it back.
+    #[serde(default = "burn_adam_epsilon")]
+    pub adam_epsilon: f32,
+}
+
+/// burn's default Adam ε, that of every run before [`TrainConfig::adam_epsilon`] existed.
+pub const BURN_ADAM_EPSILON: f32 = 1e-5;
+
+fn burn_adam_epsilon() -> f32 {
+    BURN_ADAM_EPSILON
 }
 
 impl TrainConfig {
@@ -72,7 +83,13 @@ impl TrainConfig {
             mirror: None,
             fresh: None,
             epoch_steps: None,
+            adam_epsilon: BURN_ADAM_EPSILON,
         }
+    }
+
+    /// The optimizer this configuration trains with.
+    fn adam(&self) -> AdamConfig {
+        AdamConfig::new().with_epsilon(self.adam_epsilon)
     }
 }
 
@@ -201,6 +218,9 @@ pub struct Trainer {
     optim: ModuleOptimizer,
     device: Device,
     pub state: TrainState,
+    /// The MSE of the last optimizer step's batch (NaN before the first), computed before
+    /// the update: with fresh data every step, a held-out loss on the training distribution.
+    pub last_loss: f32,
 }
 
 impl std::fmt::Debug for Trainer {
@@ -217,16 +237,18 @@ impl Trainer {
             || config.window == 0
             || !config.window.is_multiple_of(TIME_POOL)
             || !(config.lr > 0.0 && config.lr.is_finite())
+            || !(config.adam_epsilon > 0.0 && config.adam_epsilon.is_finite())
         {
             return Err(TrainError::Config(format!(
-                "batch {} must be ≥ 1, window {} a positive multiple of {TIME_POOL}, learning rate {} positive",
-                config.batch, config.window, config.lr
+                "batch {} must be ≥ 1, window {} a positive multiple of {TIME_POOL}, learning rate {} and Adam ε {} positive",
+                config.batch, config.window, config.lr, config.adam_epsilon
             )));
         }
         let device = device.autodiff();
         device.seed(config.seed);
         let model = config.model.init(&device);
-        Ok(Self { optim: AdamConfig::new().init(), model: Some(model), device, state: TrainState::default(), config })
+        let optim = config.adam().init();
+        Ok(Self { optim, model: Some(model), device, state: TrainState::default(), config, last_loss: f32::NAN })
     }
 
     /// Continues a run from a checkpoint written by [`Trainer::checkpoint`].
@@ -236,7 +258,7 @@ impl Trainer {
         let record = ModuleRecord::from_bytes(Bytes::from_bytes_vec(ck.model.clone())).map_err(bad)?;
         let model = t.model.take().ok_or_else(|| TrainError::Checkpoint("no model".into()))?;
         t.model = Some(model.try_load_record(record).map_err(bad)?);
-        t.optim = AdamConfig::new().init().from_bytes(Bytes::from_bytes_vec(ck.optimizer.clone())).map_err(bad)?;
+        t.optim = t.config.adam().init().from_bytes(Bytes::from_bytes_vec(ck.optimizer.clone())).map_err(bad)?;
         t.state = ck.state.clone();
         Ok(t)
     }
@@ -319,6 +341,7 @@ impl Trainer {
         let grads = GradientsParams::from_grads(loss.backward(), &model);
         self.model = Some(self.optim.step(self.config.lr, model, grads));
         self.state.steps += 1;
+        self.last_loss = value;
         value
     }
 
@@ -477,6 +500,16 @@ mod tests {
                 Sequence { features: f, targets: t }
             })
             .collect()
+    }
+
+    #[test]
+    fn a_configuration_written_before_adam_epsilon_reads_back_burns_default() {
+        let mut v = serde_json::to_value(tiny()).unwrap();
+        v.as_object_mut().unwrap().remove("adam_epsilon");
+        let back: TrainConfig = serde_json::from_value(v).unwrap();
+        assert_eq!(back.adam_epsilon, BURN_ADAM_EPSILON);
+        let bad = TrainConfig { adam_epsilon: 0.0, ..tiny() };
+        assert!(Trainer::new(bad, Device::flex()).unwrap_err().to_string().contains("Adam ε"));
     }
 
     fn tiny() -> TrainConfig {
