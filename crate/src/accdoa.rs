@@ -5,6 +5,9 @@
 //!
 //! [`encode`] builds training targets from label rows, [`decode`] turns network outputs
 //! into label rows (the prediction CSV), [`events`] groups them into events for the UI.
+//! The decoding policies are named here, once: [`DEFAULT_THRESHOLD`] and [`MAX_GAP_FRAMES`];
+//! [`decode_events`] applies them for `biseld infer`, the page's file analysis and its live
+//! view alike.
 
 use serde::{Deserialize, Serialize};
 
@@ -17,6 +20,11 @@ pub const N_CLASSES: usize = 12;
 pub const N_OUTPUTS: usize = 3 * N_CLASSES;
 /// The default activity threshold on the vector norm.
 pub const DEFAULT_THRESHOLD: f32 = 0.5;
+/// The longest run of inactive output frames (100 ms each) inside an event that is bridged:
+/// one (docs/CONVENTIONS.md §7). A class that drops below the threshold for a single frame
+/// stays one event; two inactive frames end it. The live view also uses it to merge a
+/// continued event into its log entry.
+pub const MAX_GAP_FRAMES: u32 = 1;
 /// Feature frames (20 ms hop) per output frame (100 ms, the label frame): the network pools
 /// time by this factor, windows and live hops are multiples of it.
 pub const FRAMES_PER_OUTPUT: usize = 5;
@@ -123,7 +131,8 @@ impl Event {
 }
 
 /// Groups detections into events: per class, runs of active frames, where gaps of up to
-/// `max_gap` inactive frames (1 by default in the UI) are bridged. Sorted by start, class.
+/// `max_gap` inactive frames are bridged. Sorted by start, class. [`decode_events`] is this
+/// with the project's policy, [`MAX_GAP_FRAMES`].
 pub fn events(detections: &[Detection], max_gap: u32) -> Vec<Event> {
     let mut by_class: Vec<Vec<&Detection>> = vec![Vec::new(); N_CLASSES];
     for d in detections {
@@ -150,6 +159,13 @@ pub fn events(detections: &[Detection], max_gap: u32) -> Vec<Event> {
     }
     out.sort_by_key(|e| (e.start, e.class));
     out
+}
+
+/// The events of network outputs (`n_frames × 36`, frames from `first_frame`) at
+/// `threshold`, with gaps of up to [`MAX_GAP_FRAMES`] bridged: the events the CLI prints and
+/// the page shows, for files and live input alike.
+pub fn decode_events(outputs: &[f32], first_frame: u32, threshold: f32) -> Vec<Event> {
+    events(&detections(outputs, first_frame, threshold), MAX_GAP_FRAMES)
 }
 
 /// Closes a run of detections of `class` into an event.
@@ -249,5 +265,18 @@ mod tests {
         assert_eq!((ev[2].start, ev[2].end), (6, 8));
         assert_eq!(events(&ds, 0).len(), 4);
         assert!((ev[0].span_s().1 - 0.4).abs() < 1e-6);
+    }
+
+    /// The policy: one inactive output frame inside an event is bridged, two end it; frame
+    /// numbers start at `first_frame`.
+    #[test]
+    fn decode_events_bridges_gaps_of_max_gap_frames() {
+        let on = frame_with(3, [0.0, 0.9, 0.0]);
+        let off = vec![0.0; N_OUTPUTS];
+        let outputs: Vec<f32> = [&on, &off, &on, &off, &off, &on].into_iter().flatten().copied().collect();
+        let ev = decode_events(&outputs, 10, DEFAULT_THRESHOLD);
+        assert_eq!(MAX_GAP_FRAMES, 1);
+        assert_eq!(ev.iter().map(|e| (e.class, e.start, e.end)).collect::<Vec<_>>(), vec![(3, 10, 13), (3, 15, 16)]);
+        assert_eq!(ev, events(&detections(&outputs, 10, DEFAULT_THRESHOLD), MAX_GAP_FRAMES));
     }
 }

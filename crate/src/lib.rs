@@ -3,7 +3,9 @@
 //! The core library. It holds no file, network or browser I/O, so the same code runs in
 //! the native CLI and in the browser (`wasm32-unknown-unknown`). A recording travels:
 //! [`audio::decode`] → [`audio::Resampler`] (to 32 kHz) → [`btff::Btff`] (the eight-channel
-//! binaural time-frequency feature of the thesis, §4.2) → the model.
+//! binaural time-frequency feature of the thesis, §4.2) → the model. A recording analysed as
+//! it arrives (a streamed file, the microphone) takes that road in one type,
+//! `pipeline::Pipeline` (with the `model` feature).
 //!
 //! Conventions (docs/CONVENTIONS.md §2–§4): 32 kHz, hop 640, periodic Hann window 1280, FFT 2048; azimuth
 //! 0° front, +90° right; classes in [`CLASS_NAMES`] order.
@@ -23,6 +25,8 @@ pub mod metrics;
 #[cfg(feature = "model")]
 pub mod model;
 pub mod npy;
+#[cfg(feature = "model")]
+pub mod pipeline;
 pub mod render;
 pub mod rng;
 pub mod synth;

@@ -150,7 +150,7 @@ fn the_shipped_model_finds_the_demo_events() {
         let rows = biseld::labels::parse(&csv).expect("labels parse");
         let out = p.outputs(&features(&wav), &ChunkConfig::default()).expect("runs");
         // The model's own threshold, as the page applies it.
-        let events = accdoa::events(&accdoa::detections(&out, 0, p.threshold()), 1);
+        let events = accdoa::decode_events(&out, 0, p.threshold());
         let refs = reference_events(&rows);
         let m = match_reference(&refs, &events);
         for (r, a) in refs.iter().zip(&m) {

@@ -1,7 +1,8 @@
 //! Bounded-memory analysis of long files (issues 7 and 8): a WAV read block by block
 //! (`audio::WavBlocks`) gives the samples the whole-file decoder gives, with the same
-//! checks, and the streamed pipeline (`model::PredictStream`: resampler → BTFF → windows →
-//! network) gives the whole-file outputs bit for bit, whatever the block sizes.
+//! checks, and the streamed pipeline (`pipeline::Pipeline` in offline mode: resampler → BTFF →
+//! windows → network) gives the whole-file outputs bit for bit, whatever the block sizes. Its
+//! other modes (features only, live) are checked in `pipeline.rs`.
 
 // An integration test: a panic is its failure report (the workspace's `unwrap_used` lint
 // covers library code).
@@ -11,7 +12,8 @@
 use biseld::audio::{self, ChannelPick, WavBlocks};
 use biseld::btff::BtffConfig;
 use biseld::chunk::ChunkConfig;
-use biseld::model::{PredictStream, Predictor};
+use biseld::model::Predictor;
+use biseld::pipeline::{Mode, Pipeline};
 use biseld::AudioError;
 use burn::tensor::Device;
 
@@ -110,15 +112,17 @@ fn whole_outputs(p: &Predictor, bytes: &[u8], chunk: &ChunkConfig) -> Vec<f32> {
     p.outputs(&f, chunk).unwrap()
 }
 
-fn streamed_outputs(p: &Predictor, bytes: &[u8], chunk: &ChunkConfig, sizes: &[usize]) -> (Vec<f32>, usize) {
+fn streamed_outputs(p: &Predictor, bytes: &[u8], chunk: &ChunkConfig, sizes: &[usize]) -> (Vec<f32>, u64) {
     let mut b = blocks(bytes, ChannelPick::Stereo).unwrap().unwrap();
-    let mut s = PredictStream::new(p, b.sample_rate(), chunk).unwrap();
+    let mut s = Pipeline::new(p, b.sample_rate(), Mode::Offline(*chunk)).unwrap();
+    let clock = || 0.0;
     let mut k = 0;
     while let Some((l, r)) = b.next_block(sizes[k % sizes.len()]).unwrap() {
-        s.push(&l, &r).unwrap();
+        s.push(p, &l, &r, &clock).unwrap();
         k += 1;
     }
-    s.finish().unwrap()
+    let done = s.finish(p, &clock).unwrap();
+    (done.outputs, done.frames)
 }
 
 #[test]

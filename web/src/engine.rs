@@ -1,19 +1,20 @@
 //! The analysis engine that runs inside the Web Worker (and natively in tests): bytes of a
 //! file → decode + resample (core crate) → BTFF → BiSELDnet (burn flex) → ACCDOA → events.
-//! No browser API here, so the same code is tested natively and in wasm.
+//! A WAV read block by block and the microphone go through the core crate's one streaming
+//! pipeline ([`biseld::pipeline::Pipeline`]: features only, then the network on the whole
+//! features; or the live window). No browser API here, so the same code is tested natively
+//! and in wasm.
 
 use biseld::accdoa::{self, Event};
 use biseld::audio::{self, ChannelPick};
-use biseld::btff::{BtffConfig, Features, N_BANDS, N_CHANNELS};
+use biseld::btff::{BtffConfig, Features};
 use biseld::chunk::{ChunkConfig, ChunkError};
 use biseld::model::Predictor;
+use biseld::pipeline::{Mode, Pipeline};
 use burn::tensor::Device;
 use serde::{Deserialize, Serialize};
 
 use crate::backend::Backend;
-
-/// Output frames between the events' gaps that are bridged (docs/CONVENTIONS.md §7 / issue 5: one).
-pub const MAX_GAP_FRAMES: u32 = 1;
 
 /// What the page shows about the loaded model.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -186,7 +187,8 @@ impl Engine {
 
     /// Decoding and the BTFF of a WAV read block by block ([`audio::WavBlocks`]: the worker
     /// reads an uploaded file in slices, so it holds one second of samples at a time and the
-    /// features, never the whole file). The features equal [`Engine::analyze`]'s on the whole
+    /// features, never the whole file). The pipeline keeps the features in their `[8, T, 64]`
+    /// layout (T is known from the header), equal to [`Engine::prepare`]'s on the whole
     /// file's bytes (tested). `decode_ms` is the time spent reading and converting the
     /// blocks, `btff_ms` the time in the resampler and BTFF.
     pub fn prepare_blocks<R: std::io::Read>(
@@ -196,31 +198,9 @@ impl Engine {
         progress: &mut dyn FnMut(&str, f64),
     ) -> Result<Prepared, String> {
         let (rate, total) = (blocks.sample_rate(), blocks.frames());
-        let mut stream = biseld::btff::ResampledBtffStream::new(self.btff_config(), rate).map_err(|e| e.to_string())?;
-        // The features are written straight into their [8, T, 64] layout (T is known from
-        // the header): one copy of them, not a list of frames and then the tensor.
-        let t = usize::try_from(stream.frames_for(total)).map_err(|_| "the recording is too long".to_string())?;
-        let mut data = Vec::new();
-        data.try_reserve_exact(N_CHANNELS * t * N_BANDS).map_err(|_| {
-            format!("a recording of {:.0} minutes needs more memory than this page has: analyse it in parts, or with the CLI (biseld infer)", total as f64 / f64::from(rate) / 60.0)
-        })?;
-        data.resize(N_CHANNELS * t * N_BANDS, 0.0);
-        let mut frame = 0usize;
-        let mut put = |got: Vec<biseld::btff::BtffFrame>| -> Result<(), String> {
-            for f in got {
-                if frame >= t {
-                    return Err(format!(
-                        "the BTFF gave more than the {t} frames the file's length implies (a bug: please report it)"
-                    ));
-                }
-                for (c, band) in f.0.iter().enumerate() {
-                    let at = (c * t + frame) * N_BANDS;
-                    data[at..at + N_BANDS].copy_from_slice(band);
-                }
-                frame += 1;
-            }
-            Ok(())
-        };
+        let mut pipe = Pipeline::new(&self.predictor, rate, Mode::Features)
+            .and_then(|p| p.keeping_features(total))
+            .map_err(|e| e.to_string())?;
         let (mut decode_ms, mut btff_ms, mut read, mut reported) = (0.0, 0.0, 0u64, 0.0);
         progress("decode", 0.0);
         loop {
@@ -228,31 +208,16 @@ impl Engine {
             decode_ms += ms;
             let Some((l, r)) = block.map_err(|e| e.to_string())? else { break };
             read += l.len() as u64;
-            let (got, ms) = timed(clock, || stream.push(&l, &r));
-            btff_ms += ms;
-            put(got.map_err(|e| e.to_string())?)?;
+            btff_ms += pipe.push(&self.predictor, &l, &r, clock).map_err(|e| e.to_string())?.features_ms;
             let fraction = read as f64 / total.max(1) as f64;
             if fraction - reported >= 0.01 {
                 progress("decode", fraction);
                 reported = fraction;
             }
         }
-        let (got, ms) = timed(clock, || stream.finish());
-        put(got.map_err(|e| e.to_string())?)?;
-        if frame != t {
-            return Err(format!(
-                "the BTFF gave {frame} frames, not the {t} the file's length implies (a bug: please report it)"
-            ));
-        }
-        let feats = Features::from_raw(data).ok_or("the features have the wrong shape (a bug: please report it)")?;
-        // As the whole-file path: the length of the 32-kHz signal, ceil(n · 32000 / rate).
-        let n32 = biseld::audio::resampled_len(total, rate, biseld::SAMPLE_RATE);
-        Ok(Prepared {
-            duration_s: n32 as f64 / f64::from(biseld::SAMPLE_RATE),
-            feats,
-            decode_ms,
-            btff_ms: btff_ms + ms,
-        })
+        let done = pipe.finish(&self.predictor, clock).map_err(|e| e.to_string())?;
+        let feats = done.features.ok_or("the pipeline kept no features (a bug: please report it)")?;
+        Ok(Prepared { feats, duration_s: done.duration_s, decode_ms, btff_ms: btff_ms + done.last.features_ms })
     }
 
     /// The network, events and analysis of prepared features ([`Engine::prepare`],
@@ -308,7 +273,7 @@ impl Engine {
 
     /// The events of ACCDOA outputs at the model's threshold.
     fn events(&self, outputs: &[f32]) -> Vec<Event> {
-        accdoa::events(&accdoa::detections(outputs, 0, self.threshold), MAX_GAP_FRAMES)
+        accdoa::decode_events(outputs, 0, self.threshold)
     }
 
     /// The whole pipeline on a file, on the CPU; `pick` says which channels are the ears.
@@ -403,13 +368,10 @@ impl Engine {
     }
 }
 
-/// A live session: resampler (device rate → 32 kHz), streaming BTFF, sliding window.
+/// A live session: the core pipeline in live mode (resampler from the device rate to
+/// 32 kHz, streaming BTFF, sliding window).
 #[derive(Debug)]
-pub struct LiveSession {
-    resampler: Option<biseld::audio::Resampler>,
-    stream: biseld::btff::BtffStream,
-    window: biseld::live::LiveWindow,
-}
+pub struct LiveSession(Pipeline);
 
 /// What one block of live audio produced.
 #[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
@@ -432,16 +394,7 @@ pub struct LiveStep {
 impl Engine {
     /// Starts live analysis of a `rate`-Hz two-channel stream.
     pub fn live_start(&self, rate: u32, config: biseld::live::LiveConfig) -> Result<LiveSession, String> {
-        let resampler = if rate == biseld::SAMPLE_RATE {
-            None
-        } else {
-            Some(biseld::audio::Resampler::new(rate, biseld::SAMPLE_RATE).map_err(|e| e.to_string())?)
-        };
-        Ok(LiveSession {
-            resampler,
-            stream: biseld::btff::BtffStream::new(self.btff_config()),
-            window: biseld::live::LiveWindow::new(config)?,
-        })
+        Pipeline::new(&self.predictor, rate, Mode::Live(config)).map(LiveSession).map_err(|e| e.to_string())
     }
 
     /// Feeds one block of both ears' samples at the session's rate.
@@ -452,24 +405,15 @@ impl Engine {
         right: &[f32],
         clock: &dyn Fn() -> f64,
     ) -> Result<LiveStep, String> {
-        let (l, r) = match &mut s.resampler {
-            Some(rs) => rs.push(left, right).map_err(|e| e.to_string())?,
-            None => (left.to_vec(), right.to_vec()),
-        };
-        let frames = s.stream.push(&l, &r).map_err(|e| e.to_string())?;
-        let mut step = LiveStep { n_frames: frames.len(), ..Default::default() };
-        for f in &frames {
-            for c in f.0.iter() {
-                step.frames.extend_from_slice(c);
-            }
-            let t0 = clock();
-            if let Some(u) = s.window.push(f, |w, len| self.predictor.forward_raw_window(w, len))? {
-                step.updates.push(u);
-            }
-            step.model_ms += clock() - t0;
-        }
-        step.frames_seen = s.window.frames_seen();
-        Ok(step)
+        let step = s.0.push(&self.predictor, left, right, clock).map_err(|e| e.to_string())?;
+        Ok(LiveStep {
+            frames: step.frame_major(),
+            n_frames: step.frames.len(),
+            updates: step.updates,
+            frames_seen: s.0.frames(),
+            model_ms: step.network_ms,
+            memory_bytes: 0.0,
+        })
     }
 }
 

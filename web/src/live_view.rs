@@ -10,7 +10,7 @@ use wasm_bindgen::prelude::*;
 use wasm_bindgen_futures::JsFuture;
 
 use crate::backend::Backend;
-use crate::engine::{Analysis, LiveStep, Timings, MAX_GAP_FRAMES};
+use crate::engine::{Analysis, LiveStep, Timings};
 
 /// Output frames kept for the live timeline and events (60 s).
 pub const KEEP_OUTPUT_FRAMES: usize = 600;
@@ -106,8 +106,7 @@ impl LiveBuf {
     /// start of the live session).
     pub fn analysis(&self) -> Analysis {
         let flat: Vec<f32> = self.outputs.iter().flatten().copied().collect();
-        let dets = accdoa::detections(&flat, self.first_output, self.threshold());
-        let events = accdoa::events(&dets, MAX_GAP_FRAMES);
+        let events = accdoa::decode_events(&flat, self.first_output, self.threshold());
         Analysis {
             duration_s: self.frames_seen as f64 * 0.02,
             frames: self.frames_seen as usize,
@@ -196,7 +195,7 @@ impl OperatorLog {
                 .iter_mut()
                 .rev()
                 .take(64)
-                .find(|x| x.class == class && e.start <= x.end + MAX_GAP_FRAMES && x.start <= e.end);
+                .find(|x| x.class == class && e.start <= x.end + accdoa::MAX_GAP_FRAMES && x.start <= e.end);
             match known {
                 Some(x) => {
                     x.start = x.start.min(e.start);

@@ -6,7 +6,7 @@ use std::time::Instant;
 use anyhow::Context as _;
 use biseld::chunk::ChunkConfig;
 
-use biseld::model::{PredictStream, StreamError};
+use biseld::pipeline::{Mode, Pipeline, PipelineError};
 
 use super::io::{load_model, open_wav_blocks, read_audio_32k, write_atomic, ChannelArg, DecodeArgs};
 
@@ -43,27 +43,34 @@ pub fn run(a: Args) -> anyhow::Result<()> {
     let t_decode = Instant::now();
     let (outputs, duration_s, timing) = match open_wav_blocks(&a.input, a.channels)? {
         // A WAV of a common encoding is streamed: bounded memory whatever its length, and
-        // the same outputs as the whole-file path (PredictStream's tests).
+        // the same outputs as the whole-file path (tests/tests/pipeline.rs).
         Some(mut blocks) => {
-            let audio_err = |e: StreamError| match e {
-                StreamError::Audio(e) => {
+            let audio_err = |e: PipelineError| match e {
+                PipelineError::Audio(e) => {
                     anyhow::Error::new(e).context(format!("cannot use {} as binaural audio", a.input.display()))
                 }
                 other => anyhow::Error::new(other).context("inference failed"),
             };
-            let mut stream = PredictStream::new(&pred, blocks.sample_rate(), &chunk).map_err(audio_err)?;
+            let clock = || t_decode.elapsed().as_secs_f64() * 1e3;
+            let mut stream = Pipeline::new(&pred, blocks.sample_rate(), Mode::Offline(chunk)).map_err(audio_err)?;
             let block = blocks.sample_rate() as usize; // one second
+            let (mut features_ms, mut network_ms) = (0.0, 0.0);
             while let Some((l, r)) = blocks
                 .next_block(block)
                 .with_context(|| format!("cannot use {} as binaural audio", a.input.display()))?
             {
-                stream.push(&l, &r).map_err(audio_err)?;
+                let step = stream.push(&pred, &l, &r, &clock).map_err(audio_err)?;
+                (features_ms, network_ms) = (features_ms + step.features_ms, network_ms + step.network_ms);
             }
-            let duration_s = stream.duration_s();
-            let (outputs, _frames) = stream.finish().map_err(audio_err)?;
-            let timing =
-                format!("decode+resample+features+network, streamed, {:.3} s", t_decode.elapsed().as_secs_f64());
-            (outputs, duration_s, timing)
+            let done = stream.finish(&pred, &clock).map_err(audio_err)?;
+            (features_ms, network_ms) = (features_ms + done.last.features_ms, network_ms + done.last.network_ms);
+            let timing = format!(
+                "streamed: {:.3} s in all, of which resample+features {:.3} s, network {:.3} s",
+                t_decode.elapsed().as_secs_f64(),
+                features_ms / 1e3,
+                network_ms / 1e3
+            );
+            (done.outputs, done.duration_s, timing)
         }
         None => {
             let audio = read_audio_32k(&a.input, a.channels)?;
@@ -82,7 +89,7 @@ pub fn run(a: Args) -> anyhow::Result<()> {
         }
     };
     let rows = biseld::accdoa::decode(&outputs, 0, threshold);
-    let events = biseld::accdoa::events(&biseld::accdoa::detections(&outputs, 0, threshold), 1);
+    let events = biseld::accdoa::decode_events(&outputs, 0, threshold);
     write_atomic(&a.out, biseld::labels::write(&rows).as_bytes())?;
     eprintln!(
         "{}: {:.1} s of audio → {} rows, {} events → {} (model load {:.3} s, {timing})",

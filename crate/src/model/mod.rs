@@ -26,7 +26,7 @@ use burn::tensor::{Device, Tensor};
 pub use config::{CrnnConfig, ModelConfig, TrinityNetConfig};
 pub use crnn::Crnn;
 pub use file::{training_summary, ModelFile, ModelFileError, ModelHeader, Standardization, TrainingSummary};
-pub use predict::{PredictStream, Predictor, StreamError};
+pub use predict::Predictor;
 pub use trinity::{Trinity, TrinityConfig, TrinityNet};
 pub use vam::{LayerMap, LayerMaps, Vam, VamError, VamRequest};
 

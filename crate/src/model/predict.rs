@@ -1,6 +1,7 @@
 //! Inference on whole recordings: standardize the BTFF, cut it into windows
 //! ([`crate::chunk`]), run the network, decode ACCDOA. The same path serves `biseld infer`,
-//! `biseld eval` and the browser.
+//! `biseld eval` and the browser; recordings analysed as they arrive go through
+//! [`crate::pipeline::Pipeline`], which runs this predictor's network frame by frame.
 
 use burn::module::Module;
 use burn::tensor::{Device, Tensor, TensorData};
@@ -165,99 +166,6 @@ impl Predictor {
         threshold: f32,
     ) -> Result<Vec<LabelRow>, ChunkError> {
         Ok(accdoa::decode(&self.outputs(features, chunk)?, 0, threshold))
-    }
-}
-
-/// Why a streamed recording could not be analysed.
-#[derive(Debug, thiserror::Error)]
-pub enum StreamError {
-    #[error(transparent)]
-    Audio(#[from] crate::AudioError),
-    #[error(transparent)]
-    Btff(#[from] crate::BtffError),
-    #[error(transparent)]
-    Chunk(#[from] ChunkError),
-}
-
-impl From<crate::btff::FeatureStreamError> for StreamError {
-    fn from(e: crate::btff::FeatureStreamError) -> Self {
-        match e {
-            crate::btff::FeatureStreamError::Audio(e) => Self::Audio(e),
-            crate::btff::FeatureStreamError::Btff(e) => Self::Btff(e),
-        }
-    }
-}
-
-/// A recording analysed as its samples arrive, in bounded memory: the streaming resampler
-/// (to 32 kHz), the streaming BTFF, standardization per frame, and the windows of
-/// [`crate::chunk::StreamChunker`]. Its outputs equal [`Predictor::outputs`] of the whole
-/// recording's BTFF bit for bit (tested), whatever the block sizes.
-pub struct PredictStream<'p> {
-    pred: &'p Predictor,
-    btff: crate::btff::ResampledBtffStream,
-    chunker: crate::chunk::StreamChunker,
-    frame: Vec<f32>,
-    /// Samples pushed, at the input rate.
-    samples_in: u64,
-    rate: u32,
-}
-
-impl std::fmt::Debug for PredictStream<'_> {
-    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        f.debug_struct("PredictStream").field("rate", &self.rate).field("samples_in", &self.samples_in).finish()
-    }
-}
-
-impl<'p> PredictStream<'p> {
-    /// A stream of `rate`-Hz two-ear audio for `pred`.
-    pub fn new(pred: &'p Predictor, rate: u32, chunk: &ChunkConfig) -> Result<Self, StreamError> {
-        Ok(Self {
-            pred,
-            btff: crate::btff::ResampledBtffStream::new(pred.btff_config(), rate)?,
-            chunker: crate::chunk::StreamChunker::new(chunk)?,
-            frame: vec![0.0; N_CHANNELS * N_BANDS],
-            samples_in: 0,
-            rate,
-        })
-    }
-
-    /// Seconds of audio pushed so far.
-    pub fn duration_s(&self) -> f64 {
-        self.samples_in as f64 / f64::from(self.rate)
-    }
-
-    /// Feature frames so far.
-    pub fn frames(&self) -> usize {
-        self.chunker.frames_seen()
-    }
-
-    /// One block of both ears' samples at the stream's rate.
-    pub fn push(&mut self, left: &[f32], right: &[f32]) -> Result<(), StreamError> {
-        self.samples_in += left.len() as u64;
-        let frames = self.btff.push(left, right)?;
-        self.feed(&frames)
-    }
-
-    /// Ends the stream: ACCDOA outputs `[ceil(T/5), 36]` and the feature frame count T.
-    pub fn finish(mut self) -> Result<(Vec<f32>, usize), StreamError> {
-        let frames = self.btff.finish()?;
-        self.feed(&frames)?;
-        let t = self.chunker.frames_seen();
-        let pred = self.pred;
-        let out = self.chunker.finish(&mut |b, n| pred.forward_windows(b, n))?;
-        Ok((out, t))
-    }
-
-    fn feed(&mut self, frames: &[crate::btff::BtffFrame]) -> Result<(), StreamError> {
-        let pred = self.pred;
-        for f in frames {
-            for (dst, band) in self.frame.chunks_exact_mut(N_BANDS).zip(f.0.iter()) {
-                dst.copy_from_slice(band);
-            }
-            pred.file.header.standardization.apply(&mut self.frame);
-            self.chunker.push(&self.frame, &mut |b, n| pred.forward_windows(b, n))?;
-        }
-        Ok(())
     }
 }
 
