@@ -4,7 +4,7 @@
 //! FFTs of 2048, realfft) and what the BTFF runs (T complex FFTs of 2048 holding both ears,
 //! rustfft; `dsp::StereoStft`).
 
-use biseld::btff::BtffConfig;
+use biseld::features::btff::BtffConfig;
 use criterion::{criterion_group, criterion_main, Criterion, Throughput};
 use realfft::RealFftPlanner;
 

@@ -7,7 +7,7 @@
 //! cargo run -p biseld --example demo_sources -- CORPUS_DIR HRTF.hrir SET_DIR SPLIT INDEX [SECONDS]
 //! (SPLIT: train, valid, test, test-h, test-v, test-offgrid)
 
-use biseld::synth::{Planner, SynthConfig, SynthSplit};
+use biseld::data::synth::{Planner, SynthConfig, SynthSplit};
 
 fn main() {
     if let Err(e) = run() {
@@ -22,7 +22,7 @@ fn run() -> Result<(), String> {
         return Err("usage: demo_sources CORPUS_DIR HRTF.hrir SET_DIR SPLIT INDEX [SECONDS]".into());
     }
     let read = |p: String| std::fs::read(&p).map_err(|e| format!("cannot read {p}: {e}"));
-    let corpus = biseld::corpus::parse_index(
+    let corpus = biseld::data::corpus::parse_index(
         &String::from_utf8(read(format!("{}/corpus.json", a[0]))?).map_err(|e| e.to_string())?,
     )
     .map_err(|e| e.to_string())?;
@@ -43,7 +43,7 @@ fn run() -> Result<(), String> {
     let index: u64 = a[4].parse().map_err(|_| format!("file index {} is not a number", a[4]))?;
     let seconds: f64 = a.get(5).map_or(Ok(60.0), |s| s.parse().map_err(|_| format!("seconds {s} is not a number")))?;
     let planner = Planner::new(&corpus, &hrtf, &cfg).map_err(|e| e.to_string())?;
-    let slot_s = biseld::corpus::EVENT_SAMPLES / biseld::SAMPLE_RATE as usize;
+    let slot_s = biseld::data::corpus::EVENT_SAMPLES / biseld::SAMPLE_RATE as usize;
     let mut events = planner.plan(split, index).events;
     events.sort_by_key(|e| e.slot);
     for e in events.iter().filter(|e| ((e.slot * slot_s) as f64) < seconds) {

@@ -2,35 +2,28 @@
 //!
 //! The core library. It holds no file, network or browser I/O, so the same code runs in
 //! the native CLI and in the browser (`wasm32-unknown-unknown`). A recording travels:
-//! [`audio::decode`] → [`audio::Resampler`] (to 32 kHz) → [`btff::Btff`] (the eight-channel
-//! binaural time-frequency feature of the thesis, §4.2) → the model. A recording analysed as
+//! [`dsp::audio::decode`] → [`dsp::audio::Resampler`] (to 32 kHz) → [`features::btff::Btff`]
+//! (the eight-channel binaural time-frequency feature of the thesis, §4.2) → the model →
+//! [`pipeline::accdoa`] events; [`pipeline`] holds the streaming path that joins them.
+//! Training data come from [`hrtf`] and [`data`]; [`metrics`] scores the results. A recording analysed as
 //! it arrives (a streamed file, the microphone) takes that road in one type,
 //! `pipeline::Pipeline` (with the `model` feature).
 //!
 //! Conventions (docs/CONVENTIONS.md §2–§4): 32 kHz, hop 640, periodic Hann window 1280, FFT 2048; azimuth
 //! 0° front, +90° right; classes in [`CLASS_NAMES`] order.
 
-pub mod accdoa;
-pub mod audio;
-pub mod btff;
-pub mod chunk;
-pub mod corpus;
+// One folder per stage; the README's layout table draws the data flow through them.
+pub mod data;
 pub mod dsp;
 pub mod error;
+pub mod features;
 pub mod geometry;
 pub mod hrtf;
-pub mod labels;
-pub mod live;
 pub mod metrics;
 #[cfg(feature = "model")]
 pub mod model;
-pub mod npy;
-#[cfg(feature = "model")]
 pub mod pipeline;
-pub mod render;
 pub mod rng;
-pub mod synth;
-pub mod viz;
 
 pub use error::{AudioError, BtffError, NpyError};
 

@@ -25,7 +25,7 @@ fn main() -> ExitCode {
 fn quiet_contained_decoder_panics() {
     let default = std::panic::take_hook();
     std::panic::set_hook(Box::new(move |info| {
-        if !biseld::audio::in_contained_decode() {
+        if !biseld::dsp::audio::in_contained_decode() {
             default(info);
         }
     }));

@@ -52,8 +52,8 @@
 
 use serde::{Deserialize, Serialize};
 
+use crate::data::labels::LabelRow;
 use crate::geometry::interaural_polar;
-use crate::labels::LabelRow;
 
 /// Label frames (100 ms) per evaluation segment (1 s).
 pub const FRAMES_PER_SEGMENT: u32 = 10;

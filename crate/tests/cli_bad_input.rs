@@ -73,7 +73,7 @@ fn works(args: &[&str]) {
 }
 
 fn finite_npy(path: &Path) -> Vec<usize> {
-    let (shape, v) = biseld::npy::read_f32(&std::fs::read(path).unwrap()).unwrap();
+    let (shape, v) = biseld::data::npy::read_f32(&std::fs::read(path).unwrap()).unwrap();
     assert!(v.iter().all(|x| x.is_finite()), "{} holds non-finite values", path.display());
     shape
 }
@@ -298,7 +298,7 @@ fn model_commands_bad_input_matrix() {
         let i = input.to_str().unwrap();
         if ok {
             works(&["infer", i, "--model", model, "--out", csv]);
-            biseld::labels::parse(&std::fs::read_to_string(csv).unwrap()).unwrap();
+            biseld::data::labels::parse(&std::fs::read_to_string(csv).unwrap()).unwrap();
             works(&["vam", i, "--model", model, "--class", "alarm", "--out", npy]);
             finite_npy(Path::new(npy));
         } else {

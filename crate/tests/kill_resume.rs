@@ -197,7 +197,7 @@ fn fresh_training_stopped_by_sigterm_resumes_like_an_uninterrupted_run() {
     let d = std::env::temp_dir().join(format!("biseld-fresh-train-{}", std::process::id()));
     let _ = std::fs::remove_dir_all(&d);
     let corpus = d.join("corpus");
-    for (path, bytes) in biseld::corpus::tiny::files() {
+    for (path, bytes) in biseld::data::corpus::tiny::files() {
         let p = corpus.join(path);
         std::fs::create_dir_all(p.parent().unwrap()).unwrap();
         std::fs::write(p, bytes).unwrap();
@@ -366,7 +366,7 @@ fn synth_killed_at_random_moments_completes_with_identical_files() {
     let d = std::env::temp_dir().join(format!("biseld-kill-synth-{}", std::process::id()));
     let _ = std::fs::remove_dir_all(&d);
     let corpus = d.join("corpus");
-    for (path, bytes) in biseld::corpus::tiny::files() {
+    for (path, bytes) in biseld::data::corpus::tiny::files() {
         std::fs::create_dir_all(corpus.join(&path).parent().unwrap()).unwrap();
         std::fs::write(corpus.join(&path), bytes).unwrap();
     }
@@ -457,7 +457,7 @@ fn local_package_source(d: &Path) -> (std::path::PathBuf, std::path::PathBuf) {
         let bytes = std::fs::read(&path).unwrap();
         let mut e = serde_json::json!({
             "package": pkg, "version": ver, "path": format!("usr/share/biseld-test/{name}"),
-            "sha256": biseld::corpus::manifest::sha256_hex(&bytes), "bytes": bytes.len(), "role": role,
+            "sha256": biseld::data::corpus::manifest::sha256_hex(&bytes), "bytes": bytes.len(), "role": role,
             "family": family, "licence": "CC0-1.0", "copyright": "none (generated test signal)",
             "attribution": "BiSELD kill test", "sample_rate": rate, "channels": ch, "seconds": secs,
         });

@@ -3,8 +3,8 @@
 //! seeds and every crash reproducer). Each takes arbitrary bytes; an `Err` from the library
 //! is fine, a panic or a non-finite number escaping is a failure (they panic with a message).
 
-use biseld::audio::{self, ChannelPick};
-use biseld::btff::BtffConfig;
+use biseld::dsp::audio::{self, ChannelPick};
+use biseld::features::btff::BtffConfig;
 
 /// Longest decoded input the decode target processes further (keeps each run fast; longer
 /// inputs only repeat the same code paths).
@@ -33,7 +33,8 @@ pub fn model_file(bytes: &[u8]) {
     let Ok(file) = ModelFile::from_bytes(bytes) else { return };
     let dev = Device::flex();
     let Ok(net) = file.build(&dev) else { return };
-    let y = net.forward(Tensor::<4>::zeros([1, biseld::btff::N_CHANNELS, 5, biseld::btff::N_BANDS], &dev));
+    let y = net
+        .forward(Tensor::<4>::zeros([1, biseld::features::btff::N_CHANNELS, 5, biseld::features::btff::N_BANDS], &dev));
     let v: Vec<f32> = y.into_data().try_into_vec().unwrap_or_default();
     assert!(v.iter().all(|x| x.is_finite() && x.abs() <= 1.0), "a network output is not finite or outside [−1, 1]");
 }

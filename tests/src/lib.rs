@@ -79,7 +79,7 @@ pub struct RefEvent {
 }
 
 /// Groups label rows into reference events (same class and direction, consecutive frames).
-pub fn reference_events(rows: &[biseld::labels::LabelRow]) -> Vec<RefEvent> {
+pub fn reference_events(rows: &[biseld::data::labels::LabelRow]) -> Vec<RefEvent> {
     let mut rows: Vec<_> = rows.to_vec();
     rows.sort_by_key(|r| (r.class, r.azimuth, r.elevation, r.frame));
     let mut out: Vec<RefEvent> = Vec::new();
@@ -97,7 +97,7 @@ pub fn reference_events(rows: &[biseld::labels::LabelRow]) -> Vec<RefEvent> {
 /// For each reference event, the smallest angle (degrees) between its direction and a
 /// detected event of the same class that overlaps it in time; `None` when no detection of
 /// that class overlaps.
-pub fn match_reference(reference: &[RefEvent], detected: &[biseld::accdoa::Event]) -> Vec<Option<f32>> {
+pub fn match_reference(reference: &[RefEvent], detected: &[biseld::pipeline::accdoa::Event]) -> Vec<Option<f32>> {
     reference
         .iter()
         .map(|r| {

@@ -4,7 +4,7 @@
 // covers library code).
 #![allow(clippy::unwrap_used, clippy::expect_used, clippy::type_complexity)]
 
-use biseld::audio::{decode, decode_32k, ChannelPick};
+use biseld::dsp::audio::{decode, decode_32k, ChannelPick};
 use biseld::AudioError;
 use biseld_tests::{gaussian_noise, wav_bytes};
 

@@ -4,7 +4,7 @@
 // covers library code).
 #![allow(clippy::unwrap_used, clippy::expect_used, clippy::type_complexity)]
 
-use biseld::btff::{ch, BtffConfig, Features, CHANNELS};
+use biseld::features::btff::{ch, BtffConfig, Features, CHANNELS};
 use biseld_tests::{fractional_delay, gaussian_noise, median};
 
 const FS: f64 = 32_000.0;

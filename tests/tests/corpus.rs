@@ -11,10 +11,10 @@
 use std::collections::{BTreeMap, BTreeSet};
 use std::path::PathBuf;
 
-use biseld::corpus::attribution;
-use biseld::corpus::manifest::{is_sha256_hex, Manifest, Role, KNOWN_LICENCES};
-use biseld::corpus::synth_sounds::SynthKind;
-use biseld::corpus::{split, CorpusIndex, Split, EVENT_FRAMES, EVENT_SAMPLES};
+use biseld::data::corpus::attribution;
+use biseld::data::corpus::manifest::{is_sha256_hex, Manifest, Role, KNOWN_LICENCES};
+use biseld::data::corpus::synth_sounds::SynthKind;
+use biseld::data::corpus::{split, CorpusIndex, Split, EVENT_FRAMES, EVENT_SAMPLES};
 
 fn root() -> PathBuf {
     PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("..")
@@ -158,12 +158,12 @@ fn a_built_corpus_matches_the_layout_contract() {
         eprintln!("no built corpus at {} — layout check skipped", dir.display());
         return;
     };
-    let index: CorpusIndex = biseld::corpus::parse_index(&text).unwrap_or_else(|e| panic!("{e}"));
+    let index: CorpusIndex = biseld::data::corpus::parse_index(&text).unwrap_or_else(|e| panic!("{e}"));
     assert_eq!(index.version, CorpusIndex::VERSION);
     let m_text = std::fs::read_to_string(root().join("data-manifest/corpus.json")).expect("manifest");
     assert_eq!(
         index.manifest_sha256,
-        biseld::corpus::manifest::sha256_hex(m_text.as_bytes()),
+        biseld::data::corpus::manifest::sha256_hex(m_text.as_bytes()),
         "corpus built from another manifest: rebuild it"
     );
     let mut fam_split: BTreeMap<&str, Split> = BTreeMap::new();
@@ -188,7 +188,7 @@ fn a_built_corpus_matches_the_layout_contract() {
     // Spot-check a few files' format.
     for c in index.clips.iter().step_by(97) {
         let bytes = std::fs::read(dir.join(&c.path)).expect("clip file");
-        let d = biseld::audio::decode_all(&bytes).expect("decodes");
+        let d = biseld::dsp::audio::decode_all(&bytes).expect("decodes");
         assert_eq!((d.channels.len(), d.sample_rate, d.channels[0].len()), (1, 32_000, EVENT_SAMPLES), "{}", c.path);
     }
 }

@@ -7,10 +7,10 @@
 
 #![allow(clippy::unwrap_used, clippy::expect_used, clippy::type_complexity)]
 
-use biseld::btff::{ch, BtffConfig, Features, N_BANDS};
+use biseld::data::render::{render_mono, Convolver};
+use biseld::features::btff::{ch, BtffConfig, Features, N_BANDS};
 use biseld::geometry::Direction;
 use biseld::hrtf::{format, HrirSet, HrtfError};
-use biseld::render::{render_mono, Convolver};
 use rand::{Rng, SeedableRng};
 
 fn kemar() -> HrirSet {
@@ -40,7 +40,7 @@ fn median(mut v: Vec<f32>) -> f32 {
 }
 
 /// BTFF of 2 s of white noise rendered from `dir` (edges trimmed).
-fn btff_from(set: &HrirSet, dir: Direction) -> (Features, biseld::btff::Btff) {
+fn btff_from(set: &HrirSet, dir: Direction) -> (Features, biseld::features::btff::Btff) {
     let x = white(64_000, 11);
     let (st, used) = render_mono(set, dir, &x).unwrap();
     assert!(used.angle_to(dir) < 0.5, "{dir:?} is measured in KEMAR (got {used:?})");
@@ -50,7 +50,7 @@ fn btff_from(set: &HrirSet, dir: Direction) -> (Features, biseld::btff::Btff) {
 }
 
 /// Median over frames 10..T-10 and over the bands whose centre satisfies `keep`.
-fn median_map(f: &Features, btff: &biseld::btff::Btff, c: usize, keep: impl Fn(f64) -> bool) -> f32 {
+fn median_map(f: &Features, btff: &biseld::features::btff::Btff, c: usize, keep: impl Fn(f64) -> bool) -> f32 {
     let centres = btff.bank(c).centres_hz();
     let mut v = Vec::new();
     for t in 10..f.frames() - 10 {

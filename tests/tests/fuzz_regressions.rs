@@ -39,7 +39,7 @@ fn decode_btff_inputs_stay_fixed() {
     // Out-of-memory reproducers are refused outright (an allocation that happens to succeed
     // here without libFuzzer's memory limit must not hide a regression).
     for (name, bytes) in inputs("decode_btff").iter().filter(|(n, _)| n.contains("/oom-")) {
-        let r = biseld::audio::decode_32k(bytes, biseld::audio::ChannelPick::Stereo);
+        let r = biseld::dsp::audio::decode_32k(bytes, biseld::dsp::audio::ChannelPick::Stereo);
         assert!(r.is_err(), "{name} decodes again: it asked libFuzzer for gigabytes");
     }
 }

@@ -7,8 +7,8 @@
 // covers library code).
 #![allow(clippy::unwrap_used, clippy::expect_used, clippy::type_complexity)]
 
-use biseld::audio::{decode_32k, ChannelPick};
-use biseld::btff::{ch, BtffConfig};
+use biseld::dsp::audio::{decode_32k, ChannelPick};
+use biseld::features::btff::{ch, BtffConfig};
 
 const WAV: &[u8] = include_bytes!("../data/golden.wav");
 const NPY: &[u8] = include_bytes!("../data/golden_btff.npy");
@@ -19,7 +19,7 @@ const TOL: f32 = 1e-3;
 fn golden_clip_matches_its_committed_btff() {
     let audio = decode_32k(WAV, ChannelPick::Stereo).expect("golden clip decodes");
     let feats = BtffConfig::default().init().compute(&audio.left, &audio.right).expect("finite");
-    let (shape, want) = biseld::npy::read_f32(NPY).expect("golden NPY");
+    let (shape, want) = biseld::data::npy::read_f32(NPY).expect("golden NPY");
     assert_eq!(shape, vec![8, 50, 64]);
     assert_eq!(feats.shape().to_vec(), shape);
     let worst = feats.as_slice().iter().zip(&want).map(|(a, b)| (a - b).abs()).fold(0.0f32, f32::max);

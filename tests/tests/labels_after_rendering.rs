@@ -1,5 +1,5 @@
 //! The Binaural Set labels an event's 100-ms frames from its *dry* clip (the corpus
-//! index's `active`, as the data issue asks; `biseld::synth` module docs). Rendering delays
+//! index's `active`, as the data issue asks; `biseld::data::synth` module docs). Rendering delays
 //! the sound by the HRIR's onset (up to ≈ 1 ms in the far ear), smears it by the HRIR's
 //! length (372 taps = 11.6 ms at 32 kHz for the shipped KEMAR set) and colours its
 //! spectrum. This measures, with the shipped set, how far the activity recomputed from the
@@ -20,11 +20,11 @@
 // covers library code).
 #![allow(clippy::unwrap_used, clippy::expect_used, clippy::type_complexity)]
 
-use biseld::corpus::signal::{self, ACTIVITY_RANGE_DB, FRAME_SAMPLES};
-use biseld::corpus::synth_sounds::SynthKind;
-use biseld::corpus::EVENT_SAMPLES;
+use biseld::data::corpus::signal::{self, ACTIVITY_RANGE_DB, FRAME_SAMPLES};
+use biseld::data::corpus::synth_sounds::SynthKind;
+use biseld::data::corpus::EVENT_SAMPLES;
+use biseld::data::render::Convolver;
 use biseld::hrtf::HrirSet;
-use biseld::render::Convolver;
 use std::collections::BTreeMap;
 
 const KEMAR: &[u8] = include_bytes!("../../public/hrtf/mit_kemar.hrir");

@@ -9,12 +9,12 @@
 #![allow(clippy::unwrap_used, clippy::expect_used)]
 #![cfg(feature = "model")]
 
-use biseld::accdoa::{self, N_OUTPUTS};
-use biseld::audio::{self, ChannelPick, Stereo};
-use biseld::btff::{BtffFrame, Features};
-use biseld::chunk::ChunkConfig;
-use biseld::live::{self, LiveConfig};
+use biseld::dsp::audio::{self, ChannelPick, Stereo};
+use biseld::features::btff::{BtffFrame, Features};
 use biseld::model::Predictor;
+use biseld::pipeline::accdoa::{self, N_OUTPUTS};
+use biseld::pipeline::chunk::ChunkConfig;
+use biseld::pipeline::live::{self, LiveConfig};
 use biseld::pipeline::{Finished, Mode, Pipeline, PipelineError, Step};
 use burn::tensor::Device;
 

@@ -8,10 +8,10 @@
 #![allow(clippy::unwrap_used, clippy::expect_used, clippy::type_complexity)]
 #![cfg(feature = "model")]
 
-use biseld::accdoa;
-use biseld::btff::BtffConfig;
-use biseld::chunk::ChunkConfig;
+use biseld::features::btff::BtffConfig;
 use biseld::model::{ModelFile, Predictor};
+use biseld::pipeline::accdoa;
+use biseld::pipeline::chunk::ChunkConfig;
 use biseld_tests::{match_reference, reference_events};
 use burn::tensor::Device;
 
@@ -21,8 +21,8 @@ const GOLDEN_OUT: &str = concat!(env!("CARGO_MANIFEST_DIR"), "/data/golden_model
 /// native flex vs the committed outputs (and, in web/tests, wasm flex vs the same file).
 pub const TOL: f32 = 1e-4;
 
-fn features(wav: &[u8]) -> biseld::btff::Features {
-    let a = biseld::audio::decode_32k(wav, biseld::audio::ChannelPick::Stereo).expect("decodes");
+fn features(wav: &[u8]) -> biseld::features::btff::Features {
+    let a = biseld::dsp::audio::decode_32k(wav, biseld::dsp::audio::ChannelPick::Stereo).expect("decodes");
     BtffConfig::default().init().compute(&a.left, &a.right).expect("BTFF")
 }
 
@@ -59,10 +59,10 @@ fn golden_outputs_of_the_shipped_model() {
     let p = Predictor::from_bytes(MODEL, Device::flex()).expect("builds");
     let out = p.outputs(&features(GOLDEN_WAV), &ChunkConfig::default()).expect("runs");
     if std::env::var_os("BISELD_BLESS").is_some() {
-        std::fs::write(GOLDEN_OUT, biseld::npy::write_f32(&[out.len() / 36, 36], &out)).expect("write golden");
+        std::fs::write(GOLDEN_OUT, biseld::data::npy::write_f32(&[out.len() / 36, 36], &out)).expect("write golden");
     }
     let (shape, want) =
-        biseld::npy::read_f32(&std::fs::read(GOLDEN_OUT).expect("golden outputs committed")).expect("golden NPY");
+        biseld::data::npy::read_f32(&std::fs::read(GOLDEN_OUT).expect("golden outputs committed")).expect("golden NPY");
     assert_eq!(shape, vec![out.len() / 36, 36]);
     let worst = out.iter().zip(&want).map(|(a, b)| (a - b).abs()).fold(0.0f32, f32::max);
     assert!(worst < TOL, "max |native − golden| = {worst}");
@@ -93,13 +93,13 @@ fn the_float16_copy_the_page_loads_is_the_shipped_model_halved() {
 }
 
 /// The first `frames` frames of a recording's features (tiled when it is shorter).
-fn first_frames(f: &biseld::btff::Features, frames: usize) -> biseld::btff::Features {
+fn first_frames(f: &biseld::features::btff::Features, frames: usize) -> biseld::features::btff::Features {
     let mut data = Vec::with_capacity(8 * frames * 64);
     for c in 0..8 {
         let ch = f.channel(c);
         data.extend((0..frames * 64).map(|i| ch[i % ch.len()]));
     }
-    biseld::btff::Features::from_raw(data).expect("whole frames")
+    biseld::features::btff::Features::from_raw(data).expect("whole frames")
 }
 
 /// The mirror-averaged prediction is left–right symmetric by construction: swapping the ears
@@ -110,11 +110,11 @@ fn first_frames(f: &biseld::btff::Features, frames: usize) -> biseld::btff::Feat
 #[test]
 fn the_mirror_averaged_prediction_is_left_right_symmetric() {
     let mut p = Predictor::from_bytes(MODEL, Device::flex()).expect("builds");
-    let a = biseld::audio::decode_32k(GOLDEN_WAV, biseld::audio::ChannelPick::Stereo).expect("decodes");
+    let a = biseld::dsp::audio::decode_32k(GOLDEN_WAV, biseld::dsp::audio::ChannelPick::Stereo).expect("decodes");
     let mut btff = BtffConfig::default().init();
     let f = first_frames(&btff.compute(&a.left, &a.right).expect("BTFF"), 500);
     let chunk = ChunkConfig::default();
-    let gap = |p: &Predictor, f: &biseld::btff::Features| {
+    let gap = |p: &Predictor, f: &biseld::features::btff::Features| {
         let a = p.outputs(f, &chunk).expect("runs");
         let b = p.outputs(&f.mirrored(), &chunk).expect("runs");
         a.iter()
@@ -147,7 +147,7 @@ fn the_shipped_model_finds_the_demo_events() {
     for stem in ["demo_test_00000", "demo_test_h_00000", "demo_test_v_00000"] {
         let wav = std::fs::read(format!("{dir}/{stem}.wav")).expect("demo clip");
         let csv = std::fs::read_to_string(format!("{dir}/{stem}.csv")).expect("demo labels");
-        let rows = biseld::labels::parse(&csv).expect("labels parse");
+        let rows = biseld::data::labels::parse(&csv).expect("labels parse");
         let out = p.outputs(&features(&wav), &ChunkConfig::default()).expect("runs");
         // The model's own threshold, as the page applies it.
         let events = accdoa::decode_events(&out, 0, p.threshold());

@@ -9,10 +9,10 @@
 #![allow(clippy::unwrap_used, clippy::expect_used, clippy::type_complexity)]
 #![cfg(feature = "model")]
 
-use biseld::audio::{self, ChannelPick, WavBlocks};
-use biseld::btff::BtffConfig;
-use biseld::chunk::ChunkConfig;
+use biseld::dsp::audio::{self, ChannelPick, WavBlocks};
+use biseld::features::btff::BtffConfig;
 use biseld::model::Predictor;
+use biseld::pipeline::chunk::ChunkConfig;
 use biseld::pipeline::{Mode, Pipeline};
 use biseld::AudioError;
 use burn::tensor::Device;

@@ -9,7 +9,7 @@ mod state;
 
 use std::rc::Rc;
 
-use biseld::btff;
+use biseld::features::btff;
 use wasm_bindgen::JsCast;
 use web_sys::HtmlInputElement;
 use yew::prelude::*;

@@ -5,11 +5,11 @@
 //! features; or the live window). No browser API here, so the same code is tested natively
 //! and in wasm.
 
-use biseld::accdoa::{self, Event};
-use biseld::audio::{self, ChannelPick};
-use biseld::btff::{BtffConfig, Features};
-use biseld::chunk::{ChunkConfig, ChunkError};
+use biseld::dsp::audio::{self, ChannelPick};
+use biseld::features::btff::{BtffConfig, Features};
 use biseld::model::Predictor;
+use biseld::pipeline::accdoa::{self, Event};
+use biseld::pipeline::chunk::{ChunkConfig, ChunkError};
 use biseld::pipeline::{Mode, Pipeline};
 use burn::tensor::Device;
 use serde::{Deserialize, Serialize};
@@ -377,7 +377,7 @@ pub struct LiveSession(Pipeline);
 #[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
 pub struct LiveStep {
     /// New output frames (each `first` + its 36 values).
-    pub updates: Vec<biseld::live::LiveUpdate>,
+    pub updates: Vec<biseld::pipeline::live::LiveUpdate>,
     /// New feature frames, frame-major `[n][8][64]` (for the maps).
     #[serde(skip)]
     pub frames: Vec<f32>,
@@ -393,7 +393,7 @@ pub struct LiveStep {
 
 impl Engine {
     /// Starts live analysis of a `rate`-Hz two-channel stream.
-    pub fn live_start(&self, rate: u32, config: biseld::live::LiveConfig) -> Result<LiveSession, String> {
+    pub fn live_start(&self, rate: u32, config: biseld::pipeline::live::LiveConfig) -> Result<LiveSession, String> {
         Pipeline::new(&self.predictor, rate, Mode::Live(config)).map(LiveSession).map_err(|e| e.to_string())
     }
 
@@ -476,7 +476,7 @@ mod tests {
     #[test]
     fn live_session_reports_every_hop_in_order() {
         let e = Engine::from_bytes(MODEL).expect("model");
-        let mut s = e.live_start(48_000, biseld::live::LiveConfig::default()).expect("start");
+        let mut s = e.live_start(48_000, biseld::pipeline::live::LiveConfig::default()).expect("start");
         let clock = || 0.0;
         let mut next = 0u32;
         let mut features = 0usize;

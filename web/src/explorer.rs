@@ -7,13 +7,13 @@
 
 use std::rc::Rc;
 
-use biseld::btff::{self, BtffConfig, Features};
-use biseld::corpus::signal;
-use biseld::corpus::synth_sounds::SynthKind;
+use biseld::data::corpus::signal;
+use biseld::data::corpus::synth_sounds::SynthKind;
+use biseld::data::labels::LabelRow;
+use biseld::features::btff::{self, BtffConfig, Features};
 use biseld::geometry::Direction;
 use biseld::hrtf::cues::{self, Notch};
 use biseld::hrtf::HrirSet;
-use biseld::labels::LabelRow;
 use wasm_bindgen::JsCast;
 use wasm_bindgen_futures::JsFuture;
 use web_sys::{CanvasRenderingContext2d as Ctx, HtmlCanvasElement, HtmlInputElement};
@@ -92,7 +92,7 @@ pub fn localize_render(set: &HrirSet, az: f32, el: f32, kind: SynthKind) -> Resu
     let mut x = kind.render(1, 0);
     signal::normalize_level(&mut x);
     let active = signal::activity(&x);
-    let (st, used) = biseld::render::render_mono(set, Direction::new(az, el), &x).map_err(|e| e.to_string())?;
+    let (st, used) = biseld::data::render::render_mono(set, Direction::new(az, el), &x).map_err(|e| e.to_string())?;
     let labels = (0..active.len())
         .filter(|&f| active[f])
         .map(|f| LabelRow::new(f as u32, kind.class() as u8, used.azimuth, used.elevation))
@@ -104,7 +104,7 @@ pub fn localize_render(set: &HrirSet, az: f32, el: f32, kind: SynthKind) -> Resu
             used.azimuth,
             used.elevation
         ),
-        wav: biseld::audio::encode_wav_f32(&st),
+        wav: biseld::dsp::audio::encode_wav_f32(&st),
         labels,
     })
 }
@@ -151,7 +151,7 @@ fn median(mut v: Vec<f32>) -> f32 {
 /// Renders `source` from the set's direction nearest to (az, el) and computes its BTFF and cues.
 pub fn render(set: &HrirSet, az: f32, el: f32, source: Source) -> Result<Rendered, String> {
     let (stereo, used) =
-        biseld::render::render_mono(set, Direction::new(az, el), &source.samples()).map_err(|e| e.to_string())?;
+        biseld::data::render::render_mono(set, Direction::new(az, el), &source.samples()).map_err(|e| e.to_string())?;
     let feats = BtffConfig::default().init().compute(&stereo.left, &stereo.right).map_err(|e| e.to_string())?;
     let itd_ms = median(feats.channel(btff::ch::ITD).to_vec());
     let ild_db = median(feats.channel(btff::ch::ILD).to_vec());
@@ -538,7 +538,7 @@ pub fn Explorer(props: &ExplorerProps) -> Html {
         Callback::from(move |_: MouseEvent| {
             let (Some(s), Some(t)) = ((*set).as_ref(), twin.as_ref()) else { return };
             // Only the sound is needed here, not the BTFF and cues that `render` computes.
-            let played = biseld::render::render_mono(s, t.twin, &source.samples())
+            let played = biseld::data::render::render_mono(s, t.twin, &source.samples())
                 .map_err(|e| e.to_string())
                 .and_then(|(st, _)| play(&st.left, &st.right));
             if let Err(e) = played {
@@ -614,7 +614,7 @@ mod tests {
     fn a_localize_render_is_a_labelled_binaural_clip_from_the_direction() {
         let set = parse_hrtf(include_bytes!("../../public/hrtf/mit_kemar.hrir")).unwrap();
         let l = localize_render(&set, 60.0, 0.0, SynthKind::Phone).unwrap();
-        let st = biseld::audio::decode(&l.wav, biseld::audio::ChannelPick::Stereo).unwrap();
+        let st = biseld::dsp::audio::decode(&l.wav, biseld::dsp::audio::ChannelPick::Stereo).unwrap();
         assert_eq!(st.sample_rate, biseld::SAMPLE_RATE);
         let rms = |x: &[f32]| x.iter().map(|v| v * v).sum::<f32>().sqrt();
         assert!(rms(&st.right) > 2.0 * rms(&st.left), "a source at +60° is louder on the right");

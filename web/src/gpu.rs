@@ -64,7 +64,7 @@ pub fn max_difference(a: &[f32], b: &[f32]) -> f32 {
 /// The BTFF of one second of a tone moving between the ears: the warm-up window both
 /// backends run before WebGPU is used (a real input, not zeros, so the comparison exercises
 /// every layer).
-pub fn warmup_features(engine: &crate::engine::Engine) -> Result<biseld::btff::Features, String> {
+pub fn warmup_features(engine: &crate::engine::Engine) -> Result<biseld::features::btff::Features, String> {
     let n = biseld::SAMPLE_RATE as usize;
     let tone = |i: usize, lag: usize| (((i + lag) as f32) * 0.07).sin() * 0.2 * (1.0 + (i as f32 * 3e-4).sin());
     let left: Vec<f32> = (0..n).map(|i| tone(i, 0)).collect();
@@ -285,7 +285,7 @@ mod browser {
         /// The features are copied into the message now: the future borrows only the worker.
         pub fn outputs(
             &self,
-            features: &biseld::btff::Features,
+            features: &biseld::features::btff::Features,
             ms: i32,
             report: bool,
         ) -> impl Future<Output = Result<Vec<f32>, String>> + '_ {

@@ -4,8 +4,8 @@
 
 use std::collections::VecDeque;
 
-use biseld::accdoa::{self, N_OUTPUTS};
-use biseld::btff::{Features, N_BANDS, N_CHANNELS};
+use biseld::features::btff::{Features, N_BANDS, N_CHANNELS};
+use biseld::pipeline::accdoa::{self, N_OUTPUTS};
 use wasm_bindgen::prelude::*;
 use wasm_bindgen_futures::JsFuture;
 
@@ -282,8 +282,8 @@ pub async fn start(
 #[cfg(test)]
 mod tests {
     use super::*;
-    use biseld::accdoa::Event;
     use biseld::geometry::Direction;
+    use biseld::pipeline::accdoa::Event;
 
     fn ev(class: u8, start: u32, end: u32, az: f32) -> Event {
         Event { class, start, end, direction: Direction::new(az, 0.0), confidence: 0.9, track: vec![] }

@@ -6,7 +6,7 @@
 
 use std::rc::Rc;
 
-use biseld::viz::CLASS_SHORT;
+use biseld::features::viz::CLASS_SHORT;
 use biseld::CLASS_NAMES;
 use wasm_bindgen::JsCast;
 use web_sys::HtmlInputElement;

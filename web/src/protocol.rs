@@ -33,7 +33,7 @@
 use std::cell::RefCell;
 use std::rc::Rc;
 
-use biseld::btff::Features;
+use biseld::features::btff::Features;
 use serde::{Deserialize, Deserializer, Serialize};
 use wasm_bindgen::{JsCast, JsValue};
 

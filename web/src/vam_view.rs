@@ -4,8 +4,8 @@
 
 use std::rc::Rc;
 
-use biseld::btff::{self, BtffConfig, Features, N_BANDS};
-use biseld::viz;
+use biseld::features::btff::{self, BtffConfig, Features, N_BANDS};
+use biseld::features::viz;
 use wasm_bindgen::{Clamped, JsCast};
 use web_sys::{CanvasRenderingContext2d, HtmlCanvasElement, HtmlSelectElement, ImageData};
 use yew::prelude::*;
@@ -129,7 +129,7 @@ fn draw(el: &HtmlCanvasElement, f: &Features, c: usize, map: &[f32], span: (usiz
     ctx.set_stroke_style_str("#ffffff");
     ctx.set_line_width(2.0);
     for frame in [span.0, span.1] {
-        let x = (frame * biseld::accdoa::FRAMES_PER_OUTPUT) as f64 / f.frames().max(1) as f64 * f64::from(w);
+        let x = (frame * biseld::pipeline::accdoa::FRAMES_PER_OUTPUT) as f64 / f.frames().max(1) as f64 * f64::from(w);
         ctx.begin_path();
         ctx.move_to(x, 0.0);
         ctx.line_to(x, f64::from(h));

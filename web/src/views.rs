@@ -2,10 +2,10 @@
 //! azimuth/elevation tracks (thesis Fig. 6.7). The geometry (projection, axis mapping) is
 //! plain Rust with unit tests; only the `draw_*` functions touch the canvas.
 
-use biseld::accdoa::Event;
+use biseld::data::labels::LabelRow;
+use biseld::features::viz::{CLASS_COLORS, CLASS_SHORT};
 use biseld::geometry::{cone_of_confusion, Direction};
-use biseld::labels::LabelRow;
-use biseld::viz::{CLASS_COLORS, CLASS_SHORT};
+use biseld::pipeline::accdoa::Event;
 use web_sys::CanvasRenderingContext2d as Ctx;
 
 /// The sphere's camera: `yaw` turns the scene about the vertical axis, `pitch` lifts the

@@ -4,10 +4,10 @@
 
 use std::rc::Rc;
 
-use biseld::accdoa::Event;
-use biseld::btff::{self, BtffConfig, Features, N_BANDS};
-use biseld::labels::LabelRow;
-use biseld::viz::{self, CLASS_SHORT};
+use biseld::data::labels::LabelRow;
+use biseld::features::btff::{self, BtffConfig, Features, N_BANDS};
+use biseld::features::viz::{self, CLASS_SHORT};
+use biseld::pipeline::accdoa::Event;
 use wasm_bindgen::{Clamped, JsCast};
 use web_sys::{CanvasRenderingContext2d, HtmlCanvasElement, HtmlInputElement, HtmlSelectElement, ImageData};
 use yew::prelude::*;

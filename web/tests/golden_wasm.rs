@@ -20,8 +20,8 @@ const TOL: f32 = 1e-3;
 #[wasm_bindgen_test]
 fn wasm_btff_equals_the_native_golden_values() {
     let (left, right) = biseld_web::engine::Engine::decode(WAV).expect("golden clip decodes");
-    let feats = biseld::btff::BtffConfig::default().init().compute(&left, &right).expect("BTFF");
-    let (shape, want) = biseld::npy::read_f32(NPY).expect("golden NPY");
+    let feats = biseld::features::btff::BtffConfig::default().init().compute(&left, &right).expect("BTFF");
+    let (shape, want) = biseld::data::npy::read_f32(NPY).expect("golden NPY");
     assert_eq!(shape, feats.shape().to_vec());
     let worst = feats.as_slice().iter().zip(&want).map(|(a, b)| (a - b).abs()).fold(0.0f32, f32::max);
     assert!(worst < TOL, "max |wasm - native| = {worst}");

@@ -30,7 +30,7 @@ fn wasm_model_runs_the_golden_clip() {
     let (out, _events) = engine.infer(&feats, &mut |_, _| {}).expect("inference");
     assert_eq!(out.len(), feats.frames().div_ceil(5) * 36);
     assert!(out.iter().all(|v| v.is_finite() && v.abs() <= 1.0));
-    let (shape, want) = biseld::npy::read_f32(GOLDEN).expect("golden NPY");
+    let (shape, want) = biseld::data::npy::read_f32(GOLDEN).expect("golden NPY");
     assert_eq!(shape, vec![out.len() / 36, 36]);
     let worst = out.iter().zip(&want).map(|(a, b)| (a - b).abs()).fold(0.0f32, f32::max);
     assert!(worst < TOL, "max |wasm − native golden| = {worst}");

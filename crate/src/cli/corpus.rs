@@ -2,7 +2,7 @@
 //! procedural synthesis (`build`), and write its attribution (`attribution`).
 //!
 //! The pure parts (manifest checks, level, activity, bandwidth, synthesis, splits,
-//! attribution text) live in `biseld::corpus`; this module runs `apt-get`, `dpkg-deb`,
+//! attribution text) live in `biseld::data::corpus`; this module runs `apt-get`, `dpkg-deb`,
 //! `espeak-ng` and `flite` and reads and writes files.
 
 mod build;
@@ -12,8 +12,8 @@ mod tts;
 use std::path::PathBuf;
 
 use anyhow::Context as _;
-use biseld::corpus::attribution::{self, GeneratedSource};
-use biseld::corpus::manifest::Manifest;
+use biseld::data::corpus::attribution::{self, GeneratedSource};
+use biseld::data::corpus::manifest::Manifest;
 
 /// The committed manifest, compiled in (`data-manifest/corpus.json`).
 pub const MANIFEST_JSON: &str = include_str!("../../../data-manifest/corpus.json");

@@ -6,8 +6,8 @@
 use std::path::{Path, PathBuf};
 
 use anyhow::{bail, Context as _};
-use biseld::btff::{BtffConfig, Features};
-use biseld::labels::{self, LabelRow};
+use biseld::data::labels::{self, LabelRow};
+use biseld::features::btff::{BtffConfig, Features};
 use biseld::rng::SplitMix64;
 
 use super::io::{read_audio_32k, write_atomic};
@@ -58,8 +58,8 @@ pub fn features_cached(item: &Item, btff: &BtffConfig, cache: Option<&Path>) -> 
     let path = cache.map(|c| c.join(format!("{}.npy", item.name)));
     if let Some(p) = path.as_ref().filter(|p| p.exists()) {
         let bytes = std::fs::read(p).with_context(|| format!("cannot read {}", p.display()))?;
-        let (shape, data) =
-            biseld::npy::read_f32(&bytes).with_context(|| format!("bad cache file {} (delete it)", p.display()))?;
+        let (shape, data) = biseld::data::npy::read_f32(&bytes)
+            .with_context(|| format!("bad cache file {} (delete it)", p.display()))?;
         if shape.len() == 3 && shape[0] == 8 && shape[2] == 64 {
             if let Some(f) = Features::from_raw(data) {
                 return Ok(f);
@@ -72,7 +72,7 @@ pub fn features_cached(item: &Item, btff: &BtffConfig, cache: Option<&Path>) -> 
         .compute(&audio.left, &audio.right)
         .with_context(|| format!("BTFF of {} failed", item.wav.display()))?;
     if let Some(p) = path {
-        write_atomic(&p, &biseld::npy::write_f32(&f.shape(), f.as_slice()))?;
+        write_atomic(&p, &biseld::data::npy::write_f32(&f.shape(), f.as_slice()))?;
     }
     Ok(f)
 }

@@ -5,8 +5,8 @@ use std::path::PathBuf;
 use std::time::Instant;
 
 use anyhow::Context as _;
-use biseld::chunk::ChunkConfig;
 use biseld::metrics::{Averaging, MetricsConfig, SeldAccumulator};
+use biseld::pipeline::chunk::ChunkConfig;
 
 use super::io::{load_model, write_atomic, DecodeArgs};
 use biseld::rng::{SplitMix64, GAMMA};
@@ -79,7 +79,7 @@ pub fn run(a: Args) -> anyhow::Result<()> {
                 .collect::<Result<_, _>>()
                 .with_context(|| format!("--live {s}: give WINDOW,HOP in feature frames, e.g. 100,5"))?;
             let [window, hop] = v[..] else { anyhow::bail!("--live {s}: give exactly WINDOW,HOP") };
-            let c = biseld::live::LiveConfig { window, hop_frames: hop };
+            let c = biseld::pipeline::live::LiveConfig { window, hop_frames: hop };
             c.validate().map_err(anyhow::Error::msg)?;
             Some(c)
         }
@@ -99,10 +99,10 @@ pub fn run(a: Args) -> anyhow::Result<()> {
         };
         let rows = match live {
             Some(c) => {
-                let out = biseld::live::simulate(&f, c, |w, len| pred.forward_raw_window(w, len))
+                let out = biseld::pipeline::live::simulate(&f, c, |w, len| pred.forward_raw_window(w, len))
                     .map_err(anyhow::Error::msg)
                     .with_context(|| format!("live inference on {} failed", it.wav.display()))?;
-                biseld::accdoa::decode(&out, 0, threshold)
+                biseld::pipeline::accdoa::decode(&out, 0, threshold)
             }
             None => pred
                 .predict(&f, &chunk, threshold)

@@ -3,10 +3,10 @@
 use std::path::PathBuf;
 
 use anyhow::Context as _;
-use biseld::btff::BtffConfig;
 use biseld::dsp::BandScale;
+use biseld::features::btff::BtffConfig;
 
-use biseld::btff::{ResampledBtffStream, N_BANDS, N_CHANNELS};
+use biseld::features::btff::{ResampledBtffStream, N_BANDS, N_CHANNELS};
 
 use super::io::{open_wav_blocks, read_audio_32k, write_atomic, write_atomic_with, ChannelArg, WavFileBlocks};
 
@@ -69,7 +69,7 @@ pub fn run(a: Args) -> anyhow::Result<()> {
     let audio = read_audio_32k(&a.input, a.channels)?;
     let mut btff = cfg.init();
     let feats = btff.compute(&audio.left, &audio.right).context("BTFF extraction failed")?;
-    write_atomic(&a.out, &biseld::npy::write_f32(&feats.shape(), feats.as_slice()))?;
+    write_atomic(&a.out, &biseld::data::npy::write_f32(&feats.shape(), feats.as_slice()))?;
     eprintln!(
         "{}: {:.2} s, {} frames → {} [8, {}, 64]",
         a.input.display(),
@@ -95,7 +95,7 @@ fn stream_npy(blocks: &mut WavFileBlocks, cfg: BtffConfig, out: &std::path::Path
     use std::io::{Seek as _, SeekFrom, Write as _};
     let mut stream = ResampledBtffStream::new(cfg, blocks.sample_rate())?;
     let t = usize::try_from(stream.frames_for(blocks.frames()))?;
-    let header = biseld::npy::header_f32(&[N_CHANNELS, t, N_BANDS]);
+    let header = biseld::data::npy::header_f32(&[N_CHANNELS, t, N_BANDS]);
     let row = N_BANDS * 4;
     write_atomic_with(out, |f| {
         f.write_all(&header)?;
@@ -110,7 +110,7 @@ fn stream_npy(blocks: &mut WavFileBlocks, cfg: BtffConfig, out: &std::path::Path
             }
             Ok(())
         };
-        let mut take = |f: &mut std::fs::File, frames: Vec<biseld::btff::BtffFrame>| -> anyhow::Result<()> {
+        let mut take = |f: &mut std::fs::File, frames: Vec<biseld::features::btff::BtffFrame>| -> anyhow::Result<()> {
             for fr in frames {
                 anyhow::ensure!(
                     done < t,

@@ -4,7 +4,7 @@ use std::path::PathBuf;
 use std::time::Instant;
 
 use anyhow::Context as _;
-use biseld::chunk::ChunkConfig;
+use biseld::pipeline::chunk::ChunkConfig;
 
 use biseld::pipeline::{Mode, Pipeline, PipelineError};
 
@@ -88,9 +88,9 @@ pub fn run(a: Args) -> anyhow::Result<()> {
             (outputs, audio.duration_s(), timing)
         }
     };
-    let rows = biseld::accdoa::decode(&outputs, 0, threshold);
-    let events = biseld::accdoa::decode_events(&outputs, 0, threshold);
-    write_atomic(&a.out, biseld::labels::write(&rows).as_bytes())?;
+    let rows = biseld::pipeline::accdoa::decode(&outputs, 0, threshold);
+    let events = biseld::pipeline::accdoa::decode_events(&outputs, 0, threshold);
+    write_atomic(&a.out, biseld::data::labels::write(&rows).as_bytes())?;
     eprintln!(
         "{}: {:.1} s of audio → {} rows, {} events → {} (model load {:.3} s, {timing})",
         a.input.display(),

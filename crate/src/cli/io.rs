@@ -4,7 +4,7 @@
 use std::path::Path;
 
 use anyhow::Context as _;
-use biseld::audio::{self, ChannelPick, Stereo};
+use biseld::dsp::audio::{self, ChannelPick, Stereo};
 
 /// `--channels L,R` (0-based), or two channels by default.
 #[derive(Debug, Clone, Copy)]

@@ -5,8 +5,8 @@ use std::io::Cursor;
 use std::sync::Once;
 
 use anyhow::{anyhow, Context as _};
-use biseld::btff::{self, Btff, BtffConfig, Features, N_BANDS};
-use biseld::viz;
+use biseld::features::btff::{self, Btff, BtffConfig, Features, N_BANDS};
+use biseld::features::viz;
 use plotters::coord::Shift;
 use plotters::prelude::*;
 

@@ -32,9 +32,9 @@ pub fn run(a: Args) -> anyhow::Result<()> {
     }
     let set = super::hrtf::load_set(&a.hrtf)?;
     let x = read_mono_32k(&a.input)?;
-    let (stereo, used) = biseld::render::render_mono(&set, Direction::new(a.az, a.el), &x)
+    let (stereo, used) = biseld::data::render::render_mono(&set, Direction::new(a.az, a.el), &x)
         .with_context(|| format!("cannot render {}", a.input.display()))?;
-    write_atomic(&a.out, &biseld::audio::encode_wav_f32(&stereo))?;
+    write_atomic(&a.out, &biseld::dsp::audio::encode_wav_f32(&stereo))?;
     let asked = Direction::new(a.az, a.el);
     eprintln!(
         "{} → {}: {:.2} s from azimuth {:.1}°, elevation {:.1}° (nearest measured direction, {:.1}° from the one asked)",

@@ -1,16 +1,16 @@
 //! `biseld synth`: write the Binaural Set (60-s binaural mixtures + label CSVs) from a
-//! corpus and an HRIR set. The mixing itself is `biseld::synth` (pure, shared with
+//! corpus and an HRIR set. The mixing itself is `biseld::data::synth` (pure, shared with
 //! on-the-fly training); this module reads clips, writes files atomically, resumes.
 
 use std::path::{Path, PathBuf};
 use std::time::Instant;
 
 use anyhow::{bail, Context as _};
-use biseld::audio::{self, Stereo};
-use biseld::corpus::{Background, CorpusIndex, EventClip};
+use biseld::data::corpus::{Background, CorpusIndex, EventClip};
+use biseld::data::render::Convolver;
+use biseld::data::synth::{self, ClipSource, DirectionSet, SplitCounts, SynthConfig, SynthError, SynthSplit};
+use biseld::dsp::audio::{self, Stereo};
 use biseld::hrtf::format::fnv1a64;
-use biseld::render::Convolver;
-use biseld::synth::{self, ClipSource, DirectionSet, SplitCounts, SynthConfig, SynthError, SynthSplit};
 use serde::{Deserialize, Serialize};
 
 use super::io::write_atomic;
@@ -260,7 +260,7 @@ pub fn run(a: Args) -> anyhow::Result<()> {
     write_atomic(&meta_path, &pretty(&meta)?)?;
     if !materialize {
         eprintln!(
-            "wrote {} (on-the-fly set, {} files per epoch; no audio): a trainer renders each file with biseld::synth::{{Planner::plan, render_file}} from (corpus, seed). Add --materialize to write the audio.",
+            "wrote {} (on-the-fly set, {} files per epoch; no audio): a trainer renders each file with biseld::data::synth::{{Planner::plan, render_file}} from (corpus, seed). Add --materialize to write the audio.",
             meta_path.display(),
             counts.total()
         );
@@ -293,7 +293,7 @@ pub fn run(a: Args) -> anyhow::Result<()> {
                 snrs.push(v);
             }
             write_atomic(&wav, &audio::encode_wav_f32(&audio))?;
-            write_atomic(&csv, biseld::labels::write(&labels).as_bytes())?;
+            write_atomic(&csv, biseld::data::labels::write(&labels).as_bytes())?;
             let made = done - skipped;
             let el = t_files.elapsed().as_secs_f64();
             let rate = made as f64 / el.max(1e-9);
@@ -336,9 +336,9 @@ fn pretty(m: &Meta) -> anyhow::Result<Vec<u8>> {
 mod tests {
     use super::*;
 
-    /// A corpus folder: [`biseld::corpus::tiny`] written out.
+    /// A corpus folder: [`biseld::data::corpus::tiny`] written out.
     fn write_corpus(dir: &Path) {
-        for (path, bytes) in biseld::corpus::tiny::files() {
+        for (path, bytes) in biseld::data::corpus::tiny::files() {
             std::fs::create_dir_all(dir.join(&path).parent().unwrap()).unwrap();
             std::fs::write(dir.join(&path), bytes).unwrap();
         }
@@ -394,9 +394,10 @@ mod tests {
         assert!(meta.complete);
         let (lo, _, hi) = meta.snr_achieved_db.unwrap();
         assert!((lo - 20.0).abs() < 0.1 && (hi - 20.0).abs() < 0.1, "{lo} … {hi}");
-        let labels =
-            biseld::labels::parse(&String::from_utf8(std::fs::read(a.join("train/train_00000.csv")).unwrap()).unwrap())
-                .unwrap();
+        let labels = biseld::data::labels::parse(
+            &String::from_utf8(std::fs::read(a.join("train/train_00000.csv")).unwrap()).unwrap(),
+        )
+        .unwrap();
         assert_eq!(labels.len(), (0..12).map(|c| 20 + c).sum::<usize>(), "active frames of the 12 clips");
         // Interrupted run: a file missing, a stale partial, meta marked incomplete → resume.
         std::fs::remove_file(a.join("test/test_00000.wav")).unwrap();

@@ -15,9 +15,10 @@ use std::sync::Arc;
 use std::time::Instant;
 
 use anyhow::{bail, Context as _};
-use biseld::btff::{BtffConfig, Features};
-use biseld::corpus::Split;
-use biseld::labels::LabelRow;
+use biseld::data::corpus::Split;
+use biseld::data::labels::LabelRow;
+use biseld::data::synth::{ClipSource as _, MemoryClips};
+use biseld::features::btff::{BtffConfig, Features};
 use biseld::metrics::{MetricsConfig, Scores};
 use biseld::model::config::{ModelConfig, PRESETS};
 use biseld::model::fresh::{FreshBatches, FreshConfig, FreshData, Prefetch, Workspace};
@@ -28,7 +29,6 @@ use biseld::model::train::{
 };
 use biseld::model::{ModelFile, ModelHeader, Standardization};
 use biseld::rng::{SplitMix64, GAMMA};
-use biseld::synth::{ClipSource as _, MemoryClips};
 
 use super::dataset::{cache_dir, features_cached, list_split, noise_files, noisy_features};
 use super::features::ScaleArg;
@@ -270,7 +270,7 @@ fn fixed_training_set(
             let p = ncache.join(format!("{}.npy", it.name));
             let cached = std::fs::read(&p)
                 .ok()
-                .and_then(|b| biseld::npy::read_f32(&b).ok())
+                .and_then(|b| biseld::data::npy::read_f32(&b).ok())
                 .and_then(|(_, d)| Features::from_raw(d));
             let f = match cached {
                 Some(f) => f,
@@ -278,7 +278,7 @@ fn fixed_training_set(
                     // One generator per file, keyed by its index: a cached copy skips nothing.
                     let mut rng = SplitMix64(seed ^ 0x5EED ^ (i as u64 + 1).wrapping_mul(GAMMA));
                     let f = noisy_features(it, btff, &noise, snr, &mut rng, false)?;
-                    write_atomic(&p, &biseld::npy::write_f32(&f.shape(), f.as_slice()))?;
+                    write_atomic(&p, &biseld::data::npy::write_f32(&f.shape(), f.as_slice()))?;
                     f
                 }
             };
@@ -470,10 +470,10 @@ fn dump_batches(batches: &mut Batches, config: &TrainConfig, epochs: usize, dir:
         let x: Vec<f32> = batch.iter().flat_map(|s| s.features.iter().copied()).collect();
         let y: Vec<f32> = batch.iter().flat_map(|s| s.targets.iter().copied()).collect();
         let n = batch.len();
-        let xs = [n, biseld::btff::N_CHANNELS, w, biseld::btff::N_BANDS];
-        write_atomic(&dir.join(format!("x_{step:06}.npy")), &biseld::npy::write_f32(&xs, &x))?;
-        let ys = [n, w / biseld::accdoa::FRAMES_PER_OUTPUT, biseld::accdoa::N_OUTPUTS];
-        write_atomic(&dir.join(format!("y_{step:06}.npy")), &biseld::npy::write_f32(&ys, &y))?;
+        let xs = [n, biseld::features::btff::N_CHANNELS, w, biseld::features::btff::N_BANDS];
+        write_atomic(&dir.join(format!("x_{step:06}.npy")), &biseld::data::npy::write_f32(&xs, &x))?;
+        let ys = [n, w / biseld::pipeline::accdoa::FRAMES_PER_OUTPUT, biseld::pipeline::accdoa::N_OUTPUTS];
+        write_atomic(&dir.join(format!("y_{step:06}.npy")), &biseld::data::npy::write_f32(&ys, &y))?;
         if (step + 1) % 100 == 0 || step + 1 == total {
             eprintln!("  dumped {}/{total} batches ({:.0} s)", step + 1, t0.elapsed().as_secs_f64());
         }

@@ -7,9 +7,9 @@
 use std::path::PathBuf;
 
 use anyhow::Context as _;
-use biseld::chunk::ChunkConfig;
 use biseld::metrics::{MetricsConfig, SeldAccumulator};
 use biseld::model::ModelFile;
+use biseld::pipeline::chunk::ChunkConfig;
 
 use super::dataset::{features_cached, list_split};
 use super::io::{load_model, write_atomic};
@@ -62,7 +62,7 @@ pub fn run(a: Args) -> anyhow::Result<()> {
         None => vec![false, true],
     };
     // (SELD error, threshold, mirror-averaged)
-    let mut best = (f64::INFINITY, biseld::accdoa::DEFAULT_THRESHOLD, false);
+    let mut best = (f64::INFINITY, biseld::pipeline::accdoa::DEFAULT_THRESHOLD, false);
     println!("| mirror-averaged | threshold | ER20 | F20 (%) | LE_CD (°) | LR_CD (%) | SELD err |");
     println!("|---|---|---|---|---|---|---|");
     for &mirror in &modes {
@@ -74,7 +74,7 @@ pub fn run(a: Args) -> anyhow::Result<()> {
         for &t in &grid {
             let mut acc = SeldAccumulator::new(MetricsConfig::default());
             for (it, (out, n)) in items.iter().zip(&outputs) {
-                acc.add(&it.labels, &biseld::accdoa::decode(out, 0, t), Some(*n));
+                acc.add(&it.labels, &biseld::pipeline::accdoa::decode(out, 0, t), Some(*n));
             }
             let j = acc.scores().joint;
             println!(

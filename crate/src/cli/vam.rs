@@ -4,9 +4,10 @@
 use std::path::PathBuf;
 
 use anyhow::{bail, Context as _};
-use biseld::btff::{self, Btff, Features, N_BANDS};
+use biseld::features::btff::{self, Btff, Features, N_BANDS};
+use biseld::features::viz;
 use biseld::model::{LayerMap, Vam, VamRequest};
-use biseld::{viz, CLASS_NAMES};
+use biseld::CLASS_NAMES;
 use plotters::prelude::*;
 
 use super::io::{load_model, read_audio_32k, write_atomic, ChannelArg};
@@ -138,7 +139,7 @@ pub fn run_vam(a: VamArgs) -> anyhow::Result<()> {
     let req = VamRequest { class: a.class.0, span: a.span.map(|s| (s.0, s.1)), pivot: a.pivot };
     let t0 = std::time::Instant::now();
     let vam = pred.vam(&feats, &req).with_context(|| format!("cannot explain {}", a.input.display()))?;
-    write_atomic(&a.out, &biseld::npy::write_f32(&[vam.frames, N_BANDS], &vam.map))?;
+    write_atomic(&a.out, &biseld::data::npy::write_f32(&[vam.frames, N_BANDS], &vam.map))?;
     let profile = vam.band_profile();
     let (lo, hi) = btff.config().channel_range_hz(a.submap.0);
     let peak = (0..N_BANDS).max_by(|x, y| profile[*x].total_cmp(&profile[*y])).unwrap_or(0);

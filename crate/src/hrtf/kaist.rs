@@ -13,7 +13,7 @@
 //! The CLI reads the files; this module takes their names and texts.
 
 use super::{finish_import, HrirSet, HrtfError, HrtfInfo, ImportConfig};
-use crate::audio::{self, Stereo};
+use crate::dsp::audio::{self, Stereo};
 use crate::geometry::{wrap_azimuth, Direction};
 
 /// Sample rate of the KAIST HRIR database.
@@ -174,7 +174,7 @@ pub fn import(files: &[KaistFile], source_rate: u32, cfg: &ImportConfig) -> Resu
         entries.len()
     )];
     if source_rate != crate::SAMPLE_RATE {
-        notes.push(format!("resampled {source_rate} → 32000 Hz (band-limited FFT resampler, biseld::audio)"));
+        notes.push(format!("resampled {source_rate} → 32000 Hz (band-limited FFT resampler, biseld::dsp::audio)"));
     }
     let post = finish_import(&directions, &mut filter_len, &mut data, cfg)?;
     if !post.is_empty() {

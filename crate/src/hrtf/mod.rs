@@ -3,12 +3,12 @@
 //! 0° front, +90° right, elevation +90° up).
 //!
 //! - [`HrirSet`]: the set in memory, nearest-direction lookup (great circle).
-//! - [`format`]: the project's compact file format (`.hrir`: a JSON header with source,
+//! - [`format`](mod@format): the project's compact file format (`.hrir`: a JSON header with source,
 //!   licence and directions, then little-endian f32 data), read from bytes so the browser
 //!   loads it too.
 //! - [`sofa`] (feature `sofa`): import of SOFA (AES69) files with the `sofar` crate.
 //! - [`kaist`]: import of the KAIST text layout (`aXXX/aXXXe±YY.txt`).
-//! - [`crate::render`]: FFT convolution of a mono signal with one direction's pair.
+//! - [`crate::data::render`]: FFT convolution of a mono signal with one direction's pair.
 //!
 //! No file I/O: importers take bytes or in-memory texts; the CLI reads the files.
 

@@ -10,7 +10,7 @@ use burn::tensor::Device;
 use super::config::ModelConfig;
 use super::predict::run_net;
 use super::train::{Sequence, TrainConfig, Trainer};
-use crate::chunk::{run_chunked, ChunkConfig};
+use crate::pipeline::chunk::{run_chunked, ChunkConfig};
 
 /// One row of the table.
 #[derive(Debug, Clone, PartialEq)]
@@ -72,7 +72,7 @@ pub fn bench(preset: &str, reps: usize, train_batch: usize, dev: &Device) -> Opt
     Some(BenchRow { model: preset.to_string(), params, infer_b1_s, infer_b8_s, train_step_s, train_batch })
 }
 
-/// A markdown table of [`bench`] over `presets`.
+/// A markdown table of [`bench()`] over `presets`.
 pub fn table(presets: &[&str], reps: usize, train_batch: usize, dev: &Device) -> String {
     let threads = std::thread::available_parallelism().map_or(1, |n| n.get());
     let mut s = format!(

@@ -3,8 +3,8 @@
 
 use serde::{Deserialize, Serialize};
 
-use crate::accdoa::N_OUTPUTS;
-use crate::btff::{N_BANDS, N_CHANNELS};
+use crate::features::btff::{N_BANDS, N_CHANNELS};
+use crate::pipeline::accdoa::N_OUTPUTS;
 
 /// Frequency max-pool factor after each of the 10 Trinity modules (the stage table of
 /// docs/CONVENTIONS.md §7): after modules 2, 4, 6, 8 and 9. The time pool (5) follows module 2.
@@ -12,7 +12,7 @@ pub const TRINITY_FREQ_POOL: [usize; 10] = [1, 2, 1, 2, 1, 2, 1, 2, 2, 1];
 /// Time max-pool factor after each Trinity module: 5 after module 2.
 pub const TRINITY_TIME_POOL: [usize; 10] = [1, TIME_POOL, 1, 1, 1, 1, 1, 1, 1, 1];
 /// Feature frames per output frame (20 ms → 100 ms): the network's whole time pooling.
-pub const TIME_POOL: usize = crate::accdoa::FRAMES_PER_OUTPUT;
+pub const TIME_POOL: usize = crate::pipeline::accdoa::FRAMES_PER_OUTPUT;
 
 /// BiSELDnet-v4 (Trinity, thesis §5.3.4): input D-Conv, 10 Trinity modules with the pools
 /// of [`TRINITY_FREQ_POOL`] / [`TRINITY_TIME_POOL`], reshape to `[T/5, C₁₀·2]`, BiGRU

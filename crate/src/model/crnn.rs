@@ -10,7 +10,7 @@ use burn::tensor::{Device, Tensor};
 
 use super::config::{CrnnConfig, TIME_POOL};
 use super::trinity::Head;
-use crate::btff::{N_BANDS, N_CHANNELS};
+use crate::features::btff::{N_BANDS, N_CHANNELS};
 
 #[derive(Module, Debug)]
 pub struct CnnBlock {

@@ -13,7 +13,7 @@ use serde::{Deserialize, Serialize};
 use thiserror::Error;
 
 use super::{BiseldNet, ModelConfig};
-use crate::btff::{BtffConfig, N_BANDS, N_CHANNELS};
+use crate::features::btff::{BtffConfig, N_BANDS, N_CHANNELS};
 
 /// The first bytes of every model file.
 pub const MAGIC: &[u8; 8] = b"BISELDM\0";
@@ -147,13 +147,13 @@ impl ModelHeader {
 }
 
 impl ModelHeader {
-    /// `training.threshold` when present and in (0, √3), else [`crate::accdoa::DEFAULT_THRESHOLD`].
+    /// `training.threshold` when present and in (0, √3), else [`crate::pipeline::accdoa::DEFAULT_THRESHOLD`].
     pub fn threshold(&self) -> f32 {
         self.training
             .get("threshold")
             .and_then(serde_json::Value::as_f64)
             .filter(|t| *t > 0.0 && *t < 1.732)
-            .map_or(crate::accdoa::DEFAULT_THRESHOLD, |t| t as f32)
+            .map_or(crate::pipeline::accdoa::DEFAULT_THRESHOLD, |t| t as f32)
     }
 
     /// `training.mirror_average` (set by `biseld tune-threshold` when averaging each
@@ -301,7 +301,7 @@ impl ModelFile {
             )));
         }
         let probe = net.valid().forward(burn::tensor::Tensor::<4>::zeros(
-            [1, crate::btff::N_CHANNELS, super::config::TIME_POOL, crate::btff::N_BANDS],
+            [1, crate::features::btff::N_CHANNELS, super::config::TIME_POOL, crate::features::btff::N_BANDS],
             device,
         ));
         let out: Vec<f32> = probe.into_data().try_into_vec().unwrap_or_default();

@@ -38,15 +38,15 @@ use thiserror::Error;
 
 use super::train::{sequences, BatchSource, Sequence, TrainError};
 use super::Standardization;
-use crate::btff::{Btff, BtffConfig};
-use crate::corpus::{CorpusIndex, EVENT_SAMPLES};
-use crate::hrtf::HrirSet;
-use crate::render::Convolver;
-use crate::rng::{self, SplitMix64};
-use crate::synth::{
+use crate::data::corpus::{CorpusIndex, EVENT_SAMPLES};
+use crate::data::render::Convolver;
+use crate::data::synth::{
     measure_snr, permute, render_parts, ClipSource, DirectionSet, FilePlan, Planner, SplitCounts, SynthConfig,
     SynthError, SynthSplit, FILE_SAMPLES, FRAME_SAMPLES, SLOTS,
 };
+use crate::features::btff::{Btff, BtffConfig};
+use crate::hrtf::HrirSet;
+use crate::rng::{self, SplitMix64};
 
 /// Feature frames per training sequence (5 s).
 pub const WINDOW: usize = 250;
@@ -216,7 +216,7 @@ impl FreshData {
         let snr = (lo + (hi - lo) * rng.unit() as f32).clamp(lo, hi);
         // Every draw is made whatever the setting, so one setting changes nothing else.
         let shifted = rng.unit() < f64::from(self.cfg.shift_fraction);
-        let per = crate::synth::FILE_FRAMES / SLOTS; // label frames per slot (50)
+        let per = crate::data::synth::FILE_FRAMES / SLOTS; // label frames per slot (50)
         let shift = 1 + (rng.next_u64() % (per as u64 - 1)) as usize;
         let shift_frames = if shifted { shift } else { 0 };
         let coin = rng.next_u64() >> 63 == 1;
@@ -272,14 +272,14 @@ impl FreshData {
         if draw.mirrored {
             std::mem::swap(&mut left, &mut right);
             for r in &mut labels {
-                *r = crate::labels::LabelRow::new(r.frame, r.class, -(r.azimuth as f32), r.elevation as f32);
+                *r = crate::data::labels::LabelRow::new(r.frame, r.class, -(r.azimuth as f32), r.elevation as f32);
             }
         }
         if draw.shift_frames > 0 {
             let s = draw.shift_frames * FRAME_SAMPLES;
             left.rotate_left(s);
             right.rotate_left(s);
-            let n_frames = crate::synth::FILE_FRAMES as u32;
+            let n_frames = crate::data::synth::FILE_FRAMES as u32;
             let shift = draw.shift_frames as u32;
             for r in &mut labels {
                 r.frame = (r.frame + n_frames - shift) % n_frames;
@@ -293,7 +293,7 @@ impl FreshData {
         let seqs = sequences(f.as_slice(), f.frames(), &labels, WINDOW);
         debug_assert_eq!(seqs.len(), SEQUENCES_PER_FILE);
         debug_assert_eq!(f.frames(), SEQUENCES_PER_FILE * WINDOW);
-        debug_assert_eq!(super::config::TIME_POOL * crate::synth::FILE_FRAMES, f.frames());
+        debug_assert_eq!(super::config::TIME_POOL * crate::data::synth::FILE_FRAMES, f.frames());
         Ok(seqs)
     }
 
@@ -570,8 +570,8 @@ impl BatchSource for Prefetch {
 #[allow(clippy::unwrap_used)]
 mod tests {
     use super::*;
-    use crate::btff::ch;
-    use crate::synth::tests::{tiny_corpus, toy_hrtf};
+    use crate::data::synth::tests::{tiny_corpus, toy_hrtf};
+    use crate::features::btff::ch;
 
     fn data(cfg: FreshConfig) -> Arc<FreshData> {
         let (corpus, clips) = tiny_corpus();
@@ -597,7 +597,7 @@ mod tests {
         let (plan, _) = d.draw(n);
         let mut conv = Convolver::new(16);
         let (audio, labels, _) =
-            crate::synth::render_file(&d.corpus, &d.hrtf, &plan, d.clips.as_ref(), &mut conv).unwrap();
+            crate::data::synth::render_file(&d.corpus, &d.hrtf, &plan, d.clips.as_ref(), &mut conv).unwrap();
         let f = BtffConfig::default().init().compute(&audio.left, &audio.right).unwrap();
         sequences(f.as_slice(), f.frames(), &labels, WINDOW)
     }
@@ -662,12 +662,12 @@ mod tests {
         let fresh = d.file(n, &mut Workspace::default()).unwrap();
         let plain_d = data(plain());
         let unmirrored = plain_d.file(n, &mut Workspace::default()).unwrap();
-        let plane = WINDOW * crate::btff::N_BANDS;
+        let plane = WINDOW * crate::features::btff::N_BANDS;
         for (m, u) in fresh.iter().zip(&unmirrored) {
             let mut want = Vec::new();
             super::super::mirror::Mirror::accdoa_into(&u.targets, &mut want);
             assert!(m.targets.iter().zip(&want).all(|(a, b)| (a - b).abs() < 1e-6));
-            for (c, &(src, negate)) in crate::btff::MIRROR.iter().enumerate() {
+            for (c, &(src, negate)) in crate::features::btff::MIRROR.iter().enumerate() {
                 let (a, b) = (&m.features[c * plane..(c + 1) * plane], &u.features[src * plane..(src + 1) * plane]);
                 let errs: Vec<f32> = a.iter().zip(b).map(|(x, y)| (x - if negate { -y } else { *y }).abs()).collect();
                 if c == ch::ITD {
@@ -695,7 +695,7 @@ mod tests {
         let aligned = data(plain()).file(n, &mut Workspace::default()).unwrap();
         let join = |v: &[Sequence]| -> Vec<f32> { v.iter().flat_map(|s| s.targets.iter().copied()).collect() };
         let (ts, mut ta) = (join(&shifted), join(&aligned));
-        ta.rotate_left(draw.shift_frames * crate::accdoa::N_OUTPUTS);
+        ta.rotate_left(draw.shift_frames * crate::pipeline::accdoa::N_OUTPUTS);
         assert_eq!(ts, ta, "targets rotate with the audio");
         // Some sequence now holds two classes (the end of one slot and the start of the next)
         // — the tiny corpus's clips are active in frames 10..30 of 50, so that needs a shift
@@ -723,10 +723,11 @@ mod tests {
         let flat = BtffConfig::default().init().compute(&l, &r).unwrap();
         let eq = BtffConfig::default().init().compute(&el, &er).unwrap();
         let frames = flat.frames();
-        let plane = frames * crate::btff::N_BANDS;
+        let plane = frames * crate::features::btff::N_BANDS;
         let mean_diff = |c: usize| {
             // Away from the edges (the filter's 4-ms delay, the STFT's padding).
-            let range = c * plane + 10 * crate::btff::N_BANDS..c * plane + (frames - 10) * crate::btff::N_BANDS;
+            let range = c * plane + 10 * crate::features::btff::N_BANDS
+                ..c * plane + (frames - 10) * crate::features::btff::N_BANDS;
             let (a, b) = (&eq.as_slice()[range.clone()], &flat.as_slice()[range]);
             a.iter().zip(b).map(|(x, y)| f64::from((x - y).abs())).sum::<f64>() / a.len() as f64
         };
@@ -741,7 +742,7 @@ mod tests {
             let (mut sum, mut k) = (0f64, 0usize);
             for t in 10..frames - 10 {
                 for b in 0..30 {
-                    let i = c + t * crate::btff::N_BANDS + b;
+                    let i = c + t * crate::features::btff::N_BANDS + b;
                     sum += f64::from((eq.as_slice()[i] - flat.as_slice()[i]).abs());
                     k += 1;
                 }

@@ -1,16 +1,16 @@
 //! Left–right mirroring in the network's own (standardized) units: the training
 //! augmentation (`biseld train --mirror`) and the mirror-averaged prediction
 //! ([`crate::model::Predictor`] when the model file asks for it). Both rest on
-//! [`crate::btff::MIRROR`], the exact map from a recording's BTFF to that of the same
+//! [`crate::features::btff::MIRROR`], the exact map from a recording's BTFF to that of the same
 //! recording with the ears swapped.
 
 use serde::{Deserialize, Serialize};
 
 use super::Standardization;
-use crate::btff::N_CHANNELS;
+use crate::features::btff::N_CHANNELS;
 
 /// The left–right mirror of standardized features and ACCDOA vectors: what the features and
-/// targets (or outputs) would be had every source been at azimuth −θ instead of θ ([`crate::btff::MIRROR`]
+/// targets (or outputs) would be had every source been at azimuth −θ instead of θ ([`crate::features::btff::MIRROR`]
 /// on the features; the targets' x, the +90° axis, changes sign).
 /// For a left–right symmetric HRTF set (the shipped MIT KEMAR one is: a render at −θ is the
 /// render at θ with the ears swapped, to the bit) the mirrored scene is as real as the
@@ -19,7 +19,7 @@ use crate::btff::N_CHANNELS;
 /// median plane.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct Mirror {
-    /// Mirrored channel c = scale[c] · channel `btff::MIRROR[c].0` + shift[c] (standardized).
+    /// Mirrored channel c = `scale[c]` · channel `btff::MIRROR[c].0` + `shift[c]` (standardized).
     pub scale: [f32; N_CHANNELS],
     pub shift: [f32; N_CHANNELS],
 }
@@ -29,7 +29,7 @@ impl Mirror {
     /// r = σ·z + μ, so z′_c = (±σ_s·z_s + (±μ_s) − μ_c) / σ_c.
     pub fn new(st: &Standardization) -> Self {
         let (mut scale, mut shift) = ([0.0; N_CHANNELS], [0.0; N_CHANNELS]);
-        for (c, &(s, neg)) in crate::btff::MIRROR.iter().enumerate() {
+        for (c, &(s, neg)) in crate::features::btff::MIRROR.iter().enumerate() {
             let sign = if neg { -1.0 } else { 1.0 };
             let (ms, ss, mc, sc) = (st.mean[s], st.std[s], st.mean[c], st.std[c]);
             scale[c] = sign * ss / sc;
@@ -42,7 +42,7 @@ impl Mirror {
     pub fn features_into(&self, z: &[f32], out: &mut Vec<f32>) {
         let plane = z.len() / N_CHANNELS;
         out.clear();
-        for (c, &(s, _)) in crate::btff::MIRROR.iter().enumerate() {
+        for (c, &(s, _)) in crate::features::btff::MIRROR.iter().enumerate() {
             let (a, b) = (self.scale[c], self.shift[c]);
             out.extend(z[s * plane..(s + 1) * plane].iter().map(|&v| a * v + b));
         }
@@ -59,9 +59,9 @@ impl Mirror {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::accdoa;
-    use crate::btff::N_BANDS;
-    use crate::labels::LabelRow;
+    use crate::data::labels::LabelRow;
+    use crate::features::btff::N_BANDS;
+    use crate::pipeline::accdoa;
     use crate::rng::SplitMix64;
 
     #[test]
@@ -71,7 +71,7 @@ mod tests {
         // never is.
         let mut rng = SplitMix64(11);
         let raw: Vec<f32> = (0..N_CHANNELS * 30 * N_BANDS).map(|_| 40.0 * (rng.unit() as f32 - 0.5)).collect();
-        let f = crate::btff::Features::from_raw(raw).unwrap();
+        let f = crate::features::btff::Features::from_raw(raw).unwrap();
         let st = Standardization {
             mean: vec![-100.0, -90.0, 0.1, -0.2, 0.05, 1.5, -110.0, -105.0],
             std: vec![18.0, 20.0, 4.0, 4.5, 0.6, 7.0, 13.0, 12.0],

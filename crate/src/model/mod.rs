@@ -51,7 +51,7 @@ impl ModelConfig {
 
 impl BiseldNet {
     /// `[B, 8, T, 64]` standardized BTFF, T a multiple of 5 → `[B, T/5, 36]` ACCDOA in (−1, 1)
-    /// (class-major, see [`crate::accdoa`]).
+    /// (class-major, see [`crate::pipeline::accdoa`]).
     pub fn forward(&self, x: Tensor<4>) -> Tensor<3> {
         match self {
             BiseldNet::Trinity(m) => m.forward(x),

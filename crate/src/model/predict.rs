@@ -1,5 +1,5 @@
 //! Inference on whole recordings: standardize the BTFF, cut it into windows
-//! ([`crate::chunk`]), run the network, decode ACCDOA. The same path serves `biseld infer`,
+//! ([`crate::pipeline::chunk`]), run the network, decode ACCDOA. The same path serves `biseld infer`,
 //! `biseld eval` and the browser; recordings analysed as they arrive go through
 //! [`crate::pipeline::Pipeline`], which runs this predictor's network frame by frame.
 
@@ -9,10 +9,10 @@ use burn::tensor::{Device, Tensor, TensorData};
 use super::file::{ModelFile, ModelFileError};
 use super::mirror::Mirror;
 use super::BiseldNet;
-use crate::accdoa;
-use crate::btff::{BtffConfig, Features, N_BANDS, N_CHANNELS};
-use crate::chunk::{ChunkConfig, ChunkError, Chunked};
-use crate::labels::LabelRow;
+use crate::data::labels::LabelRow;
+use crate::features::btff::{BtffConfig, Features, N_BANDS, N_CHANNELS};
+use crate::pipeline::accdoa;
+use crate::pipeline::chunk::{ChunkConfig, ChunkError, Chunked};
 
 /// A loaded model ready for inference (batch norm in inference mode, no autodiff).
 #[derive(Debug, Clone)]
@@ -109,7 +109,7 @@ impl Predictor {
     }
 
     /// One raw (unstandardized) window `[8, L, 64]` → `[L/5, 36]`: the model closure of
-    /// [`crate::live`].
+    /// [`crate::pipeline::live`].
     pub fn forward_raw_window(&self, window: &[f32], _len: usize) -> Result<Vec<f32>, String> {
         let mut x = window.to_vec();
         self.file.header.standardization.apply(&mut x);

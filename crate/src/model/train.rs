@@ -17,11 +17,11 @@ use super::config::TIME_POOL;
 use super::mirror::Mirror;
 use super::predict::run_net;
 use super::{BiseldNet, ModelConfig};
-use crate::accdoa::{self, N_OUTPUTS};
-use crate::btff::{N_BANDS, N_CHANNELS};
-use crate::chunk::{run_chunked, ChunkConfig};
-use crate::labels::LabelRow;
+use crate::data::labels::LabelRow;
+use crate::features::btff::{N_BANDS, N_CHANNELS};
 use crate::metrics::{MetricsConfig, Scores, SeldAccumulator};
+use crate::pipeline::accdoa::{self, N_OUTPUTS};
+use crate::pipeline::chunk::{run_chunked, ChunkConfig};
 use crate::rng::{mix64, SplitMix64, GAMMA};
 
 /// Everything that defines a training run (saved beside the checkpoints).
@@ -133,7 +133,7 @@ pub fn sequences(features: &[f32], frames: usize, labels: &[LabelRow], window: u
     let mut start = 0;
     while start < frames {
         let mut f = vec![0.0f32; N_CHANNELS * window * N_BANDS];
-        crate::chunk::window_into(features, frames, start, window, &mut f);
+        crate::pipeline::chunk::window_into(features, frames, start, window, &mut f);
         let o = start / TIME_POOL;
         out.push(Sequence { features: f, targets: targets[o * N_OUTPUTS..(o + per) * N_OUTPUTS].to_vec() });
         start += window;
@@ -652,7 +652,7 @@ mod tests {
         a.run_epoch(&data, |_, _, _| {}).unwrap();
         let header = crate::model::ModelHeader::new(
             tiny().model,
-            crate::btff::BtffConfig::default(),
+            crate::features::btff::BtffConfig::default(),
             crate::model::Standardization::default(),
         );
         let file = crate::model::ModelFile::from_model(header, &a.inference_model()).unwrap();

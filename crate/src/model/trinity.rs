@@ -17,8 +17,8 @@ use burn::tensor::{Device, Tensor};
 
 use super::config::{TrinityNetConfig, TRINITY_FREQ_POOL, TRINITY_TIME_POOL};
 use super::dconv::{DConv, DConvConfig};
-use crate::accdoa::N_OUTPUTS;
-use crate::btff::N_CHANNELS;
+use crate::features::btff::N_CHANNELS;
+use crate::pipeline::accdoa::N_OUTPUTS;
 
 /// One Trinity module.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]

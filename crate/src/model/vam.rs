@@ -24,9 +24,9 @@ use burn::tensor::{Tensor, TensorData};
 use thiserror::Error;
 
 use super::predict::Predictor;
-use crate::accdoa::{N_CLASSES, N_OUTPUTS};
-use crate::btff::{Features, N_BANDS, N_CHANNELS};
-use crate::chunk::{window_into, ChunkConfig};
+use crate::features::btff::{Features, N_BANDS, N_CHANNELS};
+use crate::pipeline::accdoa::{N_CLASSES, N_OUTPUTS};
+use crate::pipeline::chunk::{window_into, ChunkConfig};
 use crate::CLASS_NAMES;
 
 /// The smoothing term of the VAM score's norm (docs/CONVENTIONS.md §10): keeps the gradient
@@ -144,7 +144,7 @@ pub fn span_score(outputs: &[f32], class: usize, span: (usize, usize)) -> f64 {
         .skip(span.0)
         .take(span.1.saturating_sub(span.0))
         .map(|f| {
-            let v = crate::accdoa::class_vector(f, class);
+            let v = crate::pipeline::accdoa::class_vector(f, class);
             (v.iter().map(|x| f64::from(*x).powi(2)).sum::<f64>() + SCORE_EPS).sqrt()
         })
         .sum()
@@ -347,7 +347,7 @@ impl Predictor {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::btff::BtffConfig;
+    use crate::features::btff::BtffConfig;
     use crate::model::{BiseldNet, ModelConfig, ModelFile, ModelHeader, Standardization};
     use burn::module::Param;
     use burn::tensor::Device;

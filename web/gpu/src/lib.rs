@@ -5,9 +5,9 @@
 
 #[cfg(target_arch = "wasm32")]
 mod browser {
-    use biseld::btff::Features;
-    use biseld::chunk::ChunkConfig;
+    use biseld::features::btff::Features;
     use biseld::model::Predictor;
+    use biseld::pipeline::chunk::ChunkConfig;
     use burn::tensor::Device;
 
     /// Longest wait for burn's WebGPU device.

@@ -13,7 +13,7 @@ mod wasm {
     use std::cell::RefCell;
     use std::rc::Rc;
 
-    use biseld::btff::Features;
+    use biseld::features::btff::Features;
     use biseld::model::Predictor;
     use biseld_web::protocol::{get, get_f64, get_str, listen, object, post, worker_scope as scope};
     use wasm_bindgen::prelude::*;

@@ -55,7 +55,7 @@ async fn webgpu_gives_the_native_outputs_on_swiftshader() {
     let out = biseld_web_gpu::outputs(&on_gpu, &feats, &mut |f| fractions.push(f)).await.expect("inference on WebGPU");
     let golden_ms = now() - t1;
     assert!(fractions.last().is_some_and(|f| (f - 1.0).abs() < 1e-9), "progress reaches the end: {fractions:?}");
-    let (shape, want) = biseld::npy::read_f32(GOLDEN).expect("golden NPY");
+    let (shape, want) = biseld::data::npy::read_f32(GOLDEN).expect("golden NPY");
     assert_eq!(shape, vec![out.len() / 36, 36]);
     let worst = gpu::max_difference(&out, &want);
     web_sys::console::log_1(

@@ -7,8 +7,8 @@
 use std::cell::{OnceCell, RefCell};
 use std::rc::Rc;
 
-use biseld::btff::Features;
-use biseld::labels;
+use biseld::data::labels;
+use biseld::features::btff::Features;
 use wasm_bindgen_futures::spawn_local;
 use yew::functional::UseReducerDispatcher;
 
@@ -280,7 +280,7 @@ impl Control {
             }
             ModelLoad::Ready => {}
         }
-        if let Err(e) = channels.parse::<biseld::audio::ChannelPick>() {
+        if let Err(e) = channels.parse::<biseld::dsp::audio::ChannelPick>() {
             return self.status(Status::Error(format!("Ear channels: {e}")));
         }
         if let Some(c) = self.client.get() {

@@ -4,8 +4,8 @@
 
 use std::rc::Rc;
 
-use biseld::btff::Features;
-use biseld::labels::LabelRow;
+use biseld::data::labels::LabelRow;
+use biseld::features::btff::Features;
 use yew::functional::Reducible;
 
 use crate::backend::Backend;

@@ -8,8 +8,8 @@ mod wasm {
     use std::cell::{Cell, RefCell};
     use std::rc::Rc;
 
-    use biseld::btff::Features;
-    use biseld::live::LiveConfig;
+    use biseld::features::btff::Features;
+    use biseld::pipeline::live::LiveConfig;
     use biseld_web::backend::Backend;
     use biseld_web::engine::{Engine, LiveSession};
     use biseld_web::gpu::js_text;
@@ -63,17 +63,17 @@ mod wasm {
         }
     }
 
-    type BlobBlocks = biseld::audio::WavBlocks<std::io::Chain<std::io::Cursor<Vec<u8>>, BlobReader>>;
+    type BlobBlocks = biseld::dsp::audio::WavBlocks<std::io::Chain<std::io::Cursor<Vec<u8>>, BlobReader>>;
 
     /// Opens an uploaded file for block-by-block reading when it is a WAV of a common
     /// encoding (`None`: read it whole with [`read_blob`]).
-    fn open_blob(blob: &web_sys::Blob, pick: biseld::audio::ChannelPick) -> Result<Option<BlobBlocks>, String> {
+    fn open_blob(blob: &web_sys::Blob, pick: biseld::dsp::audio::ChannelPick) -> Result<Option<BlobBlocks>, String> {
         let reader = web_sys::FileReaderSync::new().map_err(|e| read_error(&e))?;
         let size = blob.size();
         let head_len = size.min(64.0 * 1024.0);
         let head = read_bytes(&reader, blob, Some((0.0, head_len)))?.to_vec();
         let rest = BlobReader { reader, blob: blob.clone(), pos: head_len, size };
-        biseld::audio::WavBlocks::new(head, rest, pick).map_err(|e| e.to_string())
+        biseld::dsp::audio::WavBlocks::new(head, rest, pick).map_err(|e| e.to_string())
     }
 
     /// A whole uploaded file's bytes.
@@ -327,7 +327,7 @@ mod wasm {
 
     /// Analyses a recording (on WebGPU when file analysis runs there) and sends the result.
     fn analyze(st: &Rc<State>, name: String, channels: &str, input: Input) {
-        let pick = match channels.parse::<biseld::audio::ChannelPick>() {
+        let pick = match channels.parse::<biseld::dsp::audio::ChannelPick>() {
             Ok(p) => p,
             Err(e) => return post_error(Stage::Analyze, &format!("{name}: ear channels {e}")),
         };

@@ -1,4 +1,4 @@
-//! `biseld corpus build`: the pipeline. Pure steps come from `biseld::corpus`; this file
+//! `biseld corpus build`: the pipeline. Pure steps come from `biseld::data::corpus`; this file
 //! orders them, runs the external programs and writes the files.
 //!
 //! Crash safety: every file is written under a temporary name and renamed; `corpus.json`
@@ -13,11 +13,13 @@ use std::path::{Path, PathBuf};
 use std::time::Instant;
 
 use anyhow::{bail, Context as _};
-use biseld::audio::{self, Decoded, Stereo};
-use biseld::corpus::attribution;
-use biseld::corpus::manifest::{sha256_hex, Manifest, Role};
-use biseld::corpus::synth_sounds::{self, SynthKind};
-use biseld::corpus::{signal, split, Background, CorpusIndex, EventClip, Split, BACKGROUND_SECONDS, EVENT_SAMPLES};
+use biseld::data::corpus::attribution;
+use biseld::data::corpus::manifest::{sha256_hex, Manifest, Role};
+use biseld::data::corpus::synth_sounds::{self, SynthKind};
+use biseld::data::corpus::{
+    signal, split, Background, CorpusIndex, EventClip, Split, BACKGROUND_SECONDS, EVENT_SAMPLES,
+};
+use biseld::dsp::audio::{self, Decoded, Stereo};
 use biseld::rng::{hash_str, mix64, Rng};
 use biseld::{CLASS_NAMES, SAMPLE_RATE};
 

@@ -7,7 +7,7 @@ use std::path::{Path, PathBuf};
 use std::process::Command;
 
 use anyhow::{bail, Context as _};
-use biseld::corpus::manifest::{sha256_hex, Manifest};
+use biseld::data::corpus::manifest::{sha256_hex, Manifest};
 
 /// Installed version of a Debian package (`dpkg-query`), if installed.
 pub fn package_version(pkg: &str) -> Option<String> {

@@ -426,7 +426,7 @@ mod tests {
     fn mono_wav_round_trips() {
         let x: Vec<f32> = (0..1000).map(|i| (i as f32 * 0.01).sin() * 0.5).collect();
         let bytes = encode_mono_wav_f32(&x, 32_000);
-        let d = crate::audio::decode_all(&bytes).expect("decode");
+        let d = crate::dsp::audio::decode_all(&bytes).expect("decode");
         assert_eq!(d.sample_rate, 32_000);
         assert_eq!(d.channels.len(), 1);
         assert_eq!(d.channels[0], x);

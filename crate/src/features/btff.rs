@@ -288,7 +288,7 @@ impl Btff {
     /// per-frame code on the same windows. This path reads the windows straight out of the
     /// input (only the first and the last frames are zero-padded copies) and writes the
     /// `[8, T, 64]` tensor directly, where the stream copies every sample into its framer
-    /// and every frame twice (with [`fast_atan2`]: 104 → 77 ms for 60 s, docs/BENCHMARKS.md).
+    /// and every frame twice (with `fast_atan2`: 104 → 77 ms for 60 s, docs/BENCHMARKS.md).
     pub fn compute(&mut self, left: &[f32], right: &[f32]) -> Result<Features, BtffError> {
         check_block(left, right, 0)?;
         let StftConfig { hop_samples: hop, win_len, .. } = self.config.stft;
@@ -535,13 +535,13 @@ fn power_db(p: f32) -> f32 {
 /// Both ears' blocks have the same length and only finite samples (`base`: index of the
 /// block's first sample in the stream, for the error).
 /// The BTFF of two-ear audio at any supported sample rate, as it arrives: the streaming
-/// resampler to 32 kHz ([`crate::audio::Resampler`], skipped at 32 kHz) feeding a
+/// resampler to 32 kHz ([`crate::dsp::audio::Resampler`], skipped at 32 kHz) feeding a
 /// [`BtffStream`]. Over a stream its frames equal [`Btff::compute`] of the whole recording
-/// resampled by [`crate::audio::resample`], whatever the block sizes (tested); a recording of
+/// resampled by [`crate::dsp::audio::resample`], whatever the block sizes (tested); a recording of
 /// `n` samples gives [`ResampledBtffStream::frames_for`]`(n)` frames.
 #[derive(Debug)]
 pub struct ResampledBtffStream {
-    resampler: Option<crate::audio::Resampler>,
+    resampler: Option<crate::dsp::audio::Resampler>,
     btff: BtffStream,
     rate: u32,
 }
@@ -561,7 +561,7 @@ impl ResampledBtffStream {
         let resampler = if rate == crate::SAMPLE_RATE {
             None
         } else {
-            Some(crate::audio::Resampler::new(rate, crate::SAMPLE_RATE)?)
+            Some(crate::dsp::audio::Resampler::new(rate, crate::SAMPLE_RATE)?)
         };
         Ok(Self { resampler, btff: BtffStream::new(config), rate })
     }
@@ -569,7 +569,7 @@ impl ResampledBtffStream {
     /// The frame count of a recording of `samples` samples per ear at the stream's rate:
     /// the resampler gives `ceil(samples · 32000 / rate)` samples, the BTFF one frame per hop.
     pub fn frames_for(&self, samples: u64) -> u64 {
-        let n32 = crate::audio::resampled_len(samples, self.rate, crate::SAMPLE_RATE);
+        let n32 = crate::dsp::audio::resampled_len(samples, self.rate, crate::SAMPLE_RATE);
         n32.div_ceil(self.btff.config().stft.hop_samples as u64)
     }
 

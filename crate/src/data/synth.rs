@@ -26,12 +26,12 @@
 use serde::{Deserialize, Serialize};
 use thiserror::Error;
 
-use crate::audio::Stereo;
-use crate::corpus::{Background, CorpusIndex, EventClip, Split, EVENT_FRAMES, EVENT_SAMPLES};
+use crate::data::corpus::{Background, CorpusIndex, EventClip, Split, EVENT_FRAMES, EVENT_SAMPLES};
+use crate::data::labels::LabelRow;
+use crate::data::render::Convolver;
+use crate::dsp::audio::Stereo;
 use crate::geometry::Direction;
 use crate::hrtf::HrirSet;
-use crate::labels::LabelRow;
-use crate::render::Convolver;
 use crate::rng::{self, mix64, SplitMix64};
 
 /// Slots (and classes) per file.
@@ -713,7 +713,7 @@ pub(crate) mod tests {
 
     // ------------------------------------------------ a tiny synthetic corpus in memory
 
-    use crate::corpus::{Background, CorpusIndex, EventClip};
+    use crate::data::corpus::{Background, CorpusIndex, EventClip};
     use std::collections::HashMap;
 
     /// 2 clips per class and split: a tone burst active in frames 10..30 (silent elsewhere).
@@ -871,7 +871,7 @@ pub(crate) mod tests {
             &mut conv,
         )
         .unwrap();
-        assert_eq!(crate::audio::encode_wav_f32(&a.0), crate::audio::encode_wav_f32(&b.0), "byte-identical");
+        assert_eq!(crate::dsp::audio::encode_wav_f32(&a.0), crate::dsp::audio::encode_wav_f32(&b.0), "byte-identical");
         assert_eq!(a.1, b.1);
         let other = SynthConfig { seed: 43, ..cfg };
         let c = render_file(

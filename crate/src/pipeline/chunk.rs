@@ -13,8 +13,8 @@
 use serde::{Deserialize, Serialize};
 use thiserror::Error;
 
-use crate::accdoa::{FRAMES_PER_OUTPUT, N_OUTPUTS};
-use crate::btff::{N_BANDS, N_CHANNELS};
+use crate::features::btff::{N_BANDS, N_CHANNELS};
+use crate::pipeline::accdoa::{FRAMES_PER_OUTPUT, N_OUTPUTS};
 
 /// How a long feature sequence is cut into model windows.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]

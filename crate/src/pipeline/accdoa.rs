@@ -11,8 +11,8 @@
 
 use serde::{Deserialize, Serialize};
 
+use crate::data::labels::LabelRow;
 use crate::geometry::Direction;
-use crate::labels::LabelRow;
 
 /// Number of classes.
 pub const N_CLASSES: usize = 12;

@@ -4,7 +4,7 @@
 //! to the corpus folder), so this module does no I/O.
 
 use super::{Background, CorpusIndex, EventClip, Split, EVENT_FRAMES, EVENT_SAMPLES};
-use crate::audio::{self, Stereo};
+use crate::dsp::audio::{self, Stereo};
 
 /// `(path, bytes)` of every file of the corpus, `corpus.json` last.
 pub fn files() -> Vec<(String, Vec<u8>)> {
@@ -92,7 +92,7 @@ mod tests {
         assert_eq!(index.clips.len(), 12 * super::Split::ALL.len());
         for c in &index.clips {
             let (_, bytes) = files.iter().find(|(p, _)| *p == c.path).unwrap();
-            let d = crate::audio::decode_all(bytes).unwrap();
+            let d = crate::dsp::audio::decode_all(bytes).unwrap();
             assert_eq!((d.channels.len(), d.channels[0].len()), (1, super::EVENT_SAMPLES));
         }
     }

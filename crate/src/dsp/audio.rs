@@ -434,7 +434,7 @@ impl Pcm {
 pub type EarBlock = (Vec<f32>, Vec<f32>);
 
 /// A WAV file read block by block (`biseld infer` on long files: memory bounded by a block,
-/// not the recording). Handles the encodings [`fast_pcm`] reads (little-endian RIFF, 16-,
+/// not the recording). Handles the encodings `fast_pcm` reads (little-endian RIFF, 16-,
 /// 24-, 32-bit integer or 32-bit float filling their containers) and gives the samples
 /// [`decode`] gives, with the same checks (channel pick, NaN/Inf, ±[`MAX_ABS_SAMPLE`],
 /// truncation, sample rate); the error of a bad sample names its frame in the file.

@@ -2,12 +2,12 @@
 //! through one [`Pipeline`]. Two-ear samples at the input rate →
 //! [`ResampledBtffStream`] (to 32 kHz, streaming BTFF) → per feature frame, the network
 //! stage chosen at construction ([`Mode`]) → ACCDOA outputs; events from those outputs are
-//! [`crate::accdoa::decode_events`] (the one event policy).
+//! [`crate::pipeline::accdoa::decode_events`] (the one event policy).
 //!
 //! - [`Mode::Offline`]: standardization per frame and the windows of
-//!   [`crate::chunk::StreamChunker`], cut and batched as [`Predictor::outputs`] cuts a whole
+//!   [`crate::pipeline::chunk::StreamChunker`], cut and batched as [`Predictor::outputs`] cuts a whole
 //!   recording (`biseld infer` on a WAV: memory bounded by a window and a batch).
-//! - [`Mode::Live`]: the sliding window of [`crate::live::LiveWindow`] (the page's
+//! - [`Mode::Live`]: the sliding window of [`crate::pipeline::live::LiveWindow`] (the page's
 //!   microphone): each completed hop gives a [`LiveUpdate`].
 //! - [`Mode::Features`]: no network (the page's file analysis: its network then runs over
 //!   the whole features, on the CPU with [`Predictor::outputs_with_progress`] or on WebGPU in
@@ -17,9 +17,9 @@
 //! the pipeline can keep all of them as the `[8, T, 64]` tensor, written in place when the
 //! length is known up front ([`Pipeline::keeping_features`]: one copy of the features, not
 //! a list of frames and then the tensor). Whatever the block sizes, the kept features equal
-//! [`crate::btff::Btff::compute`] of the whole recording resampled by
-//! [`crate::audio::resample`], the offline outputs equal [`Predictor::outputs`] of them and
-//! the live outputs equal [`crate::live::simulate`] of them, bit for bit
+//! [`crate::features::btff::Btff::compute`] of the whole recording resampled by
+//! [`crate::dsp::audio::resample`], the offline outputs equal [`Predictor::outputs`] of them and
+//! the live outputs equal [`crate::pipeline::live::simulate`] of them, bit for bit
 //! (`tests/tests/pipeline.rs`).
 //!
 //! Choices where issue 24 is silent: the pipeline does not hold the [`Predictor`] (the
@@ -29,11 +29,11 @@
 //! browser, an `Instant` natively), so this module does no I/O. Kept features need the
 //! length up front (every caller that keeps them knows it from the WAV header).
 
-use crate::audio::resampled_len;
-use crate::btff::{BtffFrame, FeatureStreamError, Features, ResampledBtffStream, N_BANDS, N_CHANNELS};
-use crate::chunk::{ChunkConfig, ChunkError, StreamChunker};
-use crate::live::{LiveConfig, LiveUpdate, LiveWindow};
+use crate::dsp::audio::resampled_len;
+use crate::features::btff::{BtffFrame, FeatureStreamError, Features, ResampledBtffStream, N_BANDS, N_CHANNELS};
 use crate::model::Predictor;
+use crate::pipeline::chunk::{ChunkConfig, ChunkError, StreamChunker};
+use crate::pipeline::live::{LiveConfig, LiveUpdate, LiveWindow};
 use crate::{AudioError, BtffError};
 
 /// What runs on each feature frame.

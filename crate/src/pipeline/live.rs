@@ -7,15 +7,15 @@
 //! they are less accurate: `biseld eval --live WINDOW,HOP` measures by how much, with the
 //! same metrics as the offline run.
 //!
-//! The model is a closure (like [`crate::chunk::run_chunked`]): it gets one raw (not yet
+//! The model is a closure (like [`crate::pipeline::chunk::run_chunked`]): it gets one raw (not yet
 //! standardized) window `[8, L, 64]` and returns `[L / 5, 36]`.
 
 use std::collections::VecDeque;
 
 use serde::{Deserialize, Serialize};
 
-use crate::accdoa::{FRAMES_PER_OUTPUT, N_OUTPUTS};
-use crate::btff::{BtffFrame, Features, N_BANDS, N_CHANNELS};
+use crate::features::btff::{BtffFrame, Features, N_BANDS, N_CHANNELS};
+use crate::pipeline::accdoa::{FRAMES_PER_OUTPUT, N_OUTPUTS};
 
 /// Feature frames per output frame.
 const RATIO: usize = FRAMES_PER_OUTPUT;

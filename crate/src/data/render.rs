@@ -7,7 +7,7 @@ use std::sync::Arc;
 use realfft::num_complex::Complex;
 use realfft::{ComplexToReal, RealFftPlanner, RealToComplex};
 
-use crate::audio::Stereo;
+use crate::dsp::audio::Stereo;
 use crate::geometry::Direction;
 use crate::hrtf::{HrirSet, HrtfError};
 
@@ -30,7 +30,7 @@ impl std::fmt::Debug for Convolver {
     }
 }
 
-/// A filter's spectrum, ready for [`Convolver::convolve_spectrum`].
+/// A filter's spectrum, ready for [`Convolver::convolve_add`].
 #[derive(Debug, Clone, PartialEq)]
 pub struct FilterSpectrum {
     taps: usize,
