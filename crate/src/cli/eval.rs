@@ -108,7 +108,7 @@ pub fn run(a: Args) -> anyhow::Result<()> {
                 .predict(&f, &chunk, threshold)
                 .with_context(|| format!("inference on {} failed", it.wav.display()))?,
         };
-        acc.add(&it.labels, &rows, Some(f.frames().div_ceil(5) as u32));
+        acc.add(&it.labels, &rows, Some(f.frames().div_ceil(biseld::pipeline::accdoa::FRAMES_PER_OUTPUT) as u32));
     }
     let s = acc.scores();
     let j = s.joint;

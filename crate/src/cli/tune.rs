@@ -69,7 +69,10 @@ pub fn run(a: Args) -> anyhow::Result<()> {
         pred.set_mirror_average(mirror);
         let mut outputs = Vec::new();
         for f in &feats {
-            outputs.push((pred.outputs(f, &chunk)?, f.frames().div_ceil(5) as u32));
+            outputs.push((
+                pred.outputs(f, &chunk)?,
+                f.frames().div_ceil(biseld::pipeline::accdoa::FRAMES_PER_OUTPUT) as u32,
+            ));
         }
         for &t in &grid {
             let mut acc = SeldAccumulator::new(MetricsConfig::default());
