@@ -23,9 +23,9 @@ use biseld::metrics::{MetricsConfig, Scores};
 use biseld::model::config::{ModelConfig, PRESETS};
 use biseld::model::fresh::{FreshBatches, FreshConfig, FreshData, Prefetch, Workspace};
 use biseld::model::mirror::Mirror;
+use biseld::model::recipe::{LrSchedule, Recipe};
 use biseld::model::train::{
     sequences, BatchSource as _, Checkpoint, EvalRecording, Sequence, TrainConfig, TrainState, Trainer,
-    BURN_ADAM_EPSILON,
 };
 use biseld::model::{ModelFile, ModelHeader, Standardization};
 use biseld::rng::{SplitMix64, GAMMA};
@@ -127,9 +127,31 @@ pub struct Args {
     #[arg(long, default_value_t = 6.0)]
     pub eq_db: f32,
     /// Adam's ε, the term added to √v̂ in the update (burn's default 1e-5, PyTorch's 1e-8).
-    /// A new run stores it (default 1e-5); a resumed run keeps its own unless this is given.
+    /// The recipe flags (this one to --active-weight) set a new run's recipe, stored in its
+    /// configuration; on --resume they change the stored one from here on.
     #[arg(long)]
     pub adam_epsilon: Option<f32>,
+    /// Decoupled weight decay (AdamW) when above 0 (default 0: Adam).
+    #[arg(long)]
+    pub weight_decay: Option<f32>,
+    /// Learning-rate schedule: `constant` (the default) or `warmup-cosine` (a linear warm-up
+    /// over --warmup-steps, then a half cosine to --final-lr-fraction of --lr at
+    /// --schedule-steps).
+    #[arg(long, value_enum)]
+    pub lr_schedule: Option<ScheduleArg>,
+    /// With warmup-cosine: warm-up steps.
+    #[arg(long, default_value_t = 500)]
+    pub warmup_steps: u64,
+    /// With warmup-cosine: the step where the cosine ends (default: --epochs × --epoch-steps).
+    #[arg(long)]
+    pub schedule_steps: Option<u64>,
+    /// With warmup-cosine: the learning rate at the end, as a fraction of --lr.
+    #[arg(long, default_value_t = 0.05)]
+    pub final_lr_fraction: f64,
+    /// MSE weight of the active (frame, class) vectors of the targets; inactive ones weigh 1
+    /// (default 1: the plain MSE). The loss reported stays the plain MSE.
+    #[arg(long)]
+    pub active_weight: Option<f32>,
     /// With --fresh: write the batches of the first --epochs × --epoch-steps steps to DIR
     /// and stop without training: `x_STEP.npy` (standardized features [batch, 8, 250, 64])
     /// and `y_STEP.npy` (ACCDOA targets [batch, 50, 36]), the data a run with the same
@@ -210,7 +232,6 @@ fn run_config(a: &Args, init: Option<&ModelFile>) -> anyhow::Result<(PathBuf, Tr
                 max_epochs: a.epochs,
                 patience: a.patience,
                 seed: a.seed,
-                adam_epsilon: a.adam_epsilon.unwrap_or(BURN_ADAM_EPSILON),
                 ..TrainConfig::new(model)
             };
             (o.clone(), cfg, false)
@@ -220,9 +241,7 @@ fn run_config(a: &Args, init: Option<&ModelFile>) -> anyhow::Result<(PathBuf, Tr
     if resuming {
         config.max_epochs = a.epochs.max(config.max_epochs.min(a.epochs));
         config.patience = a.patience;
-        if let Some(eps) = a.adam_epsilon {
-            config.adam_epsilon = eps;
-        }
+
         if a.fresh && config.fresh.is_none() {
             bail!("{} was started on a fixed training set: a resumed run keeps its data; start a new run (--init) with --fresh", run_dir.display());
         }
@@ -241,7 +260,41 @@ fn run_config(a: &Args, init: Option<&ModelFile>) -> anyhow::Result<(PathBuf, Tr
         });
         config.epoch_steps = Some(a.epoch_steps);
     }
+    config.recipe = recipe(a, config.recipe, config.epoch_steps.unwrap_or(672))?;
     Ok((run_dir, config, resuming))
+}
+
+/// The learning-rate schedules of `--lr-schedule`.
+#[derive(Debug, Clone, Copy, clap::ValueEnum)]
+pub enum ScheduleArg {
+    Constant,
+    WarmupCosine,
+}
+
+/// `recipe` with the recipe flags that were given applied (a new run starts from the default).
+fn recipe(a: &Args, mut recipe: Recipe, epoch_steps: usize) -> anyhow::Result<Recipe> {
+    if let Some(e) = a.adam_epsilon {
+        recipe.adam_epsilon = e;
+    }
+    if let Some(w) = a.weight_decay {
+        recipe.weight_decay = w;
+    }
+    if let Some(w) = a.active_weight {
+        recipe.active_weight = w;
+    }
+    match a.lr_schedule {
+        None => {}
+        Some(ScheduleArg::Constant) => recipe.schedule = LrSchedule::Constant,
+        Some(ScheduleArg::WarmupCosine) => {
+            recipe.schedule = LrSchedule::WarmupCosine {
+                warmup_steps: a.warmup_steps,
+                total_steps: a.schedule_steps.unwrap_or(a.epochs as u64 * epoch_steps as u64),
+                final_fraction: a.final_lr_fraction,
+            }
+        }
+    }
+    recipe.validate().map_err(|e| anyhow::anyhow!("the training recipe: {e}"))?;
+    Ok(recipe)
 }
 
 /// The fixed training set: cached features of DIR/train, plus one noisy copy of each file
@@ -595,8 +648,11 @@ fn make_trainer(a: &Args, setup: &Setup) -> anyhow::Result<Trainer> {
     Ok(t)
 }
 
-/// The line that says what is trained on what.
+/// The line that says what is trained on what (and the recipe, when it is not the default).
 fn announce(trainer: &Trainer, config: &TrainConfig, batches: &Batches, n_valid: usize) {
+    if config.recipe != Recipe::default() {
+        eprintln!("recipe: {:?}", config.recipe);
+    }
     let params = burn::module::Module::num_params(&trainer.inference_model());
     match batches {
         Batches::Fixed(d) => eprintln!(
@@ -739,7 +795,7 @@ impl<'a> EpochLog<'a> {
             "best_val_seld_error": tr.state.best_seld, "train_sequences": self.train_desc,
             "lr": config.lr, "batch": config.batch, "seed": config.seed, "training_s": tr.state.elapsed_s,
             "mirror": config.mirror.is_some() || config.fresh.as_ref().is_some_and(|f| f.mirror),
-            "steps": tr.state.steps, "adam_epsilon": config.adam_epsilon,
+            "steps": tr.state.steps, "recipe": config.recipe,
             "command": std::env::args().collect::<Vec<_>>().join(" "),
         });
         if let Some(fc) = &config.fresh {

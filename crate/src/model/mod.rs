@@ -15,6 +15,7 @@ pub mod file;
 pub mod fresh;
 pub mod mirror;
 pub mod predict;
+pub mod recipe;
 pub mod train;
 pub mod trinity;
 pub mod vam;

@@ -7,7 +7,7 @@
 //! checkpoint (model, optimizer state, [`TrainState`]) continues with the same order.
 
 use burn::module::Module;
-use burn::optim::{AdamConfig, GradientsParams, ModuleOptimizer};
+use burn::optim::{GradientsParams, ModuleOptimizer};
 use burn::store::ModuleRecord;
 use burn::tensor::{Bytes, Device, Tensor, TensorData};
 use serde::{Deserialize, Serialize};
@@ -16,6 +16,7 @@ use thiserror::Error;
 use super::config::TIME_POOL;
 use super::mirror::Mirror;
 use super::predict::run_net;
+use super::recipe::Recipe;
 use super::{BiseldNet, ModelConfig};
 use crate::data::labels::LabelRow;
 use crate::features::btff::{N_BANDS, N_CHANNELS};
@@ -55,17 +56,10 @@ pub struct TrainConfig {
     /// With fresh data: optimizer steps per epoch (one validation per epoch).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub epoch_steps: Option<usize>,
-    /// Adam's ε (added to √v̂ in the update's denominator). burn's default is 1e-5,
-    /// PyTorch's 1e-8; runs made before this was stored ran with burn's, and read it back.
-    #[serde(default = "burn_adam_epsilon")]
-    pub adam_epsilon: f32,
-}
-
-/// burn's default Adam ε, that of every run before [`TrainConfig::adam_epsilon`] existed.
-pub const BURN_ADAM_EPSILON: f32 = 1e-5;
-
-fn burn_adam_epsilon() -> f32 {
-    BURN_ADAM_EPSILON
+    /// Optimizer, learning-rate schedule and loss weighting ([`Recipe`]; runs made before
+    /// it existed read back its defaults, what they trained with).
+    #[serde(default)]
+    pub recipe: Recipe,
 }
 
 impl TrainConfig {
@@ -83,13 +77,8 @@ impl TrainConfig {
             mirror: None,
             fresh: None,
             epoch_steps: None,
-            adam_epsilon: BURN_ADAM_EPSILON,
+            recipe: Recipe::default(),
         }
-    }
-
-    /// The optimizer this configuration trains with.
-    fn adam(&self) -> AdamConfig {
-        AdamConfig::new().with_epsilon(self.adam_epsilon)
     }
 }
 
@@ -237,17 +226,17 @@ impl Trainer {
             || config.window == 0
             || !config.window.is_multiple_of(TIME_POOL)
             || !(config.lr > 0.0 && config.lr.is_finite())
-            || !(config.adam_epsilon > 0.0 && config.adam_epsilon.is_finite())
         {
             return Err(TrainError::Config(format!(
-                "batch {} must be ≥ 1, window {} a positive multiple of {TIME_POOL}, learning rate {} and Adam ε {} positive",
-                config.batch, config.window, config.lr, config.adam_epsilon
+                "batch {} must be ≥ 1, window {} a positive multiple of {TIME_POOL}, learning rate {} positive",
+                config.batch, config.window, config.lr
             )));
         }
+        config.recipe.validate().map_err(TrainError::Config)?;
         let device = device.autodiff();
         device.seed(config.seed);
         let model = config.model.init(&device);
-        let optim = config.adam().init();
+        let optim = config.recipe.optimizer();
         Ok(Self { optim, model: Some(model), device, state: TrainState::default(), config, last_loss: f32::NAN })
     }
 
@@ -258,7 +247,7 @@ impl Trainer {
         let record = ModuleRecord::from_bytes(Bytes::from_bytes_vec(ck.model.clone())).map_err(bad)?;
         let model = t.model.take().ok_or_else(|| TrainError::Checkpoint("no model".into()))?;
         t.model = Some(model.try_load_record(record).map_err(bad)?);
-        t.optim = t.config.adam().init().from_bytes(Bytes::from_bytes_vec(ck.optimizer.clone())).map_err(bad)?;
+        t.optim = t.config.recipe.optimizer().from_bytes(Bytes::from_bytes_vec(ck.optimizer.clone())).map_err(bad)?;
         t.state = ck.state.clone();
         Ok(t)
     }
@@ -333,13 +322,27 @@ impl Trainer {
                 }
             }
         }
+        let shape = [n, w / TIME_POOL, N_OUTPUTS];
+        let weights = self.config.recipe.loss_weights(&y);
         let x = Tensor::<4>::from_data(TensorData::new(x, [n, N_CHANNELS, w, N_BANDS]), &self.device);
-        let y = Tensor::<3>::from_data(TensorData::new(y, [n, w / TIME_POOL, N_OUTPUTS]), &self.device);
+        let y = Tensor::<3>::from_data(TensorData::new(y, shape), &self.device);
         let model = self.model.take().expect("model present");
-        let loss = (model.forward(x) - y).square().mean();
-        let value = loss.clone().into_scalar::<f32>();
+        let sq = (model.forward(x) - y).square();
+        // The value reported is always the plain MSE, so runs with other weights compare.
+        let (value, loss) = match weights {
+            None => {
+                let loss = sq.mean();
+                (loss.clone().into_scalar::<f32>(), loss)
+            }
+            Some(wt) => {
+                let plain = sq.clone().detach().mean().into_scalar::<f32>();
+                let wt = Tensor::<3>::from_data(TensorData::new(wt, shape), &self.device);
+                (plain, (sq * wt).mean())
+            }
+        };
         let grads = GradientsParams::from_grads(loss.backward(), &model);
-        self.model = Some(self.optim.step(self.config.lr, model, grads));
+        let lr = self.config.lr * self.config.recipe.schedule.factor(self.state.steps);
+        self.model = Some(self.optim.step(lr, model, grads));
         self.state.steps += 1;
         self.last_loss = value;
         value
@@ -503,13 +506,40 @@ mod tests {
     }
 
     #[test]
-    fn a_configuration_written_before_adam_epsilon_reads_back_burns_default() {
+    fn a_configuration_written_before_the_recipe_reads_back_the_old_one() {
         let mut v = serde_json::to_value(tiny()).unwrap();
-        v.as_object_mut().unwrap().remove("adam_epsilon");
+        v.as_object_mut().unwrap().remove("recipe");
         let back: TrainConfig = serde_json::from_value(v).unwrap();
-        assert_eq!(back.adam_epsilon, BURN_ADAM_EPSILON);
-        let bad = TrainConfig { adam_epsilon: 0.0, ..tiny() };
+        assert_eq!(back.recipe, Recipe::default());
+        let bad = TrainConfig { recipe: Recipe { adam_epsilon: 0.0, ..Recipe::default() }, ..tiny() };
         assert!(Trainer::new(bad, Device::flex()).unwrap_err().to_string().contains("Adam ε"));
+    }
+
+    #[test]
+    fn every_recipe_arm_trains_and_reports_the_plain_mse() {
+        use super::super::recipe::LrSchedule;
+        let data = toy(16, 3);
+        let refs: Vec<&Sequence> = data.iter().take(8).collect();
+        let first_loss =
+            |recipe: Recipe| Trainer::new(TrainConfig { recipe, ..tiny() }, Device::flex()).unwrap().step(&refs);
+        let plain = first_loss(Recipe::default());
+        let schedule = LrSchedule::WarmupCosine { warmup_steps: 2, total_steps: 20, final_fraction: 0.0 };
+        for recipe in [
+            Recipe { active_weight: 5.0, ..Recipe::default() },
+            Recipe { weight_decay: 1e-2, ..Recipe::default() },
+            Recipe { schedule, ..Recipe::default() },
+        ] {
+            // The same weights and batch: the reported loss (the plain MSE before the
+            // update) does not depend on the recipe.
+            assert_eq!(first_loss(recipe), plain, "{recipe:?}");
+            let mut t = Trainer::new(TrainConfig { recipe, ..tiny() }, Device::flex()).unwrap();
+            let first = t.step(&refs);
+            let mut last = first;
+            for _ in 0..30 {
+                last = t.step(&refs);
+            }
+            assert!(last < first, "{recipe:?}: loss {first} → {last}");
+        }
     }
 
     fn tiny() -> TrainConfig {
