@@ -490,11 +490,12 @@ pub fn run(a: Args) -> anyhow::Result<()> {
         stop: &stop,
     };
     while !trainer.should_stop() {
-        let e0 = Instant::now();
-        let (loss, waited) = train_epoch(&mut trainer, &mut batches, &mut ck)?;
+        let (loss, trained_s, waited) = train_epoch(&mut trainer, &mut batches, &mut ck)?;
+        let v0 = Instant::now();
         let s = trainer.evaluate(&valid, MetricsConfig::default());
         let best = trainer.record_validation(s.joint.seld_error);
-        log.end_epoch(&trainer, &s, Some((loss, e0.elapsed().as_secs_f64(), waited)), best)?;
+        let epoch_s = trained_s + v0.elapsed().as_secs_f64();
+        log.end_epoch(&trainer, &s, Some((loss, epoch_s, waited)), best)?;
         ck.last = Instant::now();
         if a.max_minutes.is_some_and(|m| started.elapsed().as_secs_f64() >= m * 60.0) {
             eprintln!("--max-minutes reached: stopping; continue with --resume {}", setup.run_dir.display());
@@ -682,27 +683,35 @@ struct Checkpointing<'a> {
 }
 
 /// One epoch of training with its progress lines and in-epoch checkpoints; returns the mean
-/// loss and the seconds the trainer waited for fresh data.
-fn train_epoch(trainer: &mut Trainer, batches: &mut Batches, ck: &mut Checkpointing) -> anyhow::Result<(f64, f64)> {
-    let e0 = Instant::now();
+/// loss, the training seconds ([`TrainingClock`]: pauses left out) and the seconds the
+/// trainer waited for fresh data.
+fn train_epoch(
+    trainer: &mut Trainer,
+    batches: &mut Batches,
+    ck: &mut Checkpointing,
+) -> anyhow::Result<(f64, f64, f64)> {
     let first_batch = trainer.state.batch_in_epoch;
     let mut ck_err = None;
     let base = trainer.state.elapsed_s;
     let waited0 = batches.waited_s();
     let mut steps_log = StepsLog::open(ck.run_dir)?;
+    let mut clock = TrainingClock::new();
     let mut after_batch = |t: &Trainer, done: usize, total: usize| {
+        if let Some(gap) = clock.tick() {
+            eprintln!("  a pause of {gap:.0} s before batch {done} is not counted as training time");
+        }
         steps_log.record(t);
         if done.is_multiple_of(50) {
             eprintln!(
                 "  batch {done}/{total}  mean loss {:.5}  {:.2} s per batch",
                 t.state.loss_sum / done as f64,
-                e0.elapsed().as_secs_f64() / (done - first_batch).max(1) as f64
+                clock.counted / (done - first_batch).max(1) as f64
             );
         }
         let signalled = ck.stop.load(Ordering::Relaxed);
         if (ck.last.elapsed().as_secs_f64() >= ck.every_s && done < total) || signalled {
             let written = t.checkpoint().map_err(|e| e.to_string()).and_then(|mut c| {
-                c.state.elapsed_s = base + e0.elapsed().as_secs_f64();
+                c.state.elapsed_s = base + clock.counted;
                 write_checkpoint(ck.run_dir, &c).map_err(|e| e.to_string())?;
                 steps_log.flush().map_err(|e| e.to_string())
             });
@@ -726,8 +735,50 @@ fn train_epoch(trainer: &mut Trainer, batches: &mut Batches, ck: &mut Checkpoint
     }
     // The epoch's checkpoint follows (EpochLog::end_epoch): the log stays in step with it.
     steps_log.flush()?;
-    trainer.state.elapsed_s = base + e0.elapsed().as_secs_f64();
-    Ok((loss, batches.waited_s() - waited0))
+    trainer.state.elapsed_s = base + clock.counted;
+    Ok((loss, clock.counted, batches.waited_s() - waited0))
+}
+
+/// A gap between two batches longer than this is a pause (the process stopped with SIGSTOP
+/// for a timing or a CI rehearsal, the machine suspended), not training: no batch of any
+/// network here takes that long.
+const PAUSE_S: f64 = 300.0;
+
+/// Training seconds without pauses: a gap of more than [`PAUSE_S`] between two batches counts
+/// as long as the batch before it took. `elapsed_s` in the checkpoint and `total_s` in
+/// `metrics.csv` are compute time, not wall time with the pauses in it.
+struct TrainingClock {
+    last: Instant,
+    /// Seconds counted so far.
+    counted: f64,
+    /// The last batch that was not a pause.
+    typical: f64,
+}
+
+impl TrainingClock {
+    fn new() -> Self {
+        Self { last: Instant::now(), counted: 0.0, typical: 0.0 }
+    }
+
+    /// A batch ended: counts its time, or, for a pause, the last batch's; returns the pause
+    /// left out, if it was one.
+    fn tick(&mut self) -> Option<f64> {
+        let now = Instant::now();
+        let d = now.duration_since(self.last).as_secs_f64();
+        self.last = now;
+        self.count(d)
+    }
+
+    /// [`TrainingClock::tick`] for a batch that took `d` seconds of wall time.
+    fn count(&mut self, d: f64) -> Option<f64> {
+        if d > PAUSE_S {
+            self.counted += self.typical;
+            return Some(d - self.typical);
+        }
+        self.counted += d;
+        self.typical = d;
+        None
+    }
 }
 
 /// `RUN/steps.csv`: the loss of every optimizer step (`step,loss`; the batch's MSE before
@@ -1008,6 +1059,18 @@ mod tests {
     /// A resumed run's `metrics.csv` of the older format: the rows past the checkpoint go,
     /// the header becomes the new one, the kept rows get empty cone fields; a second call
     /// changes nothing; the curve plots both formats.
+    #[test]
+    fn a_pause_between_batches_counts_as_the_batch_before_it() {
+        let mut c = TrainingClock::new();
+        assert_eq!(c.count(0.5), None);
+        assert_eq!(c.count(0.75), None);
+        // SIGSTOP for an hour, then the batch: counted as 0.75 s, the rest reported.
+        assert_eq!(c.count(3600.0), Some(3600.0 - 0.75));
+        assert_eq!(c.count(0.25), None);
+        assert_eq!(c.counted, 0.5 + 0.75 + 0.75 + 0.25);
+        assert_eq!(c.count(PAUSE_S), None, "a long batch that is not over the limit counts in full");
+    }
+
     #[test]
     fn metrics_csv_of_an_older_run_gets_the_new_columns() {
         let d = std::env::temp_dir().join(format!("biseld-metrics-csv-{}", std::process::id()));
