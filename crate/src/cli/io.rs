@@ -85,6 +85,16 @@ pub fn write_atomic(path: &Path, bytes: &[u8]) -> anyhow::Result<()> {
     })
 }
 
+/// Appends `bytes` to the existing file `path` (a log: `metrics.csv`, `steps.csv`).
+pub fn append(path: &Path, bytes: &[u8]) -> anyhow::Result<()> {
+    use std::io::Write as _;
+    std::fs::OpenOptions::new()
+        .append(true)
+        .open(path)
+        .and_then(|mut f| f.write_all(bytes))
+        .with_context(|| format!("cannot append to {}", path.display()))
+}
+
 /// [`write_atomic`] for a file written piece by piece: `write` fills the temporary file
 /// (it may seek), which is renamed to `path` when `write` succeeds and removed when it fails.
 pub fn write_atomic_with(

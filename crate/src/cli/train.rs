@@ -32,7 +32,7 @@ use biseld::rng::{SplitMix64, GAMMA};
 
 use super::dataset::{cache_dir, features_cached, list_split, noise_files, noisy_features};
 use super::features::ScaleArg;
-use super::io::write_atomic;
+use super::io::{append, write_atomic};
 
 #[derive(Debug, clap::Args)]
 pub struct Args {
@@ -805,12 +805,7 @@ impl StepsLog {
     }
 
     fn flush(&mut self) -> anyhow::Result<()> {
-        use std::io::Write as _;
-        std::fs::OpenOptions::new()
-            .append(true)
-            .open(&self.path)
-            .and_then(|mut f| f.write_all(self.pending.as_bytes()))
-            .with_context(|| format!("cannot append to {}", self.path.display()))?;
+        append(&self.path, self.pending.as_bytes())?;
         self.pending.clear();
         Ok(())
     }
@@ -892,8 +887,7 @@ impl<'a> EpochLog<'a> {
             scores.front_back_confusion.map_or("-".into(), |f| format!("{:.1}%", 100.0 * f)),
         );
         let line = metrics_row(trainer, scores, trained);
-        use std::io::Write as _;
-        std::fs::OpenOptions::new().append(true).open(&self.csv_path)?.write_all(line.as_bytes())?;
+        append(&self.csv_path, line.as_bytes())?;
         let file = ModelFile::from_model(self.header(trainer), &trainer.inference_model())?.to_bytes();
         let run_dir = &self.setup.run_dir;
         if best {
