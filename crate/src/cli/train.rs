@@ -114,7 +114,7 @@ pub struct Args {
     #[arg(long)]
     pub hrtf: Option<PathBuf>,
     /// With --fresh: optimizer steps per epoch (one validation each).
-    #[arg(long, default_value_t = 672)]
+    #[arg(long, default_value_t = EPOCH_STEPS)]
     pub epoch_steps: usize,
     /// With --fresh: the probability that a file has no background (else --snr-range).
     #[arg(long, default_value_t = 0.3)]
@@ -159,6 +159,10 @@ pub struct Args {
     #[arg(long, value_name = "DIR", requires = "fresh", conflicts_with = "resume")]
     pub dump_batches: Option<PathBuf>,
 }
+
+/// Optimizer steps per fresh-data epoch unless --epoch-steps says otherwise: 672 × batch 8 =
+/// 5,376 sequences, the fixed set's epoch.
+const EPOCH_STEPS: usize = 672;
 
 /// Where a fresh-data run reads its corpus and HRTF (`RUN/fresh.json`).
 #[derive(Debug, serde::Serialize, serde::Deserialize)]
@@ -260,7 +264,7 @@ fn run_config(a: &Args, init: Option<&ModelFile>) -> anyhow::Result<(PathBuf, Tr
         });
         config.epoch_steps = Some(a.epoch_steps);
     }
-    config.recipe = recipe(a, config.recipe, config.epoch_steps.unwrap_or(672))?;
+    config.recipe = recipe(a, config.recipe, config.epoch_steps.unwrap_or(EPOCH_STEPS))?;
     Ok((run_dir, config, resuming))
 }
 
@@ -577,7 +581,7 @@ fn training_data(a: &Args, setup: &mut Setup) -> anyhow::Result<(Batches, Standa
         let stats = fresh_standardization(run_dir, &data, init.as_ref())?;
         let (st, batch) = (stats.clone(), config.batch);
         let source = Prefetch::new(move || Box::new(FreshBatches::new(data.clone(), st.clone(), batch)), 3);
-        return Ok((Batches::Fresh { source, steps: config.epoch_steps.unwrap_or(672).max(1) }, stats));
+        return Ok((Batches::Fresh { source, steps: config.epoch_steps.unwrap_or(EPOCH_STEPS).max(1) }, stats));
     }
     let train = fixed_training_set(a, run_dir, btff, config.seed)?;
     let fitted = Standardization::fit(train.iter().map(|(f, _)| (f.as_slice(), f.frames())));
