@@ -47,19 +47,21 @@ pub struct DConv {
 impl DConv {
     /// `[B, C_in, T, F]` → `[B, C_out, T, F]`.
     pub fn forward(&self, x: Tensor<4>) -> Tensor<4> {
-        relu(pointwise_norm(&self.pointwise, &self.norm, super::depthwise::depthwise3x3(&self.depthwise, x)))
+        pointwise_norm(&self.pointwise, &self.norm, super::depthwise::depthwise3x3(&self.depthwise, x), true)
     }
 }
 
-/// `norm(conv(x))` for a bias-free 1×1 convolution followed by batch norm. When the norm
+/// `norm(conv(x))` for a bias-free 1×1 convolution followed by batch norm, and ReLU after it
+/// when `with_relu`. When the norm
 /// uses its running statistics (no autodiff, or the layer not training — what the batch
 /// norm's own forward decides) it is folded into the convolution: weights × γ/√(σ² + ε) per
 /// output channel, bias β − μ·γ/√(σ² + ε). One convolution with a bias instead of a
 /// convolution and the four elementwise passes of burn's default batch norm (subtract,
 /// divide, multiply, add: 7 % of the shipped network's time, issue 7). Equal up to
 /// rounding (`tests::folded_batch_norm_equals_conv_then_norm`). Other convolutions, and
-/// training, take the unfused path.
-pub fn pointwise_norm(conv: &Conv2d, norm: &BatchNorm, x: Tensor<4>) -> Tensor<4> {
+/// training, take the unfused path; training on flex runs batch norm and ReLU as one fused
+/// kernel ([`super::fused::batch_norm_train`]).
+pub fn pointwise_norm(conv: &Conv2d, norm: &BatchNorm, x: Tensor<4>, with_relu: bool) -> Tensor<4> {
     let training = x.device().is_autodiff() && norm.training.is_enabled();
     let pointwise = conv.kernel_size == [1, 1] && conv.stride == [1, 1] && conv.groups == 1 && conv.bias.is_none();
     // On flex a 1×1 convolution is faster as a matrix product on the NCHW layout than through
@@ -67,7 +69,11 @@ pub fn pointwise_norm(conv: &Conv2d, norm: &BatchNorm, x: Tensor<4>) -> Tensor<4
     let as_matmul = pointwise && super::depthwise::on_flex(&x.device());
     if training || !pointwise {
         let y = if as_matmul { pointwise_matmul(conv.weight.val(), x) } else { conv.forward(x) };
-        return norm.forward(y);
+        if training {
+            return super::fused::batch_norm_train(norm, y, with_relu);
+        }
+        let y = norm.forward(y);
+        return if with_relu { relu(y) } else { y };
     }
     let device = x.device();
     let std = norm.running_var.value().to_device(&device).add_scalar(norm.epsilon).sqrt();
@@ -75,10 +81,16 @@ pub fn pointwise_norm(conv: &Conv2d, norm: &BatchNorm, x: Tensor<4>) -> Tensor<4
     let shift = norm.beta.val() - norm.running_mean.value().to_device(&device) * scale.clone();
     let [o, _, _, _] = conv.weight.dims();
     let weight = conv.weight.val() * scale.reshape([o, 1, 1, 1]);
-    if as_matmul {
-        return pointwise_matmul(weight, x) + shift.reshape([1, o, 1, 1]);
+    let y = if as_matmul {
+        pointwise_matmul(weight, x) + shift.reshape([1, o, 1, 1])
+    } else {
+        conv2d(x, weight, Some(shift), ConvOptions::new([1, 1], [0, 0], [1, 1], 1))
+    };
+    if with_relu {
+        relu(y)
+    } else {
+        y
     }
-    conv2d(x, weight, Some(shift), ConvOptions::new([1, 1], [0, 0], [1, 1], 1))
 }
 
 /// A bias-free 1×1 convolution as a matrix product: `weight` `[O, I, 1, 1]`, `x` `[B, I, T, F]`
@@ -123,7 +135,7 @@ mod tests {
         let x = Tensor::<4>::random([2, 6, 7, 5], Distribution::Normal(0.0, 1.0), &device);
         let h = m.depthwise.forward(x);
         let unfused = m.norm.forward(m.pointwise.forward(h.clone()));
-        let folded = pointwise_norm(&m.pointwise, &m.norm, h);
+        let folded = pointwise_norm(&m.pointwise, &m.norm, h, false);
         let a = unfused.into_data().try_into_vec::<f32>().unwrap();
         let b = folded.into_data().try_into_vec::<f32>().unwrap();
         assert_eq!(a.len(), 2 * 10 * 7 * 5);

@@ -117,12 +117,12 @@ impl DepthwiseOps for Flex {
     }
 }
 
-fn dims4(t: &FlexTensor) -> [usize; 4] {
+pub(super) fn dims4(t: &FlexTensor) -> [usize; 4] {
     let s = t.layout().shape();
     [s[0], s[1], s[2], s[3]]
 }
 
-fn contiguous(t: FlexTensor) -> FlexTensor {
+pub(super) fn contiguous(t: FlexTensor) -> FlexTensor {
     if t.as_slice::<f32>().is_some() {
         t
     } else {
@@ -130,7 +130,7 @@ fn contiguous(t: FlexTensor) -> FlexTensor {
     }
 }
 
-fn to_f32(t: FlexTensor) -> FlexTensor {
+pub(super) fn to_f32(t: FlexTensor) -> FlexTensor {
     if t.dtype() == DType::F32 {
         t
     } else {
@@ -138,7 +138,7 @@ fn to_f32(t: FlexTensor) -> FlexTensor {
     }
 }
 
-fn f32s(t: &FlexTensor) -> &[f32] {
+pub(super) fn f32s(t: &FlexTensor) -> &[f32] {
     // `contiguous` made it a plain f32 slice.
     t.as_slice::<f32>().unwrap_or(&[])
 }
@@ -156,7 +156,7 @@ fn generic_conv(x: FlexTensor, weight: FlexTensor) -> FlexTensor {
 }
 
 /// Runs `f(index, chunk)` over `out` cut into chunks of `len`, in parallel where threads exist.
-fn for_planes(out: &mut [f32], len: usize, f: impl Fn(usize, &mut [f32]) + Send + Sync) {
+pub(super) fn for_planes(out: &mut [f32], len: usize, f: impl Fn(usize, &mut [f32]) + Send + Sync) {
     #[cfg(feature = "cli")]
     {
         use rayon::prelude::*;

@@ -13,6 +13,7 @@ pub mod dconv;
 pub mod depthwise;
 pub mod file;
 pub mod fresh;
+pub mod fused;
 pub mod mirror;
 pub mod predict;
 pub mod recipe;
@@ -233,18 +234,20 @@ mod tests {
 }
 
 /// Max pooling with non-overlapping windows that tile the input (every pool in both
-/// networks, at the 250-frame window), as a reshape and two `max_dim` reductions: flex's
-/// `max_pool2d` also computes the argmax indices (pooling was 14 % of the shipped model's
-/// inference under `perf`; measured gain: crnn −16 %, trinity-lite within noise,
-/// docs/BENCHMARKS.md). The maximum is exact either way (tested equal to `MaxPool2d`); other
-/// shapes, padding or strides go to `MaxPool2d` itself.
+/// networks, at the 250-frame window): on flex the kernels of [`fused`] (forward in one pass,
+/// backward without flex's scatter-add); elsewhere a reshape and two `max_dim` reductions
+/// (flex's `max_pool2d` also computes argmax indices: pooling was 14 % of the shipped model's
+/// inference under `perf`, docs/BENCHMARKS.md). The maximum is exact either way (tested equal to
+/// `MaxPool2d`); other shapes, padding or strides go to `MaxPool2d` itself.
 pub fn max_pool(pool: &MaxPool2d, x: Tensor<4>) -> Tensor<4> {
-    let [b, c, t, f] = x.dims();
-    let [pt, pf] = pool.kernel_size;
-    let tiles = pool.stride == pool.kernel_size && pool.dilation == [1, 1] && t % pt == 0 && f % pf == 0;
-    if !tiles || !matches!(pool.padding, burn::nn::PaddingConfig2d::Valid) {
+    if !fused::pool_tiles(pool, &x) {
         return pool.forward(x);
     }
+    if depthwise::on_flex(&x.device()) {
+        return fused::max_pool_tiles(x, pool.kernel_size);
+    }
+    let [b, c, t, f] = x.dims();
+    let [pt, pf] = pool.kernel_size;
     x.reshape([b, c, t / pt, pt, f / pf, pf]).max_dim(5).max_dim(3).reshape([b, c, t / pt, f / pf])
 }
 

@@ -99,7 +99,7 @@ impl Trinity {
         let b3 = self.branch3.iter().fold(x.clone(), |h, m| m.forward(h));
         let pivot = hook(Tensor::cat(vec![b1, b2, b3], 1));
         let skip = match &self.skip {
-            Some(p) => super::dconv::pointwise_norm(&p.conv, &p.norm, x),
+            Some(p) => super::dconv::pointwise_norm(&p.conv, &p.norm, x, false),
             None => x,
         };
         pivot + skip
