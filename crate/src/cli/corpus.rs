@@ -7,6 +7,7 @@
 
 mod build;
 mod debs;
+mod pack;
 mod tts;
 
 use std::path::PathBuf;
@@ -36,6 +37,16 @@ pub enum Command {
     /// Write the attribution Markdown generated from the manifest (the repository's
     /// ATTRIBUTION.md is made with this).
     Attribution(AttributionArgs),
+    /// Pack a corpus folder for a machine without network (the GPU job, docs/MODEL.md): its
+    /// event clips and backgrounds compressed (FLAC, or Ogg Vorbis), concatenated into parts
+    /// of at most --part-mb MB (`part-000.bin`, …), with `pack.json` (corpus.json's content;
+    /// per file its part, offset, length, codec, format and sha256; per part its size and
+    /// sha256) and the corpus's ATTRIBUTION.md. Every file is decoded again and checked.
+    Pack(pack::PackArgs),
+    /// Unpack a corpus pack into a corpus folder that `biseld synth` and `biseld train --fresh`
+    /// read like the original. Checks every part's and file's sha256 first; its corpus.json
+    /// records the pack it came from (`packed`: codec, settings, checksums).
+    Unpack(pack::UnpackArgs),
 }
 
 #[derive(Debug, clap::Args)]
@@ -74,6 +85,8 @@ pub fn run(a: Args) -> anyhow::Result<()> {
     match a.command {
         Command::Build(b) => build::run(b),
         Command::Attribution(b) => write_attribution(b),
+        Command::Pack(b) => pack::run_pack(b),
+        Command::Unpack(b) => pack::run_unpack(b),
     }
 }
 

@@ -52,6 +52,11 @@ pub struct Args {
     /// same settings resumes, skipping complete files).
     #[arg(long)]
     pub restart: bool,
+    /// Write only these splits (comma-separated: train, valid, test, test-h, test-v,
+    /// test-offgrid); the others get 0 files. A file depends on (seed, split, index) only, so
+    /// these are the files a full set with the same seed has (the GPU job's validation set).
+    #[arg(long, value_delimiter = ',')]
+    pub splits: Vec<String>,
 }
 
 #[derive(Debug, Clone, Copy, clap::ValueEnum)]
@@ -149,6 +154,32 @@ impl ClipSource for FileClips {
     }
 }
 
+/// `counts` with the splits not named in `names` (when any are) set to 0 files.
+fn only_splits(mut counts: SplitCounts, names: &[String]) -> anyhow::Result<SplitCounts> {
+    if names.is_empty() {
+        return Ok(counts);
+    }
+    for n in names {
+        if !SynthSplit::ALL.iter().any(|s| s.name() == n.trim()) {
+            let all: Vec<&str> = SynthSplit::ALL.iter().map(|s| s.name()).collect();
+            bail!("--splits: unknown split {n:?}; choose from {}", all.join(", "));
+        }
+    }
+    let keep = |s: SynthSplit| names.iter().any(|n| n.trim() == s.name());
+    let zero = |s: SynthSplit, v: &mut usize| {
+        if !keep(s) {
+            *v = 0;
+        }
+    };
+    zero(SynthSplit::Train, &mut counts.train);
+    zero(SynthSplit::Valid, &mut counts.valid);
+    zero(SynthSplit::Test, &mut counts.test);
+    zero(SynthSplit::TestH, &mut counts.test_h);
+    zero(SynthSplit::TestV, &mut counts.test_v);
+    zero(SynthSplit::TestOffgrid, &mut counts.test_offgrid);
+    Ok(counts)
+}
+
 fn parse_snr(s: &str) -> anyhow::Result<Option<f32>> {
     if s.eq_ignore_ascii_case("clean") || s.eq_ignore_ascii_case("none") {
         return Ok(None);
@@ -194,6 +225,7 @@ pub fn run(a: Args) -> anyhow::Result<()> {
     let snr_db = parse_snr(&a.snr)?;
     let paper = matches!(a.preset, Some(PresetArg::Paper));
     let counts = if paper { SplitCounts::paper(snr_db.is_some()) } else { SplitCounts::from_train(a.files) };
+    let counts = only_splits(counts, &a.splits)?;
     let cfg = SynthConfig {
         seed: a.seed,
         snr_db,
@@ -357,6 +389,7 @@ mod tests {
             materialize: false,
             gain_db: 10.0,
             restart: false,
+            splits: Vec::new(),
         }
     }
 

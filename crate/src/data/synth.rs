@@ -776,8 +776,13 @@ pub(crate) mod tests {
                 seconds: 20.0,
             });
         }
-        let index =
-            CorpusIndex { version: CorpusIndex::VERSION, manifest_sha256: "0".repeat(64), clips, backgrounds: bgs };
+        let index = CorpusIndex {
+            version: CorpusIndex::VERSION,
+            manifest_sha256: "0".repeat(64),
+            clips,
+            backgrounds: bgs,
+            packed: None,
+        };
         (index, MemoryClips { events, backgrounds })
     }
 

@@ -187,7 +187,8 @@ pub fn run(a: BuildArgs) -> anyhow::Result<()> {
     }
     let wr_s = t.elapsed().as_secs_f64();
 
-    let index = CorpusIndex { version: CorpusIndex::VERSION, manifest_sha256: manifest_sha, clips, backgrounds };
+    let index =
+        CorpusIndex { version: CorpusIndex::VERSION, manifest_sha256: manifest_sha, clips, backgrounds, packed: None };
     let timings = [
         ("packages", dl_s),
         ("extract+verify+decode", ex_s),

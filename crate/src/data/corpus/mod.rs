@@ -12,6 +12,7 @@ use serde::{Deserialize, Serialize};
 
 pub mod attribution;
 pub mod manifest;
+pub mod pack;
 pub mod signal;
 pub mod split;
 pub mod synth_sounds;
@@ -95,6 +96,10 @@ pub struct CorpusIndex {
     pub manifest_sha256: String,
     pub clips: Vec<EventClip>,
     pub backgrounds: Vec<Background>,
+    /// Set by `biseld corpus unpack`: the pack (codec, settings, checksums) the samples came
+    /// through. Absent in a built corpus (and not written then: its corpus.json is unchanged).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub packed: Option<pack::PackOrigin>,
 }
 
 impl CorpusIndex {

@@ -57,7 +57,13 @@ pub fn files() -> Vec<(String, Vec<u8>)> {
             seconds: 10.0,
         });
     }
-    let index = CorpusIndex { version: CorpusIndex::VERSION, manifest_sha256: "ab".repeat(32), clips, backgrounds };
+    let index = CorpusIndex {
+        version: CorpusIndex::VERSION,
+        manifest_sha256: "ab".repeat(32),
+        clips,
+        backgrounds,
+        packed: None,
+    };
     out.push(("corpus.json".into(), serde_json::to_vec(&index).unwrap_or_default()));
     out
 }
