@@ -32,8 +32,9 @@ pub struct PackArgs {
     /// Vorbis quality on oggenc's scale, −2 … 10 (default 3; ≈ 50 kbit/s mono at 32 kHz).
     #[arg(long, allow_hyphen_values = true)]
     pub quality: Option<f32>,
-    /// FLAC: bits per sample, 16 or 24 (after a power-of-two gain per file, so quiet files
-    /// keep their resolution).
+    /// FLAC: bits per sample; 16, after a power-of-two gain per file, so quiet files keep their
+    /// resolution (70–84 dB SNR on the real corpus). 24 is refused: its round trip through
+    /// flacenc and symphonia did not give back the quantized samples (docs/MODEL.md).
     #[arg(long, default_value_t = 16)]
     pub bits: u32,
     /// Largest part, in MB (10^6 bytes): a part fits one 64-MiB transfer with room to spare.
@@ -180,8 +181,12 @@ pub fn run_pack(a: PackArgs) -> anyhow::Result<()> {
     let (index, index_bytes) = crate::cli::synth::load_corpus(&a.corpus)?;
     let settings = match a.codec {
         CodecArg::Flac => {
-            if a.bits != 16 && a.bits != 24 {
-                bail!("--bits {}: FLAC packs store 16 or 24 bits", a.bits);
+            if a.bits != 16 {
+                bail!(
+                    "--bits {}: FLAC packs store 16 bits (24-bit packs did not decode to their quantization; \
+                     16 bits after the per-file gain keep 70-84 dB SNR): use --bits 16, or --codec vorbis",
+                    a.bits
+                );
             }
             if a.quality.is_some() {
                 bail!("--quality is Vorbis's; FLAC is lossless after --bits");
