@@ -116,7 +116,8 @@ elif [ -n "$INIT" ] && [ -d "$INIT" ]; then
   done
   args+=(--resume "$RUN")
 else
-  args+=(--out "$RUN" --fresh --model "$MODEL" --epoch-steps "$EPOCH_STEPS")
+  # The campaign's augmentation and recipe (scripts/campaign.sh, models/campaign/README.md).
+  args+=(--out "$RUN" --fresh --model "$MODEL" --epoch-steps "$EPOCH_STEPS" --mirror --active-weight 4)
   [ -n "$INIT" ] && { [ -f "$INIT" ] || die "--init $INIT: no such model file or run folder"; args+=(--init "$INIT"); }
 fi
 left=$(( DEADLINE - $(date +%s) - STOP_GRACE ))
