@@ -520,8 +520,15 @@ mod tests {
         use super::super::recipe::LrSchedule;
         let data = toy(16, 3);
         let refs: Vec<&Sequence> = data.iter().take(8).collect();
-        let first_loss =
-            |recipe: Recipe| Trainer::new(TrainConfig { recipe, ..tiny() }, Device::flex()).unwrap().step(&refs);
+        // One set of weights for every trainer: the device's seed is process-global, so two
+        // `Trainer::new` calls can initialize differently while other tests draw from it.
+        let weights = Trainer::new(tiny(), Device::flex()).unwrap().checkpoint().unwrap().model;
+        let trainer = |recipe: Recipe| {
+            let mut t = Trainer::new(TrainConfig { recipe, ..tiny() }, Device::flex()).unwrap();
+            t.load_weights(&weights).unwrap();
+            t
+        };
+        let first_loss = |recipe: Recipe| trainer(recipe).step(&refs);
         let plain = first_loss(Recipe::default());
         let schedule = LrSchedule::WarmupCosine { warmup_steps: 2, total_steps: 20, final_fraction: 0.0 };
         for recipe in [
@@ -532,7 +539,7 @@ mod tests {
             // The same weights and batch: the reported loss (the plain MSE before the
             // update) does not depend on the recipe.
             assert_eq!(first_loss(recipe), plain, "{recipe:?}");
-            let mut t = Trainer::new(TrainConfig { recipe, ..tiny() }, Device::flex()).unwrap();
+            let mut t = trainer(recipe);
             let first = t.step(&refs);
             let mut last = first;
             for _ in 0..30 {
