@@ -6,17 +6,47 @@
 #                                     # (dependencies and the core library optimized, opt-level 3)
 #   bash scripts/serve.sh --release   # the size-optimized release build (smaller download; a
 #                                     # longer build: docs/BENCHMARKS.md)
+#   bash scripts/serve.sh --watch     # `trunk serve`: rebuilds on every edit (everything is built
+#                                     # before the first page)
+#
+# The page comes first (issue 25 part 3): the CPU page (the app and its analysis worker) is
+# built and served, then the WebGPU worker (burn's wgpu runtime, the longest build) is built
+# and added to the served folder. Until then the page analyses on the CPU, and choosing WebGPU
+# says that its worker is not on the server yet; reload once this script says it is ready.
+# Builds go to ${CARGO_TARGET_DIR:-target}/wasm, the directory scripts/test.sh builds the page in.
 set -euo pipefail
 cd "$(dirname "$0")/.."
-profile=()
+profile=() watch=0
 case "${1:-}" in
   "") ;;
   --release) profile=(--release) ;;
-  *) echo "usage: scripts/serve.sh [--release]" >&2; exit 2 ;;
+  --watch) watch=1 ;;
+  *) echo "usage: scripts/serve.sh [--release|--watch]" >&2; exit 2 ;;
 esac
+PORT="${PORT:-8080}"
+export CARGO_TARGET_DIR="${CARGO_TARGET_DIR:-$PWD/target}/wasm"
 T0=$(date +%s)
-echo "[serve] installing what is missing (first run on a new machine: wasm-bindgen-cli and trunk, about 17 min)"
+say() { printf '[serve %s, +%ss] %s\n' "$(date +%T)" "$(( $(date +%s) - T0 ))" "$*"; }
+say "installing what is missing (a new machine: wasm-bindgen-cli and trunk are compiled, about 9 min on 2 cores)"
 bash scripts/install-tools.sh core
 bash scripts/install-tools.sh web
-echo "[serve] tools ready after $(( $(date +%s) - T0 )) s; building the page (${profile[*]:-dev profile}); cargo shows its progress"
-exec trunk serve "${profile[@]}" --no-autoreload --address 127.0.0.1 --port "${PORT:-8080}"
+say "tools ready"
+if [ "$watch" -eq 1 ]; then
+  say "trunk serve (rebuilds on edits): every binary is built before the first page"
+  exec trunk serve --no-autoreload --address 127.0.0.1 --port "$PORT"
+fi
+
+# The CPU page: index.html without the WebGPU worker's link (generated, not committed).
+sed '/data-bin="gpu_worker"/d' index.html > index.cpu.html
+say "building the page without the WebGPU worker (${profile[*]:-dev profile}; on a new machine about 5 min)"
+trunk build "${profile[@]}" index.cpu.html
+[ -f dist/index.cpu.html ] && mv dist/index.cpu.html dist/index.html
+python3 scripts/static_server.py dist 127.0.0.1 "$PORT" &
+server=$!
+trap 'kill "$server" 2>/dev/null || true' EXIT
+sleep 0.5
+kill -0 "$server" 2>/dev/null || { echo "the static server did not start (is port $PORT in use? PORT=... picks another)" >&2; exit 1; }
+say "SERVING http://127.0.0.1:$PORT/ (analysis on the CPU); now building the WebGPU worker (a new machine: about 20 min)"
+trunk build "${profile[@]}" index.html
+say "the WebGPU worker is ready: reload the page to use WebGPU. Serving http://127.0.0.1:$PORT/ until Ctrl-C"
+wait "$server"

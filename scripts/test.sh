@@ -8,32 +8,77 @@ cd "$(dirname "$0")/.."
 T0=$(date +%s)
 phase() { printf '\n=== [%s, +%ss] %s\n' "$(date +%T)" "$(( $(date +%s) - T0 ))" "$*"; }
 
-phase "install missing tools"
-bash scripts/install-tools.sh all
+# Two build streams side by side (issue 25 part 5): on 2 cores one stream alone leaves a core
+# idle in the long single-crate stretches of burn's, wgpu's and the tools' builds. The
+# background stream installs the web tools and compiles everything for wasm32 into its own
+# target directory (cargo locks a target directory per build: one shared directory would run
+# the streams one after the other); the foreground stream lints and compiles the native tests.
+# Every test then runs after both streams have finished, on an otherwise idle machine (the
+# operator soak and the data-speed tests measure time). scripts/serve.sh and trunk use the
+# same wasm32 directory, so the page the tests build is the page it serves.
+export CARGO_TARGET_DIR="${CARGO_TARGET_DIR:-$PWD/target}"
+WASM_TARGET_DIR="$CARGO_TARGET_DIR/wasm"
+BG_LOG="$CARGO_TARGET_DIR/wasm-stream.log"
+mkdir -p "$WASM_TARGET_DIR"
+
+phase "install missing system packages and rustup components"
+bash scripts/install-tools.sh core
+bash scripts/install-tools.sh browser
+bash scripts/install-tools.sh python
+rustup target list --installed | grep -qx wasm32-unknown-unknown || rustup target add wasm32-unknown-unknown
+
+phase "background stream started: web tools, then every wasm32 build (log: $BG_LOG)"
+(
+  set -euo pipefail
+  export CARGO_TARGET_DIR="$WASM_TARGET_DIR"
+  bs() { printf '[wasm stream %s, +%ss] %s\n' "$(date +%T)" "$(( $(date +%s) - T0 ))" "$*"; }
+  bs "install missing web tools (wasm-bindgen-cli, trunk) while the wasm32 builds run"
+  bash scripts/install-tools.sh web > "$BG_LOG.tools" 2>&1 & tools=$!
+  bs "clippy, wasm32"
+  cargo clippy -p biseld-web -p biseld-web-gpu --target wasm32-unknown-unknown --all-targets -- -D warnings
+  bs "core library builds for wasm32 (no I/O, no CLI; with and without the model)"
+  cargo check -p biseld --no-default-features --target wasm32-unknown-unknown
+  cargo check -p biseld --no-default-features --features model --target wasm32-unknown-unknown
+  bs "wasm test builds"
+  cargo test -p biseld-web --target wasm32-unknown-unknown --no-run
+  cargo test -p biseld-web-gpu --target wasm32-unknown-unknown --no-run
+  if ! wait "$tools"; then cat "$BG_LOG.tools"; exit 1; fi
+  cat "$BG_LOG.tools"
+  bs "browser app build (trunk; dev profile, whose dependencies are optimized and shared with the wasm tests)"
+  trunk build
+  bs "done"
+) > "$BG_LOG" 2>&1 &
+BG=$!
+# A failed foreground step must not leave the background stream running.
+trap 'pkill -TERM -P "$BG" 2>/dev/null || true; kill "$BG" 2>/dev/null || true' EXIT
 
 phase "rustfmt"
 cargo fmt --all --check
 
-phase "clippy (the lints the workspace declares; warnings are errors), native and wasm32"
+phase "clippy (the lints the workspace declares; warnings are errors), native"
 cargo clippy --workspace --all-targets --features biseld-tests/model -- -D warnings
-cargo clippy -p biseld-web -p biseld-web-gpu --target wasm32-unknown-unknown --all-targets -- -D warnings
+
+phase "native test build (cargo test --workspace --no-run)"
+# Every feature but `tch` (it links libtorch).
+cargo test --workspace --features biseld-tests/model --no-run
+
+phase "waiting for the background stream (wasm32 clippy, checks, test builds, the page)"
+if ! wait "$BG"; then
+  cat "$BG_LOG"
+  echo "the background stream (web tools and wasm32 builds) failed: its log is above ($BG_LOG)" >&2
+  exit 1
+fi
+trap - EXIT
+cat "$BG_LOG"
 
 phase "native tests (cargo test --workspace)"
-# Every feature but `tch` (it links libtorch: the LibTorch phase below).
 cargo test --workspace --features biseld-tests/model --no-fail-fast 2>&1 | tee /tmp/biseld-native-tests.log
 grep -q "test result:" /tmp/biseld-native-tests.log
 
-phase "core library builds for wasm32 (no I/O, no CLI; with and without the model)"
-cargo check -p biseld --no-default-features --target wasm32-unknown-unknown
-cargo check -p biseld --no-default-features --features model --target wasm32-unknown-unknown
-
 phase "wasm tests (native equals wasm): the golden BTFF and the shipped model on flex and on WebGPU (SwiftShader) in headless Chromium via chromedriver, the unit tests under Node.js"
 export CHROMEDRIVER="${CHROMEDRIVER:-$(command -v chromedriver)}" WASM_BINDGEN_TEST_TIMEOUT="${WASM_BINDGEN_TEST_TIMEOUT:-600}"
-cargo test -p biseld-web --target wasm32-unknown-unknown
-cargo test -p biseld-web-gpu --target wasm32-unknown-unknown
-
-phase "browser app build (trunk; dev profile, whose dependencies are optimized and shared with the wasm tests)"
-trunk build
+CARGO_TARGET_DIR="$WASM_TARGET_DIR" cargo test -p biseld-web --target wasm32-unknown-unknown
+CARGO_TARGET_DIR="$WASM_TARGET_DIR" cargo test -p biseld-web-gpu --target wasm32-unknown-unknown
 
 phase "browser end-to-end tests (headless Chromium; the operator view's memory soak runs ${BISELD_SOAK_S:-120} s)"
 # The operator view's memory soak: 2 minutes here (and in CI); the 10-minute live session of

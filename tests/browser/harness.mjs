@@ -22,9 +22,10 @@ const TYPES = {
  * the content type its extension gives: a test's stand-in for one asset.
  * `hold` maps a path to a promise: a request for it is answered (as usual) only once the
  * promise resolves — e.g. a model that is still loading, for as long as a test wants
- * (see `gate`).
+ * (see `gate`). `missing` lists paths answered 404 as if absent from DIST (a page served before
+ * one of its parts was built).
  */
-export async function serve({ replace = {}, hold = {} } = {}) {
+export async function serve({ replace = {}, hold = {}, missing = [] } = {}) {
   const requests = [];
   // `down = true` makes the server drop every connection unanswered, as an unreachable
   // host would (Playwright's offline mode does not reach the service worker's own fetches,
@@ -36,6 +37,7 @@ export async function serve({ replace = {}, hold = {} } = {}) {
     const path = normalize(decodeURIComponent(new URL(req.url, "http://x").pathname));
     if (Object.hasOwn(hold, path)) await hold[path];
     if (state.down) { req.socket.destroy(); return; }
+    if (missing.includes(path)) { res.writeHead(404).end("not found"); return; }
     if (Object.hasOwn(replace, path)) {
       res.writeHead(200, { "content-type": TYPES[extname(path)] ?? "application/octet-stream" });
       res.end(replace[path]);

@@ -174,6 +174,27 @@ mod browser {
         Ok(Adapter { description, fallback })
     }
 
+    /// Why WebGPU cannot start when the server has no WebGPU worker (a 404 for its script):
+    /// `scripts/serve.sh` serves the page before the worker's build has finished.
+    pub const WORKER_NOT_BUILT: &str = "the WebGPU worker is not on this server yet (scripts/serve.sh serves the page \
+         first and builds the worker after it: reload the page once it says the worker is ready)";
+
+    /// Checks, with a HEAD request, that the server has the WebGPU worker's script; only a
+    /// 404 counts as absent (offline, the service worker may still hold a copy of it).
+    pub async fn worker_script_present() -> Result<(), String> {
+        let global = js_sys::global();
+        let Ok(fetch) = field(&global, "fetch").dyn_into::<Function>() else { return Ok(()) };
+        let init = object(&[("method", "HEAD".into()), ("cache", "no-store".into())]);
+        let Ok(promise) = fetch.call2(&global, &JsValue::from_str(GPU_WORKER_URL), &init).and_then(|p| p.dyn_into::<Promise>())
+        else {
+            return Ok(());
+        };
+        match JsFuture::from(promise).await {
+            Ok(resp) if field(&resp, "status").as_f64() == Some(404.0) => Err(WORKER_NOT_BUILT.into()),
+            _ => Ok(()),
+        }
+    }
+
     type Reply = Result<JsValue, String>;
 
     /// The CPU worker's handle on the WebGPU worker (a nested dedicated worker): it is
