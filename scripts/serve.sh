@@ -27,18 +27,35 @@ PORT="${PORT:-8080}"
 export CARGO_TARGET_DIR="${CARGO_TARGET_DIR:-$PWD/target}/wasm"
 T0=$(date +%s)
 say() { printf '[serve %s, +%ss] %s\n' "$(date +%T)" "$(( $(date +%s) - T0 ))" "$*"; }
-say "installing what is missing (a new machine: wasm-bindgen-cli and trunk are compiled, about 9 min on 2 cores)"
+say "installing what is missing (a new machine: wasm-bindgen-cli and trunk are compiled, about 11 min on 2 cores)"
 bash scripts/install-tools.sh core
+rustup target list --installed | grep -qx wasm32-unknown-unknown || rustup target add wasm32-unknown-unknown
+# The page's two binaries compile while the tools do (one build alone leaves a core idle in
+# long single-crate stretches), with the arguments trunk gives cargo, so trunk finds them
+# built. (The WebGPU worker cannot build beside them: cargo locks the target directory.)
+prebuild=""
+if [ "$watch" -eq 0 ]; then
+  log="$CARGO_TARGET_DIR/serve-page-build.log"
+  mkdir -p "$CARGO_TARGET_DIR"
+  say "compiling the page's app and analysis worker beside the tools (log: $log)"
+  cargo build --target=wasm32-unknown-unknown --manifest-path web/Cargo.toml "${profile[@]}" \
+    --bin app --bin worker > "$log" 2>&1 &
+  prebuild=$!
+fi
 bash scripts/install-tools.sh web
 say "tools ready"
 if [ "$watch" -eq 1 ]; then
   say "trunk serve (rebuilds on edits): every binary is built before the first page"
   exec trunk serve --no-autoreload --address 127.0.0.1 --port "$PORT"
 fi
+if ! wait "$prebuild"; then
+  cat "$log"; echo "building the page failed: cargo's output is above" >&2; exit 1
+fi
+say "the page's binaries are compiled"
 
 # The CPU page: index.html without the WebGPU worker's link (generated, not committed).
 sed '/data-bin="gpu_worker"/d' index.html > index.cpu.html
-say "building the page without the WebGPU worker (${profile[*]:-dev profile}; on a new machine about 5 min)"
+say "building the page without the WebGPU worker (${profile[*]:-dev profile})"
 trunk build "${profile[@]}" index.cpu.html
 [ -f dist/index.cpu.html ] && mv dist/index.cpu.html dist/index.html
 python3 scripts/static_server.py dist 127.0.0.1 "$PORT" &
