@@ -30,10 +30,11 @@ core() {
   apt_need libmysofa1 fonts-dejavu-core espeak-ng flite dpkg
 }
 # Build tools are compiled from crates.io (no prebuilt binaries reach this machine). Without
-# trunk's fat LTO and single codegen unit, and with both builds side by side, they take 0.77x
-# the time (542 s, docs/BENCHMARKS.md "Setup and CI"); they are build tools, not what the page runs.
+# trunk's fat LTO and single codegen unit, and with both builds side by side, they took 0.77x
+# the time (542 s, docs/BENCHMARKS.md "Setup and CI"); opt-level 1 cuts more. They are build
+# tools, not what the page runs (wasm-bindgen's pass over a 40-MB module takes seconds).
 quick_install() {
-  CARGO_PROFILE_RELEASE_LTO=false CARGO_PROFILE_RELEASE_CODEGEN_UNITS=16 \
+  CARGO_PROFILE_RELEASE_LTO=false CARGO_PROFILE_RELEASE_CODEGEN_UNITS=16 CARGO_PROFILE_RELEASE_OPT_LEVEL=1 \
     cargo install ${TOOLS_ROOT:+--root "$TOOLS_ROOT"} "$@"
 }
 web() {
