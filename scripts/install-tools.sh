@@ -33,9 +33,11 @@ core() {
 # trunk's fat LTO and single codegen unit, and with both builds side by side, they took 0.77x
 # the time (542 s, docs/BENCHMARKS.md "Setup and CI"); opt-level 1 cuts more. They are build
 # tools, not what the page runs (wasm-bindgen's pass over a 40-MB module takes seconds).
+# Each builds in its own temporary directory (no CARGO_TARGET_DIR): in a shared one, cargo's
+# lock on it made the page's build beside them wait (scripts/serve.sh, scripts/test.sh).
 quick_install() {
   CARGO_PROFILE_RELEASE_LTO=false CARGO_PROFILE_RELEASE_CODEGEN_UNITS=16 CARGO_PROFILE_RELEASE_OPT_LEVEL=1 \
-    cargo install ${TOOLS_ROOT:+--root "$TOOLS_ROOT"} "$@"
+    env -u CARGO_TARGET_DIR cargo install ${TOOLS_ROOT:+--root "$TOOLS_ROOT"} "$@"
 }
 web() {
   # python3 runs trunk's post-build hook (scripts/strip_wasm_names.py).

@@ -50,7 +50,8 @@ phase "background stream started: web tools, then every wasm32 build (log: $BG_L
 ) > "$BG_LOG" 2>&1 &
 BG=$!
 # A failed foreground step must not leave the background stream running.
-trap 'pkill -TERM -P "$BG" 2>/dev/null || true; kill "$BG" 2>/dev/null || true' EXIT
+killtree() { local c; for c in $(pgrep -P "$1" 2>/dev/null); do killtree "$c"; done; kill "$1" 2>/dev/null || true; }
+trap 'killtree "$BG"' EXIT
 
 phase "rustfmt"
 cargo fmt --all --check

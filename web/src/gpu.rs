@@ -185,7 +185,8 @@ mod browser {
         let global = js_sys::global();
         let Ok(fetch) = field(&global, "fetch").dyn_into::<Function>() else { return Ok(()) };
         let init = object(&[("method", "HEAD".into()), ("cache", "no-store".into())]);
-        let Ok(promise) = fetch.call2(&global, &JsValue::from_str(GPU_WORKER_URL), &init).and_then(|p| p.dyn_into::<Promise>())
+        let Ok(promise) =
+            fetch.call2(&global, &JsValue::from_str(GPU_WORKER_URL), &init).and_then(|p| p.dyn_into::<Promise>())
         else {
             return Ok(());
         };
