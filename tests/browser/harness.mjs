@@ -17,7 +17,7 @@ const TYPES = {
 };
 
 /**
- * Serves DIST on an ephemeral loopback port; resolves to { url, close, requests }.
+ * Serves DIST on an ephemeral loopback port; resolves to { url, close, requests, heads }.
  * `replace` maps a path (e.g. "/gpu_worker_loader.js") to a body served in its place, with
  * the content type its extension gives: a test's stand-in for one asset.
  * `hold` maps a path to a promise: a request for it is answered (as usual) only once the
@@ -26,13 +26,15 @@ const TYPES = {
  * one of its parts was built).
  */
 export async function serve({ replace = {}, hold = {}, missing = [] } = {}) {
-  const requests = [];
+  // GETs (and the rest) by URL; HEAD requests apart (the analysis worker's check that the
+  // WebGPU worker's script exists is no load of it).
+  const requests = [], heads = [];
   // `down = true` makes the server drop every connection unanswered, as an unreachable
   // host would (Playwright's offline mode does not reach the service worker's own fetches,
   // microsoft/playwright#2311). `replace` may be changed while serving (a new deploy).
   const state = { down: false };
   const server = createServer(async (req, res) => {
-    requests.push(req.url);
+    (req.method === "HEAD" ? heads : requests).push(req.url);
     if (state.down) { req.socket.destroy(); return; }
     const path = normalize(decodeURIComponent(new URL(req.url, "http://x").pathname));
     if (Object.hasOwn(hold, path)) await hold[path];
@@ -57,7 +59,7 @@ export async function serve({ replace = {}, hold = {}, missing = [] } = {}) {
   await new Promise((ok) => server.listen(0, "127.0.0.1", ok));
   const { port } = server.address();
   return {
-    url: `http://127.0.0.1:${port}/`, requests, replace, hold, state,
+    url: `http://127.0.0.1:${port}/`, requests, heads, replace, hold, state,
     close: () => new Promise((ok) => { server.closeAllConnections(); server.close(ok); }),
   };
 }

@@ -24,8 +24,9 @@ after(async () => {
 test("without the WebGPU worker on the server, webgpu says it is not built yet and the CPU analyses", { timeout: 180000 }, async () => {
   const { name, note } = await chooseBackend(page, "webgpu", "could not be used");
   assert.equal(name, "cpu");
-  assert.match(note, /WebGPU could not be used \(the WebGPU worker is not on this server yet .*reload the page once it says the worker is ready\): analysing on the CPU/i);
-  assert.deepEqual(server.requests.filter((u) => /gpu_worker(_bg\.wasm|\.js)/.test(u)), [], "no worker was started from a missing script");
+  assert.match(note, /WebGPU could not be used \(the WebGPU worker is not on this server yet .*reload the page once it says the worker is ready\)\): analysing on the CPU/i);
+  assert.ok(server.heads.includes("/gpu_worker_loader.js"), "the worker's script was looked for (HEAD)");
+  assert.deepEqual(server.requests.filter((u) => /gpu_worker/.test(u)), [], "no worker was started from a missing script");
 
   const clip = firstSeconds(await readFile(join(ROOT, "public/demo/demo_test_h_00000.wav")), 4);
   await page.setInputFiles('[data-testid="upload"]', { name: "early.wav", mimeType: "audio/wav", buffer: clip });
