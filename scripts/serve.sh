@@ -30,9 +30,11 @@ say() { printf '[serve %s, +%ss] %s\n' "$(date +%T)" "$(( $(date +%s) - T0 ))" "
 say "installing what is missing (a new machine: wasm-bindgen-cli and trunk are compiled, about 11 min on 2 cores)"
 bash scripts/install-tools.sh core
 rustup target list --installed | grep -qx wasm32-unknown-unknown || rustup target add wasm32-unknown-unknown
-# The page's two binaries compile while the tools do (one build alone leaves a core idle in
-# long single-crate stretches), with the arguments trunk gives cargo, so trunk finds them
-# built. (The WebGPU worker cannot build beside them: cargo locks the target directory.)
+# The page's two binaries compile while the tools do, with the arguments trunk gives cargo,
+# so trunk finds them built. (Measured: 1,157 s to the first page against 1,178 s without it,
+# while the tools still built in this directory and waited on its lock; not re-timed since
+# they build apart, docs/BENCHMARKS.md "Session 19". The WebGPU worker cannot build beside
+# the page: cargo locks the target directory.)
 prebuild=""
 if [ "$watch" -eq 0 ]; then
   log="$CARGO_TARGET_DIR/serve-page-build.log"
@@ -63,7 +65,7 @@ server=$!
 trap 'kill "$server" 2>/dev/null || true' EXIT
 sleep 0.5
 kill -0 "$server" 2>/dev/null || { echo "the static server did not start (is port $PORT in use? PORT=... picks another)" >&2; exit 1; }
-say "SERVING http://127.0.0.1:$PORT/ (analysis on the CPU); now building the WebGPU worker (a new machine: about 20 min)"
+say "SERVING http://127.0.0.1:$PORT/ (analysis on the CPU); now building the WebGPU worker (on a new machine the longest of the three builds)"
 trunk build "${profile[@]}" index.html
 say "the WebGPU worker is ready: reload the page to use WebGPU. Serving http://127.0.0.1:$PORT/ until Ctrl-C"
 wait "$server"
