@@ -8,8 +8,9 @@ cd "$(dirname "$0")/.."
 T0=$(date +%s)
 phase() { printf '\n=== [%s, +%ss] %s\n' "$(date +%T)" "$(( $(date +%s) - T0 ))" "$*"; }
 
-# Two build streams side by side (issue 25 part 5): on 2 cores one stream alone leaves a core
-# idle in the long single-crate stretches of burn's, wgpu's and the tools' builds. The
+# Two build streams side by side (issue 25 part 5). Measured cold (docs/BENCHMARKS.md
+# "Session 19"): both cores stayed busy throughout, so on 2 cores this reorders the compile
+# work rather than shortening it; the serial order was not timed cold on the same tree. The
 # background stream installs the web tools and compiles everything for wasm32 into its own
 # target directory (cargo locks a target directory per build: one shared directory would run
 # the streams one after the other); the foreground stream lints and compiles the native tests.

@@ -156,10 +156,8 @@ mod wasm {
     /// The WebGPU worker with the model on its device, started on first use.
     async fn gpu_worker(st: &State) -> Result<Rc<GpuWorker>, String> {
         if st.gpu.borrow().is_none() {
-            let started = match gpu::worker_script_present().await {
-                Ok(()) => GpuWorker::spawn(|f| post_progress("model", f)),
-                Err(why) => Err(why),
-            };
+            let started =
+                gpu::worker_script_present().await.and_then(|()| GpuWorker::spawn(|f| post_progress("model", f)));
             let loaded = match started {
                 Ok(w) => {
                     let model = st.model.borrow().clone();
