@@ -37,7 +37,7 @@ core() {
 # lock on it made the page's build beside them wait (scripts/serve.sh, scripts/test.sh).
 quick_install() {
   CARGO_PROFILE_RELEASE_LTO=false CARGO_PROFILE_RELEASE_CODEGEN_UNITS=16 CARGO_PROFILE_RELEASE_OPT_LEVEL=1 \
-    env -u CARGO_TARGET_DIR cargo install ${TOOLS_ROOT:+--root "$TOOLS_ROOT"} "$@"
+    env -u CARGO_TARGET_DIR -u RUSTC_WORKSPACE_WRAPPER -u CLIPPY_ARGS cargo install ${TOOLS_ROOT:+--root "$TOOLS_ROOT"} "$@"
 }
 web() {
   # python3 runs trunk's post-build hook (scripts/strip_wasm_names.py).

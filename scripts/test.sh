@@ -28,6 +28,18 @@ bash scripts/install-tools.sh browser
 bash scripts/install-tools.sh python
 rustup target list --installed | grep -qx wasm32-unknown-unknown || rustup target add wasm32-unknown-unknown
 
+# Clippy lints during the real builds, not in a build of its own: clippy-driver is rustc plus
+# clippy's lints, and RUSTC_WORKSPACE_WRAPPER is how `cargo clippy` itself runs it on the
+# workspace's crates (dependencies go to plain rustc). With `cargo clippy` as a separate
+# phase a cold run compiled every dependency twice for each target, once in check mode for
+# the lints and once for the tests (1,958 s and 2,203 s of a 4,625-s cold CI run,
+# docs/BENCHMARKS.md "Session 19"). CLIPPY_ARGS is `-- -D warnings` of `cargo clippy`.
+# Cargo does not fingerprint the wrapper, so a crate is linted when it compiles: in a clean
+# clone every workspace crate compiles (new file times), and the page trunk builds here is the
+# one scripts/serve.sh serves. Locally, `cargo clippy` still lints a tree that is already built.
+export RUSTC_WORKSPACE_WRAPPER="${RUSTC_WORKSPACE_WRAPPER:-$(rustup which clippy-driver 2>/dev/null || command -v clippy-driver)}"
+export CLIPPY_ARGS="-D__CLIPPY_HACKERY__warnings__CLIPPY_HACKERY__"
+
 phase "background stream started: web tools, then every wasm32 build (log: $BG_LOG)"
 (
   set -euo pipefail
@@ -35,14 +47,14 @@ phase "background stream started: web tools, then every wasm32 build (log: $BG_L
   bs() { printf '[wasm stream %s, +%ss] %s\n' "$(date +%T)" "$(( $(date +%s) - T0 ))" "$*"; }
   bs "install missing web tools (wasm-bindgen-cli, trunk) while the wasm32 builds run"
   bash scripts/install-tools.sh web > "$BG_LOG.tools" 2>&1 & tools=$!
-  bs "clippy, wasm32"
-  cargo clippy -p biseld-web -p biseld-web-gpu --target wasm32-unknown-unknown --all-targets -- -D warnings
-  bs "core library builds for wasm32 (no I/O, no CLI; with and without the model)"
+  bs "the core library for wasm32 without the model (no I/O, no CLI), linted"
   cargo check -p biseld --no-default-features --target wasm32-unknown-unknown
-  cargo check -p biseld --no-default-features --features model --target wasm32-unknown-unknown
-  bs "wasm test builds"
-  cargo test -p biseld-web --target wasm32-unknown-unknown --no-run
-  cargo test -p biseld-web-gpu --target wasm32-unknown-unknown --no-run
+  # The core library with the model is compiled for wasm32 by both test builds below (the web
+  # crates use it so); its own `cargo check` was a check build of burn (with the check above,
+  # 544 s of the cold run in docs/BENCHMARKS.md "Session 19").
+  bs "wasm test builds, linted (clippy-driver): every target of the page and the WebGPU worker"
+  cargo test -p biseld-web --target wasm32-unknown-unknown --all-targets --no-run
+  cargo test -p biseld-web-gpu --target wasm32-unknown-unknown --all-targets --no-run
   if ! wait "$tools"; then cat "$BG_LOG.tools"; exit 1; fi
   cat "$BG_LOG.tools"
   bs "browser app build (trunk; dev profile, whose dependencies are optimized and shared with the wasm tests)"
@@ -57,14 +69,12 @@ trap 'killtree "$BG"' EXIT
 phase "rustfmt"
 cargo fmt --all --check
 
-phase "clippy (the lints the workspace declares; warnings are errors), native"
-cargo clippy --workspace --all-targets --features biseld-tests/model -- -D warnings
+phase "native test build, linted (clippy-driver; the lints the workspace declares, warnings are errors)"
+# Every target (benches and examples too, as `cargo clippy --all-targets`); every feature
+# but `tch` (it links libtorch).
+cargo test --workspace --all-targets --features biseld-tests/model --no-run
 
-phase "native test build (cargo test --workspace --no-run)"
-# Every feature but `tch` (it links libtorch).
-cargo test --workspace --features biseld-tests/model --no-run
-
-phase "waiting for the background stream (wasm32 clippy, checks, test builds, the page)"
+phase "waiting for the background stream (wasm32 test builds, the page)"
 if ! wait "$BG"; then
   cat "$BG_LOG"
   echo "the background stream (web tools and wasm32 builds) failed: its log is above ($BG_LOG)" >&2
