@@ -39,6 +39,10 @@ rustup target list --installed | grep -qx wasm32-unknown-unknown || rustup targe
 # one scripts/serve.sh serves. Locally, `cargo clippy` still lints a tree that is already built.
 export RUSTC_WORKSPACE_WRAPPER="${RUSTC_WORKSPACE_WRAPPER:-$(rustup which clippy-driver 2>/dev/null || command -v clippy-driver)}"
 export CLIPPY_ARGS="-D__CLIPPY_HACKERY__warnings__CLIPPY_HACKERY__"
+if [ -z "$RUSTC_WORKSPACE_WRAPPER" ]; then
+  echo "clippy-driver not found: the lints would not run (install it: rustup component add clippy)" >&2
+  exit 1
+fi
 
 phase "background stream started: web tools, then every wasm32 build (log: $BG_LOG)"
 (
