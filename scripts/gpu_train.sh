@@ -4,7 +4,7 @@
 # results in one folder to bring back.
 #
 #   bash gpu_train.sh --bin ./biseld --pack pack/ --hrtf mit_kemar.hrir --out result/ \
-#        --minutes 12 [--device flex|tch|tch-cuda] [--model trinity-lite|trinity-paper|crnn] \
+#        --minutes 12 [--device flex|tch|tch-cuda|wgpu|vulkan] [--model trinity-lite|trinity-paper|crnn] \
 #        [--init MODEL.biseld | --init RUN_FOLDER] [--valid-files 48] [--work DIR] \
 #        [-- more biseld train options, e.g. --batch 16 --lr 5e-4]
 #

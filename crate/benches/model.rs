@@ -3,7 +3,8 @@
 //!
 //! `cargo bench -p biseld --features model --bench model [-- MODEL…]`; environment
 //! `BENCH_REPS` (default 3, the median is reported), `BENCH_TRAIN_BATCH` (16) and
-//! `BENCH_DEVICE` (`flex`, default, or `tch`: libtorch on the CPU, with `--features tch`).
+//! `BENCH_DEVICE` (`flex`, default; `tch`: libtorch on the CPU, with `--features tch`; `wgpu`
+//! or `vulkan`, with those features: a GPU, or Mesa's lavapipe on the CPU).
 //! The same table comes from `cargo test --release -p biseld --features model --lib
 //! bench_models -- --ignored --nocapture`.
 
@@ -16,15 +17,10 @@ fn main() {
     };
     let reps = std::env::var("BENCH_REPS").ok().and_then(|v| v.parse().ok()).unwrap_or(3);
     let batch = std::env::var("BENCH_TRAIN_BATCH").ok().and_then(|v| v.parse().ok()).unwrap_or(16);
-    let device = match std::env::var("BENCH_DEVICE").as_deref() {
-        Ok("flex") | Err(_) => burn::tensor::Device::flex(),
-        #[cfg(feature = "tch")]
-        #[allow(deprecated)]
-        Ok("tch") => burn::tensor::Device::libtorch(),
-        Ok(other) => {
-            eprintln!("BENCH_DEVICE={other}: this bench knows flex, and tch when built with --features tch");
-            std::process::exit(2);
-        }
-    };
+    let (device, what) = biseld::model::bench::env_device().unwrap_or_else(|e| {
+        eprintln!("{e}");
+        std::process::exit(2);
+    });
+    eprintln!("device: {what}");
     print!("{}", biseld::model::bench::table(&models, reps, batch, &device));
 }

@@ -8,6 +8,7 @@ use clap::Parser;
 
 fn main() -> ExitCode {
     quiet_contained_decoder_panics();
+    default_device_flex();
     let args = cli::Cli::parse();
     match cli::run(args) {
         Ok(()) => ExitCode::SUCCESS,
@@ -16,6 +17,18 @@ fn main() -> ExitCode {
             eprintln!("error: {e:#}");
             ExitCode::FAILURE
         }
+    }
+}
+
+/// burn's implicit device (`Device::default()`) is the GPU in a build with the `wgpu` or
+/// `vulkan` feature, and burn-optim loads a resumed Adam state there before moving it to the
+/// network's device: a `--device flex --resume` would start a GPU runtime (or panic where there
+/// is none), and an explicit `--device wgpu` after it would find the runtime taken. Every device
+/// this program uses is explicit (`--device`), so the implicit one is flex unless `BURN_DEVICE`
+/// says otherwise. Called first, before any thread exists.
+fn default_device_flex() {
+    if std::env::var_os("BURN_DEVICE").is_none() {
+        std::env::set_var("BURN_DEVICE", "flex");
     }
 }
 

@@ -197,6 +197,8 @@ fn a_damaged_or_missing_part_is_a_clear_error() {
 /// The GPU job end to end on the CPU: pack → scripts/gpu_train.sh (unpack, synthesize one
 /// validation file, `biseld train --fresh --device flex` until the wall time) → the output
 /// folder: a model file that builds, metrics.csv with a row, the curve, and a summary line.
+/// `BISELD_GPU_JOB_DEVICE` (and `BISELD_GPU_JOB_MINUTES`) run it on another device: what
+/// scripts/test_gpu_backends.sh does with `vulkan` on Mesa's software Vulkan.
 #[cfg(feature = "model")]
 #[test]
 fn the_gpu_job_runs_end_to_end_on_the_cpu_within_its_wall_time() {
@@ -208,11 +210,12 @@ fn the_gpu_job_runs_end_to_end_on_the_cpu_within_its_wall_time() {
     let out = d.join("result");
     let script = concat!(env!("CARGO_MANIFEST_DIR"), "/../scripts/gpu_train.sh");
     let hrtf = concat!(env!("CARGO_MANIFEST_DIR"), "/../public/hrtf/mit_kemar.hrir");
-    let minutes = 0.75;
+    let device = std::env::var("BISELD_GPU_JOB_DEVICE").unwrap_or_else(|_| "flex".into());
+    let minutes: f64 = std::env::var("BISELD_GPU_JOB_MINUTES").ok().and_then(|m| m.parse().ok()).unwrap_or(0.75);
     let t0 = Instant::now();
     let status = Command::new("bash")
         .args([script, "--bin", BIN, "--pack", p.to_str().unwrap(), "--hrtf", hrtf, "--out", out.to_str().unwrap()])
-        .args(["--minutes", &minutes.to_string(), "--device", "flex", "--model", "crnn", "--valid-files", "1"])
+        .args(["--minutes", &minutes.to_string(), "--device", &device, "--model", "crnn", "--valid-files", "1"])
         .args(["--epoch-steps", "3", "--work", d.join("work").to_str().unwrap(), "--", "--batch", "2"])
         .env("STOP_GRACE", "5")
         .env("RAYON_NUM_THREADS", "2")
@@ -232,7 +235,7 @@ fn the_gpu_job_runs_end_to_end_on_the_cpu_within_its_wall_time() {
     assert_eq!(summary.lines().count(), 1, "{summary}");
     let kv: std::collections::HashMap<&str, &str> =
         summary.split_whitespace().filter_map(|w| w.split_once('=')).collect();
-    assert_eq!(kv.get("device"), Some(&"flex"), "{summary}");
+    assert_eq!(kv.get("device"), Some(&device.as_str()), "{summary}");
     assert!(kv["steps"].parse::<u64>().unwrap() >= 3, "{summary}");
     assert!(kv["epochs"].parse::<u64>().unwrap() >= 1, "{summary}");
     let seld: f64 = kv["best_val_seld"].parse().unwrap();

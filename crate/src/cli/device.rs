@@ -19,6 +19,12 @@ pub enum DeviceArg {
     Tch,
     /// burn's LibTorch backend on CUDA GPU 0 (feature `tch`, a CUDA libtorch and a GPU).
     TchCuda,
+    /// burn's CubeCL runtime on wgpu, on the API wgpu picks (Vulkan on Linux, Metal on macOS,
+    /// DX12 on Windows), default adapter (feature `wgpu`).
+    Wgpu,
+    /// The same pinned to Vulkan, kernels compiled to SPIR-V (feature `vulkan`). Runs on Mesa's
+    /// software Vulkan (lavapipe) too, slowly: that is what the tests use.
+    Vulkan,
 }
 
 impl DeviceArg {
@@ -28,16 +34,55 @@ impl DeviceArg {
             DeviceArg::Flex => "flex",
             DeviceArg::Tch => "tch",
             DeviceArg::TchCuda => "tch-cuda",
+            DeviceArg::Wgpu => "wgpu",
+            DeviceArg::Vulkan => "vulkan",
         }
     }
 
     /// The burn device, or an error that says which feature or hardware is missing.
     pub fn device(self) -> anyhow::Result<Device> {
+        Ok(self.open()?.0)
+    }
+
+    /// The burn device and a line naming what it runs on ("flex", or the GPU adapter and its
+    /// driver), for the run's log.
+    pub fn open(self) -> anyhow::Result<(Device, String)> {
         match self {
-            DeviceArg::Flex => Ok(Device::flex()),
-            DeviceArg::Tch | DeviceArg::TchCuda => tch_device(self),
+            DeviceArg::Flex => Ok((Device::flex(), "flex".into())),
+            DeviceArg::Tch | DeviceArg::TchCuda => Ok((tch_device(self)?, self.name().into())),
+            DeviceArg::Wgpu | DeviceArg::Vulkan => wgpu_device(self),
         }
     }
+}
+
+#[cfg(feature = "wgpu")]
+fn wgpu_device(which: DeviceArg) -> anyhow::Result<(Device, String)> {
+    use biseld::model::backend::{self, GraphicsApi};
+    let api = match which {
+        #[cfg(feature = "vulkan")]
+        DeviceArg::Vulkan => GraphicsApi::Vulkan,
+        #[cfg(not(feature = "vulkan"))]
+        DeviceArg::Vulkan => anyhow::bail!(
+            "--device vulkan: this biseld was built with `wgpu` but without the `vulkan` feature \
+             (SPIR-V kernels). Rebuild with `cargo build --release -p biseld --features vulkan`, or \
+             use --device wgpu"
+        ),
+        _ => GraphicsApi::Auto,
+    };
+    let gpu = backend::wgpu_device(api).map_err(|e| anyhow::anyhow!("--device {}: {e}", which.name()))?;
+    Ok((gpu.device, format!("{} on {}", which.name(), gpu.adapter)))
+}
+
+#[cfg(not(feature = "wgpu"))]
+fn wgpu_device(which: DeviceArg) -> anyhow::Result<(Device, String)> {
+    let feature = if which == DeviceArg::Vulkan { "vulkan" } else { "wgpu" };
+    anyhow::bail!(
+        "--device {}: this biseld was built without the `{feature}` feature (burn's wgpu runtime). \
+         Rebuild with `cargo build --release -p biseld --features {feature}` (docs/MODEL.md, \
+         \"Backends\"; no GPU toolkit needed, a GPU driver or Mesa's lavapipe at run time), or \
+         use --device flex",
+        which.name()
+    )
 }
 
 // burn marks its LibTorch backend deprecated (in favour of CubeCL's); it is what links the
@@ -97,5 +142,35 @@ mod tests {
     fn a_backend_not_built_names_its_feature() {
         let e = DeviceArg::Tch.device().err().map(|e| e.to_string()).unwrap_or_default();
         assert!(e.contains("`tch` feature") && e.contains("--features tch"), "{e}");
+    }
+
+    #[cfg(not(feature = "wgpu"))]
+    #[test]
+    fn the_gpu_backends_not_built_name_their_features() {
+        for (d, f) in [(DeviceArg::Wgpu, "wgpu"), (DeviceArg::Vulkan, "vulkan")] {
+            let e = d.device().err().map(|e| e.to_string()).unwrap_or_default();
+            assert!(e.contains(&format!("`{f}` feature")) && e.contains(&format!("--features {f}")), "{e}");
+        }
+    }
+
+    /// With the feature and an adapter (lavapipe in scripts/test_gpu_backends.sh), the device
+    /// opens, says what it runs on, and computes; a second open returns the same runtime rather
+    /// than failing to register it again.
+    #[cfg(feature = "wgpu")]
+    #[test]
+    fn the_gpu_device_opens_names_its_adapter_and_computes() {
+        let which = if cfg!(feature = "vulkan") { DeviceArg::Vulkan } else { DeviceArg::Wgpu };
+        let (dev, what) = which.open().unwrap_or_else(|e| panic!("{e:#}"));
+        assert!(what.starts_with(&format!("{} on ", which.name())) && what.contains("Vulkan"), "{what}");
+        let t = burn::tensor::Tensor::<1>::from_floats([1.0, 2.0, 3.5], &dev);
+        assert_eq!(t.sum().into_scalar::<f32>(), 6.5);
+        assert!(which.open().is_ok());
+    }
+
+    #[cfg(all(feature = "wgpu", not(feature = "vulkan")))]
+    #[test]
+    fn vulkan_without_its_feature_says_so() {
+        let e = DeviceArg::Vulkan.device().err().map(|e| e.to_string()).unwrap_or_default();
+        assert!(e.contains("without the `vulkan` feature") && e.contains("--device wgpu"), "{e}");
     }
 }

@@ -18,7 +18,8 @@ pub struct Args {
     /// Model file (from `biseld train`, e.g. RUN/best.biseld).
     #[arg(long)]
     pub model: PathBuf,
-    /// Backend that runs the network: flex (default, pure Rust), tch (libtorch CPU), tch-cuda.
+    /// Backend that runs the network: flex (default, pure Rust), tch (libtorch CPU), tch-cuda,
+    /// wgpu, vulkan (GPU through wgpu).
     /// One that this build lacks is an error naming its cargo feature, never a fallback.
     #[arg(long, value_enum, default_value = "flex")]
     pub device: super::device::DeviceArg,

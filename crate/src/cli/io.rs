@@ -45,7 +45,10 @@ pub fn read_audio_32k(path: &Path, channels: Option<ChannelArg>) -> anyhow::Resu
 /// Reads a model file (from `biseld train`) and builds its network on `device` (`--device`).
 #[cfg(feature = "model")]
 pub fn load_model(path: &Path, device: super::device::DeviceArg) -> anyhow::Result<biseld::model::Predictor> {
-    let device = device.device()?;
+    let (device, what) = device.open()?;
+    if what != "flex" {
+        eprintln!("device: {what}");
+    }
     let bytes = std::fs::read(path).with_context(|| format!("cannot read the model file {}", path.display()))?;
     biseld::model::Predictor::from_bytes(&bytes, device)
         .with_context(|| format!("cannot use {} as a BiSELD model", path.display()))

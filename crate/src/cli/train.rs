@@ -42,7 +42,8 @@ pub struct Args {
     /// Network: trinity-lite, trinity-paper or crnn.
     #[arg(long, default_value = "trinity-lite")]
     pub model: String,
-    /// Backend that runs the network: flex (default, pure Rust), tch (libtorch CPU), tch-cuda.
+    /// Backend that runs the network: flex (default, pure Rust), tch (libtorch CPU), tch-cuda,
+    /// wgpu, vulkan (GPU through wgpu).
     /// One that this build lacks is an error naming its cargo feature, never a fallback.
     #[arg(long, value_enum, default_value = "flex")]
     pub device: super::device::DeviceArg,
@@ -634,8 +635,8 @@ fn validation_set(
 
 /// The trainer: from the run's checkpoint, or new (with the `--init` weights).
 fn make_trainer(a: &Args, setup: &Setup) -> anyhow::Result<Trainer> {
-    let device = a.device.device()?;
-    eprintln!("device: {}", a.device.name());
+    let (device, what) = a.device.open()?;
+    eprintln!("device: {what}");
     if setup.resuming {
         let ck = read_checkpoint(&setup.run_dir)?;
         eprintln!(

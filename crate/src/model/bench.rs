@@ -72,6 +72,24 @@ pub fn bench(preset: &str, reps: usize, train_batch: usize, dev: &Device) -> Opt
     Some(BenchRow { model: preset.to_string(), params, infer_b1_s, infer_b8_s, train_step_s, train_batch })
 }
 
+/// The device `BENCH_DEVICE` names: `flex` (the default), `tch` (libtorch on the CPU, feature
+/// `tch`), `wgpu` or `vulkan` (features `wgpu`, `vulkan`), with a line naming what it runs on.
+pub fn env_device() -> Result<(Device, String), String> {
+    match std::env::var("BENCH_DEVICE").as_deref() {
+        Ok("flex") | Err(_) => Ok((Device::flex(), "flex".into())),
+        #[cfg(feature = "tch")]
+        #[allow(deprecated)]
+        Ok("tch") => Ok((Device::libtorch(), "tch".into())),
+        #[cfg(all(feature = "wgpu", not(target_family = "wasm")))]
+        Ok("wgpu") => super::backend::wgpu_device(super::backend::GraphicsApi::Auto).map(|g| (g.device, g.adapter)),
+        #[cfg(all(feature = "vulkan", not(target_family = "wasm")))]
+        Ok("vulkan") => super::backend::wgpu_device(super::backend::GraphicsApi::Vulkan).map(|g| (g.device, g.adapter)),
+        Ok(other) => Err(format!(
+            "BENCH_DEVICE={other}: this build knows flex, and tch, wgpu, vulkan when built with those features"
+        )),
+    }
+}
+
 /// A markdown table of [`bench()`] over `presets`.
 pub fn table(presets: &[&str], reps: usize, train_batch: usize, dev: &Device) -> String {
     let threads = std::thread::available_parallelism().map_or(1, |n| n.get());

@@ -6,6 +6,8 @@
 //! WebGPU), `.autodiff()` of it for training. Batch norm and dropout train only on an
 //! autodiff device; [`burn::module::Module::valid`] gives the inference copy.
 
+#[cfg(all(feature = "wgpu", not(target_family = "wasm")))]
+pub mod backend;
 pub mod bench;
 pub mod config;
 pub mod crnn;
@@ -208,14 +210,16 @@ mod tests {
 
     /// The timing table of docs/MODEL.md (run in release: `cargo test --release -p biseld
     /// --features model --lib bench_models -- --ignored --nocapture`; `BENCH_MODELS`,
-    /// `BENCH_REPS`).
+    /// `BENCH_REPS`, `BENCH_TRAIN_BATCH`, `BENCH_DEVICE` as in `crate/benches/model.rs`).
     #[test]
     #[ignore]
     fn bench_models() {
         let models = std::env::var("BENCH_MODELS").unwrap_or_else(|_| "trinity-lite,crnn,trinity-paper".into());
         let reps = std::env::var("BENCH_REPS").ok().and_then(|v| v.parse().ok()).unwrap_or(3);
+        let batch = std::env::var("BENCH_TRAIN_BATCH").ok().and_then(|v| v.parse().ok()).unwrap_or(16);
+        let (device, what) = bench::env_device().unwrap_or_else(|e| panic!("{e}"));
         let list: Vec<&str> = models.split(',').collect();
-        println!("{}", bench::table(&list, reps, 16, &Device::flex()));
+        println!("device: {what}\n{}", bench::table(&list, reps, batch, &device));
     }
 
     #[test]

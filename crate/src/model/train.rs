@@ -241,6 +241,10 @@ impl Trainer {
     }
 
     /// Continues a run from a checkpoint written by [`Trainer::checkpoint`].
+    ///
+    /// burn-optim loads the Adam state on `Device::default()` and moves it to the network's
+    /// device at the next step; in a build with the GPU features that default is the GPU, so
+    /// such a build should set `BURN_DEVICE=flex` (the CLI does) to keep a CPU run off it.
     pub fn resume(config: TrainConfig, device: Device, ck: &Checkpoint) -> Result<Self, TrainError> {
         let mut t = Self::new(config, device)?;
         let bad = |e: burn::store::RecordError| TrainError::Checkpoint(e.to_string());
@@ -300,10 +304,23 @@ impl Trainer {
     /// One optimizer step on `batch`, sequence i mirrored where `mirrored[i]` (and the run has
     /// a [`Mirror`]); returns the batch's MSE.
     pub fn step_mirrored(&mut self, batch: &[&Sequence], mirrored: &[bool]) -> f32 {
-        let n = batch.len();
-        if n == 0 {
+        if batch.is_empty() {
             return 0.0;
         }
+        let model = self.model.take().expect("model present");
+        let (value, grads) = self.loss_and_gradients(&model, batch, mirrored);
+        let lr = self.config.lr * self.config.recipe.schedule.factor(self.state.steps);
+        self.model = Some(self.optim.step(lr, model, grads));
+        self.state.steps += 1;
+        self.last_loss = value;
+        value
+    }
+
+    /// The forward and backward pass of a step on `batch` (non-empty), without the update: the
+    /// plain MSE (the value every step reports, so runs with other loss weights compare) and
+    /// the gradients of the loss the recipe trains on. The same code on every device.
+    fn loss_and_gradients(&self, model: &BiseldNet, batch: &[&Sequence], mirrored: &[bool]) -> (f32, GradientsParams) {
+        let n = batch.len();
         let w = self.config.window;
         let mut x = Vec::with_capacity(n * N_CHANNELS * w * N_BANDS);
         let mut y = Vec::with_capacity(n * (w / TIME_POOL) * N_OUTPUTS);
@@ -326,9 +343,7 @@ impl Trainer {
         let weights = self.config.recipe.loss_weights(&y);
         let x = Tensor::<4>::from_data(TensorData::new(x, [n, N_CHANNELS, w, N_BANDS]), &self.device);
         let y = Tensor::<3>::from_data(TensorData::new(y, shape), &self.device);
-        let model = self.model.take().expect("model present");
         let sq = (model.forward(x) - y).square();
-        // The value reported is always the plain MSE, so runs with other weights compare.
         let (value, loss) = match weights {
             None => {
                 let loss = sq.mean();
@@ -340,12 +355,21 @@ impl Trainer {
                 (plain, (sq * wt).mean())
             }
         };
-        let grads = GradientsParams::from_grads(loss.backward(), &model);
-        let lr = self.config.lr * self.config.recipe.schedule.factor(self.state.steps);
-        self.model = Some(self.optim.step(lr, model, grads));
-        self.state.steps += 1;
-        self.last_loss = value;
-        value
+        (value, GradientsParams::from_grads(loss.backward(), model))
+    }
+
+    /// The loss on `batch` and the gradient of every trainable parameter, flattened, with the
+    /// parameter's path in the network ("stem.conv.weight"), in the network's order; no
+    /// optimizer step (batch norm's running statistics move, as in any training forward pass).
+    /// What the backend tests compare across devices.
+    pub fn gradients(&self, batch: &[&Sequence]) -> (f32, Vec<(String, Vec<f32>)>) {
+        if batch.is_empty() {
+            return (0.0, Vec::new());
+        }
+        let (value, grads) = self.loss_and_gradients(self.net(), batch, &vec![false; batch.len()]);
+        let mut visit = NamedGradients { grads, path: Vec::new(), out: Vec::new() };
+        self.net().visit(&mut visit);
+        (value, visit.out)
     }
 
     /// Runs the rest of the current epoch of `steps` optimizer steps (from
@@ -443,9 +467,38 @@ impl Trainer {
     /// A resumable snapshot.
     pub fn checkpoint(&self) -> Result<Checkpoint, TrainError> {
         let bad = |e: burn::store::RecordError| TrainError::Checkpoint(e.to_string());
+        // burn's batch norm keeps its last running-statistics update aside (per thread) until
+        // something syncs it, and a record reads the synced value: without this, a checkpoint
+        // taken right after a step holds the statistics of the step before. `valid` syncs them.
+        let _ = self.net().valid();
         let model = self.net().clone().into_record().into_bytes().map_err(bad)?.to_vec();
         let optimizer = self.optim.into_bytes().map_err(bad)?.to_vec();
         Ok(Checkpoint { model, optimizer, state: self.state.clone() })
+    }
+}
+
+/// Collects [`Trainer::gradients`]: each float parameter's gradient, by its module path.
+struct NamedGradients {
+    grads: GradientsParams,
+    path: Vec<String>,
+    out: Vec<(String, Vec<f32>)>,
+}
+
+impl burn::module::ModuleVisitor for NamedGradients {
+    fn enter_module(&mut self, name: &str, _container_type: &str) {
+        self.path.push(name.to_string());
+    }
+
+    fn exit_module(&mut self, _name: &str, _container_type: &str) {
+        self.path.pop();
+    }
+
+    fn visit_float<const D: usize>(&mut self, param: &burn::module::Param<Tensor<D>>) {
+        // Parameters without a gradient (none in these networks) are left out.
+        if let Some(g) = self.grads.get::<D>(param.id) {
+            let values = g.into_data().convert::<f32>().try_into_vec::<f32>().unwrap_or_default();
+            self.out.push((self.path.join("."), values));
+        }
     }
 }
 
@@ -653,33 +706,139 @@ mod tests {
         t.inference_model().forward(x).into_data().try_into_vec().unwrap()
     }
 
-    /// burn's LibTorch backend trains the same network as flex: from one checkpoint and the
-    /// same batches, the losses and the outputs after the steps agree (the float32 kernels sum
-    /// in other orders, so within a tolerance, not bit for bit).
-    #[cfg(feature = "tch")]
-    #[test]
-    #[allow(deprecated)]
-    fn libtorch_trains_like_flex() {
+    /// Checks that `other` trains the same network as flex: from one checkpoint and the same
+    /// batch, the loss and every parameter's gradient agree; after three steps on each, the
+    /// losses and the outputs agree. Float32 kernels sum in other orders (and GPUs fuse
+    /// multiply-adds), so within a tolerance, not bit for bit:
+    /// - all gradients together: ‖g_flex − g‖ ≤ 1e-4 ‖g_flex‖;
+    /// - each parameter p: ‖Δ_p‖ ≤ 1e-3 ‖g_p‖ + 1e-6 G, G the largest ‖g_p‖. The floor is
+    ///   there for gradients that nearly cancel (batch-norm scales deep in the network, 1e-8
+    ///   against G ≈ 0.1 on the toy task): their relative error is rounding of far larger terms;
+    /// - losses within 1e-4 relative, outputs after the steps within 1e-3.
+    ///
+    /// Prints the network-wide difference and the worst relative one of the parameters above the
+    /// floor (those with ‖g_p‖ ≥ 1e-3 G). `BISELD_GRAD_TABLE=1` prints every parameter's.
+    #[cfg(any(feature = "tch", feature = "wgpu"))]
+    fn trains_like_flex(other: Device, name: &str) {
         let data = toy(24, 5);
         let ck = Trainer::new(tiny(), Device::flex()).unwrap().checkpoint().unwrap();
+        let refs: Vec<&Sequence> = data[..8].iter().collect();
+        let (la, ga) = Trainer::resume(tiny(), Device::flex(), &ck).unwrap().gradients(&refs);
+        let (lb, gb) = Trainer::resume(tiny(), other.clone(), &ck).unwrap().gradients(&refs);
+        assert!((la - lb).abs() <= 1e-4 * la.abs().max(1e-3), "loss: flex {la} vs {name} {lb}");
+        assert_eq!(ga.len(), gb.len(), "{name} has other parameters");
+        assert!(ga.len() > 10, "{} parameters", ga.len());
+        let sq = |v: &mut dyn Iterator<Item = f32>| v.map(|x| f64::from(x) * f64::from(x)).sum::<f64>();
+        // (name, ‖g_p‖², ‖Δ_p‖²)
+        let rows: Vec<(&String, f64, f64)> = ga
+            .iter()
+            .zip(&gb)
+            .map(|((na, a), (nb, b))| {
+                assert_eq!((na, a.len()), (nb, b.len()));
+                (na, sq(&mut a.iter().copied()), sq(&mut a.iter().zip(b).map(|(x, y)| x - y)))
+            })
+            .collect();
+        let big = rows.iter().map(|r| r.1.sqrt()).fold(0.0, f64::max);
+        let total = (rows.iter().map(|r| r.2).sum::<f64>() / rows.iter().map(|r| r.1).sum::<f64>()).sqrt();
+        let mut worst = (0.0f64, "");
+        for &(n, g2, d2) in &rows {
+            let (g, d) = (g2.sqrt(), d2.sqrt());
+            if std::env::var("BISELD_GRAD_TABLE").is_ok() {
+                println!("{n}: ‖g‖ {g:.3e} ‖Δ‖ {d:.3e} relative {:.3e}", d / g.max(1e-30));
+            }
+            assert!(d <= 1e-3 * g + 1e-6 * big, "{n}: {name}'s gradient differs from flex's by {d:e} (‖g‖ {g:e}, largest {big:e})");
+            if g >= 1e-3 * big && d / g > worst.0 {
+                worst = (d / g, n);
+            }
+        }
+        println!(
+            "{name}: gradients differ from flex's by {total:.2e} of their norm in all; worst parameter above the floor {:.2e} ({})",
+            worst.0, worst.1
+        );
+        assert!(total <= 1e-4, "{name}'s gradients differ from flex's by {total:e} of their norm");
         let mut a = Trainer::resume(tiny(), Device::flex(), &ck).unwrap();
-        let mut b = Trainer::resume(tiny(), Device::libtorch(), &ck).unwrap();
+        let mut b = Trainer::resume(tiny(), other, &ck).unwrap();
         for step in 0..3 {
             let refs: Vec<&Sequence> = data[step * 8..step * 8 + 8].iter().collect();
             let (la, lb) = (a.step(&refs), b.step(&refs));
-            assert!((la - lb).abs() <= 1e-4 * la.abs().max(1e-3), "step {step}: flex {la} vs libtorch {lb}");
+            assert!((la - lb).abs() <= 1e-4 * la.abs().max(1e-3), "step {step}: flex {la} vs {name} {lb}");
         }
-        // Compare on flex: the libtorch weights come over as a checkpoint.
+        // Compare on flex: the other device's weights come over as a checkpoint.
         let b_on_flex = Trainer::resume(tiny(), Device::flex(), &b.checkpoint().unwrap()).unwrap();
         let (oa, ob) = (outputs(&a, &data[0]), outputs(&b_on_flex, &data[0]));
-        let worst = oa.iter().zip(&ob).map(|(x, y)| (x - y).abs()).fold(0.0f32, f32::max);
-        assert!(worst < 1e-3, "outputs after 3 steps differ by up to {worst}");
+        let out = oa.iter().zip(&ob).map(|(x, y)| (x - y).abs()).fold(0.0f32, f32::max);
+        assert!(out < 1e-3, "outputs after 3 steps differ by up to {out}");
         assert!(
             oa.iter()
                 .zip(&outputs(&Trainer::resume(tiny(), Device::flex(), &ck).unwrap(), &data[0]))
                 .any(|(x, y)| (x - y).abs() > 1e-3),
             "the steps changed the weights"
         );
+    }
+
+    /// burn's LibTorch backend trains the same network as flex.
+    #[cfg(feature = "tch")]
+    #[test]
+    #[allow(deprecated)]
+    fn libtorch_trains_like_flex() {
+        trains_like_flex(Device::libtorch(), "libtorch");
+    }
+
+    /// burn's wgpu runtime, pinned to Vulkan with SPIR-V kernels, trains the same network as
+    /// flex: on a GPU, or on Mesa's software Vulkan (lavapipe) in scripts/test_gpu_backends.sh.
+    #[cfg(feature = "vulkan")]
+    #[test]
+    fn vulkan_trains_like_flex() {
+        use crate::model::backend::{wgpu_device, GraphicsApi};
+        let gpu = wgpu_device(GraphicsApi::Vulkan).unwrap_or_else(|e| panic!("{e}"));
+        println!("vulkan on {}", gpu.adapter);
+        trains_like_flex(gpu.device, "vulkan");
+    }
+
+    /// The same through the API wgpu picks for the machine (WGSL kernels where no native
+    /// compiler is built in: a `wgpu`-only build).
+    #[cfg(feature = "wgpu")]
+    #[test]
+    fn wgpu_trains_like_flex() {
+        use crate::model::backend::{wgpu_device, GraphicsApi};
+        let gpu = wgpu_device(GraphicsApi::Auto).unwrap_or_else(|e| panic!("{e}"));
+        println!("wgpu on {}", gpu.adapter);
+        trains_like_flex(gpu.device, "wgpu");
+    }
+
+    /// A checkpoint taken right after a step holds that step's batch-norm running statistics:
+    /// resumed, it predicts what the trainer does (burn defers the last update until a sync).
+    #[test]
+    fn a_checkpoint_right_after_a_step_holds_its_batch_norm_statistics() {
+        let data = toy(16, 13);
+        let mut t = Trainer::new(tiny(), Device::flex()).unwrap();
+        for step in 0..2 {
+            t.step(&data[step * 8..step * 8 + 8].iter().collect::<Vec<_>>());
+        }
+        let ck = t.checkpoint().unwrap();
+        let resumed = Trainer::resume(tiny(), Device::flex(), &ck).unwrap();
+        assert_eq!(outputs(&resumed, &data[0]), outputs(&t, &data[0]));
+    }
+
+    /// Gradients are a pure read: the same batch twice gives the same loss and gradients, and
+    /// a step after them is the step without them.
+    #[test]
+    fn gradients_leave_the_weights_alone() {
+        let data = toy(8, 11);
+        let refs: Vec<&Sequence> = data.iter().collect();
+        let ck = Trainer::new(tiny(), Device::flex()).unwrap().checkpoint().unwrap();
+        let t = Trainer::resume(tiny(), Device::flex(), &ck).unwrap();
+        let (l1, g1) = t.gradients(&refs);
+        let (l2, g2) = t.gradients(&refs);
+        assert_eq!(l1, l2);
+        assert_eq!(g1, g2);
+        assert!(g1.iter().any(|(_, g)| g.iter().any(|v| *v != 0.0)), "all gradients zero");
+        assert!(g1.iter().any(|(n, _)| n.contains("weight")), "{:?}", g1.iter().map(|g| &g.0).collect::<Vec<_>>());
+        let mut plain = Trainer::resume(tiny(), Device::flex(), &ck).unwrap();
+        let mut after = Trainer::resume(tiny(), Device::flex(), &ck).unwrap();
+        let _ = after.gradients(&refs);
+        assert_eq!(plain.step(&refs), after.step(&refs));
+        assert_eq!(t.gradients(&[]), (0.0, Vec::new()));
     }
 
     #[test]
