@@ -746,7 +746,10 @@ mod tests {
             if std::env::var("BISELD_GRAD_TABLE").is_ok() {
                 println!("{n}: ‖g‖ {g:.3e} ‖Δ‖ {d:.3e} relative {:.3e}", d / g.max(1e-30));
             }
-            assert!(d <= 1e-3 * g + 1e-6 * big, "{n}: {name}'s gradient differs from flex's by {d:e} (‖g‖ {g:e}, largest {big:e})");
+            assert!(
+                d <= 1e-3 * g + 1e-6 * big,
+                "{n}: {name}'s gradient differs from flex's by {d:e} (‖g‖ {g:e}, largest {big:e})"
+            );
             if g >= 1e-3 * big && d / g > worst.0 {
                 worst = (d / g, n);
             }
