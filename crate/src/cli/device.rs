@@ -39,13 +39,8 @@ impl DeviceArg {
         }
     }
 
-    /// The burn device, or an error that says which feature or hardware is missing.
-    pub fn device(self) -> anyhow::Result<Device> {
-        Ok(self.open()?.0)
-    }
-
     /// The burn device and a line naming what it runs on ("flex", or the GPU adapter and its
-    /// driver), for the run's log.
+    /// driver), for the run's log; or an error that says which feature or hardware is missing.
     pub fn open(self) -> anyhow::Result<(Device, String)> {
         match self {
             DeviceArg::Flex => Ok((Device::flex(), "flex".into())),
@@ -131,7 +126,7 @@ mod tests {
     #[test]
     fn flex_always_works_and_names_round_trip() {
         use clap::ValueEnum;
-        assert!(DeviceArg::Flex.device().is_ok());
+        assert!(DeviceArg::Flex.open().is_ok());
         for d in DeviceArg::value_variants() {
             assert_eq!(DeviceArg::from_str(d.name(), false).ok(), Some(*d));
         }
@@ -140,7 +135,7 @@ mod tests {
     #[cfg(not(feature = "tch"))]
     #[test]
     fn a_backend_not_built_names_its_feature() {
-        let e = DeviceArg::Tch.device().err().map(|e| e.to_string()).unwrap_or_default();
+        let e = DeviceArg::Tch.open().err().map(|e| e.to_string()).unwrap_or_default();
         assert!(e.contains("`tch` feature") && e.contains("--features tch"), "{e}");
     }
 
@@ -148,7 +143,7 @@ mod tests {
     #[test]
     fn the_gpu_backends_not_built_name_their_features() {
         for (d, f) in [(DeviceArg::Wgpu, "wgpu"), (DeviceArg::Vulkan, "vulkan")] {
-            let e = d.device().err().map(|e| e.to_string()).unwrap_or_default();
+            let e = d.open().err().map(|e| e.to_string()).unwrap_or_default();
             assert!(e.contains(&format!("`{f}` feature")) && e.contains(&format!("--features {f}")), "{e}");
         }
     }
@@ -170,7 +165,7 @@ mod tests {
     #[cfg(all(feature = "wgpu", not(feature = "vulkan")))]
     #[test]
     fn vulkan_without_its_feature_says_so() {
-        let e = DeviceArg::Vulkan.device().err().map(|e| e.to_string()).unwrap_or_default();
+        let e = DeviceArg::Vulkan.open().err().map(|e| e.to_string()).unwrap_or_default();
         assert!(e.contains("without the `vulkan` feature") && e.contains("--device wgpu"), "{e}");
     }
 }
