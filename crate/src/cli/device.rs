@@ -22,8 +22,8 @@ pub enum DeviceArg {
     /// burn's CubeCL runtime on wgpu, on the API wgpu picks (Vulkan on Linux, Metal on macOS,
     /// DX12 on Windows), default adapter (feature `wgpu`).
     Wgpu,
-    /// The same pinned to Vulkan, kernels compiled to SPIR-V (feature `vulkan`). Runs on Mesa's
-    /// software Vulkan (lavapipe) too, slowly: that is what the tests use.
+    /// The same pinned to Vulkan, kernels compiled to SPIR-V (feature `vulkan`). Debian 12's
+    /// software Vulkan (Mesa 22.3 lavapipe) crashes on these kernels; `wgpu` runs there.
     Vulkan,
 }
 
