@@ -12,7 +12,7 @@ for p in sorted(Path(sys.argv[1]).glob("*.json")):
     rows.append((name, split, cond, j))
 print("| model | split | condition | ER20 | F20 (%) | SED err | LE_CD (°) | LR_CD (%) | DOA err | SELD err | front/back conf. (%) |")
 print("|---|---|---|---|---|---|---|---|---|---|---|")
-order = {"test": 0, "test-h": 1, "test-v": 2}
+order = {"test": 0, "test-offgrid": 1, "test-h": 2, "test-v": 3}
 cond_order = {"clean": 0, "snr20": 1, "snr0": 2, "live": 3}
 for name, split, cond, j in sorted(rows, key=lambda r: (r[0], order.get(r[1], 9), cond_order.get(r[2], 9))):
     fb = j.get("front_back_confusion")

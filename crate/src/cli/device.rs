@@ -25,6 +25,9 @@ pub enum DeviceArg {
     /// The same pinned to Vulkan, kernels compiled to SPIR-V (feature `vulkan`). Debian 12's
     /// software Vulkan (Mesa 22.3 lavapipe) crashes on these kernels; `wgpu` runs there.
     Vulkan,
+    /// burn's CubeCL runtime on CUDA: not available (its build downloads LLVM from GitHub);
+    /// listed so that asking for it says why and what to use instead.
+    Cuda,
 }
 
 impl DeviceArg {
@@ -36,6 +39,7 @@ impl DeviceArg {
             DeviceArg::TchCuda => "tch-cuda",
             DeviceArg::Wgpu => "wgpu",
             DeviceArg::Vulkan => "vulkan",
+            DeviceArg::Cuda => "cuda",
         }
     }
 
@@ -46,8 +50,22 @@ impl DeviceArg {
             DeviceArg::Flex => Ok((Device::flex(), "flex".into())),
             DeviceArg::Tch | DeviceArg::TchCuda => Ok((tch_device(self)?, self.name().into())),
             DeviceArg::Wgpu | DeviceArg::Vulkan => wgpu_device(self),
+            DeviceArg::Cuda => cuda_device(),
         }
     }
+}
+
+/// burn's CUDA runtime is not a feature of this crate: cubecl-cuda 0.11 builds LLVM's NVPTX
+/// code generator in (cubecl-llvm), and tracel-llvm-bundler's build script downloads that
+/// prebuilt LLVM from GitHub at build time, which fails where only crates.io is reachable, as on
+/// this project's build machine (session 22). The variant stays so that the error says so.
+fn cuda_device() -> anyhow::Result<(Device, String)> {
+    anyhow::bail!(
+        "--device cuda: not available in biseld: burn's CUDA runtime (cubecl-cuda 0.11) downloads \
+         a prebuilt LLVM from GitHub while it builds, so it is not a build option here \
+         (docs/MODEL.md, \"Backends\"). On an NVIDIA GPU use --device wgpu or vulkan (the \
+         driver's Vulkan ICD) or tch-cuda (a CUDA libtorch)"
+    )
 }
 
 #[cfg(feature = "wgpu")]
@@ -156,10 +174,18 @@ mod tests {
     fn the_gpu_device_opens_names_its_adapter_and_computes() {
         let which = if cfg!(feature = "vulkan") { DeviceArg::Vulkan } else { DeviceArg::Wgpu };
         let (dev, what) = which.open().unwrap_or_else(|e| panic!("{e:#}"));
-        assert!(what.starts_with(&format!("{} on ", which.name())) && what.contains("Vulkan"), "{what}");
+        // The adapter line names wgpu's API: Vulkan when pinned, else whichever the platform has.
+        let apis: &[&str] = if which == DeviceArg::Vulkan { &["Vulkan"] } else { &["Vulkan", "Metal", "Dx12", "Gl"] };
+        assert!(what.starts_with(&format!("{} on ", which.name())) && apis.iter().any(|a| what.contains(a)), "{what}");
         let t = burn::tensor::Tensor::<1>::from_floats([1.0, 2.0, 3.5], &dev);
         assert_eq!(t.sum().into_scalar::<f32>(), 6.5);
         assert!(which.open().is_ok());
+    }
+
+    #[test]
+    fn cuda_says_why_it_is_not_a_backend_and_what_to_use() {
+        let e = DeviceArg::Cuda.open().err().map(|e| e.to_string()).unwrap_or_default();
+        assert!(e.starts_with("--device cuda: not available") && e.contains("--device wgpu"), "{e}");
     }
 
     #[cfg(all(feature = "wgpu", not(feature = "vulkan")))]

@@ -61,7 +61,7 @@ pub enum Command {
     /// stopping; writes RUN/best.biseld, RUN/last.biseld, RUN/metrics.csv, RUN/curve.png
     /// and a resumable checkpoint (--resume RUN).
     #[cfg(feature = "model")]
-    Train(train::Args),
+    Train(Box<train::Args>),
     /// Score a model on a data split: ER20, F20, LE_CD, LR_CD, SED/DOA/SELD error and the
     /// front/back confusion rate (DCASE 2021 metrics over 1-s segments).
     #[cfg(feature = "model")]
@@ -106,7 +106,7 @@ pub fn run(cli: Cli) -> anyhow::Result<()> {
         Command::Corpus(a) => corpus::run(a),
         Command::Synth(a) => synth::run(a),
         #[cfg(feature = "model")]
-        Command::Train(a) => train::run(a),
+        Command::Train(a) => train::run(*a),
         #[cfg(feature = "model")]
         Command::Eval(a) => eval::run(a),
         #[cfg(feature = "model")]

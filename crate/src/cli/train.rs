@@ -43,7 +43,7 @@ pub struct Args {
     #[arg(long, default_value = "trinity-lite")]
     pub model: String,
     /// Backend that runs the network: flex (default, pure Rust), tch (libtorch CPU), tch-cuda,
-    /// wgpu, vulkan (GPU through wgpu).
+    /// wgpu, vulkan (GPU through wgpu); cuda says why it is not built.
     /// One that this build lacks is an error naming its cargo feature, never a fallback.
     #[arg(long, value_enum, default_value = "flex")]
     pub device: super::device::DeviceArg,
@@ -135,17 +135,23 @@ pub struct Args {
     /// Decoupled weight decay (AdamW) when above 0 (default 0: Adam).
     #[arg(long)]
     pub weight_decay: Option<f32>,
-    /// Learning-rate schedule: `constant` (the default) or `warmup-cosine` (a linear warm-up
-    /// over --warmup-steps, then a half cosine to --final-lr-fraction of --lr at
-    /// --schedule-steps).
+    /// Learning-rate schedule: `constant` (the default) or `warmup-cosine` (from
+    /// --schedule-start on: a linear warm-up over --warmup-steps, then a half cosine to
+    /// --final-lr-fraction of --lr at --schedule-steps after the start).
     #[arg(long, value_enum)]
     pub lr_schedule: Option<ScheduleArg>,
     /// With warmup-cosine: warm-up steps.
     #[arg(long, default_value_t = 500)]
     pub warmup_steps: u64,
-    /// With warmup-cosine: the step where the cosine ends (default: --epochs × --epoch-steps).
+    /// With warmup-cosine: the schedule's length in optimizer steps from its start, where
+    /// the cosine ends (default: --epochs × --epoch-steps).
     #[arg(long)]
     pub schedule_steps: Option<u64>,
+    /// With warmup-cosine: the optimizer step where the schedule begins (--lr before it).
+    /// Default: 0 for a new run; on --resume, the step the run's checkpoint stands at, so
+    /// a resumed constant-rate run (or a copy of it) anneals from where it is.
+    #[arg(long)]
+    pub schedule_start: Option<u64>,
     /// With warmup-cosine: the learning rate at the end, as a fraction of --lr.
     #[arg(long, default_value_t = 0.05)]
     pub final_lr_fraction: f64,
@@ -265,7 +271,12 @@ fn run_config(a: &Args, init: Option<&ModelFile>) -> anyhow::Result<(PathBuf, Tr
         });
         config.epoch_steps = Some(a.epoch_steps);
     }
-    config.recipe = recipe(a, config.recipe, config.epoch_steps.unwrap_or(EPOCH_STEPS))?;
+    // A schedule given on resuming starts at the checkpoint's step unless told otherwise.
+    let resume_step = match (resuming, a.lr_schedule, a.schedule_start) {
+        (true, Some(ScheduleArg::WarmupCosine), None) => read_checkpoint(&run_dir)?.state.steps,
+        _ => 0,
+    };
+    config.recipe = recipe(a, config.recipe, config.epoch_steps.unwrap_or(EPOCH_STEPS), resume_step)?;
     Ok((run_dir, config, resuming))
 }
 
@@ -277,7 +288,7 @@ pub enum ScheduleArg {
 }
 
 /// `recipe` with the recipe flags that were given applied (a new run starts from the default).
-fn recipe(a: &Args, mut recipe: Recipe, epoch_steps: usize) -> anyhow::Result<Recipe> {
+fn recipe(a: &Args, mut recipe: Recipe, epoch_steps: usize, resume_step: u64) -> anyhow::Result<Recipe> {
     if let Some(e) = a.adam_epsilon {
         recipe.adam_epsilon = e;
     }
@@ -295,6 +306,7 @@ fn recipe(a: &Args, mut recipe: Recipe, epoch_steps: usize) -> anyhow::Result<Re
                 warmup_steps: a.warmup_steps,
                 total_steps: a.schedule_steps.unwrap_or(a.epochs as u64 * epoch_steps as u64),
                 final_fraction: a.final_lr_fraction,
+                start_step: a.schedule_start.unwrap_or(resume_step),
             }
         }
     }
@@ -1054,6 +1066,42 @@ fn plot_curve(csv: &Path, png: &Path) -> anyhow::Result<()> {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use clap::Parser;
+
+    #[derive(Parser)]
+    struct Cli {
+        #[command(flatten)]
+        args: Args,
+    }
+
+    /// `--lr-schedule warmup-cosine` starts where a resumed run stands unless
+    /// `--schedule-start` says otherwise; its length counts from that start.
+    #[test]
+    fn a_schedule_given_on_resume_starts_at_the_checkpoint_step() {
+        let args = |extra: &[&str]| {
+            let mut v =
+                vec!["biseld", "--data", "d", "--out", "r", "--lr-schedule", "warmup-cosine", "--warmup-steps", "0"];
+            v.extend_from_slice(extra);
+            Cli::try_parse_from(v).unwrap().args
+        };
+        let want = |start_step| LrSchedule::WarmupCosine {
+            warmup_steps: 0,
+            total_steps: 2688,
+            final_fraction: 0.05,
+            start_step,
+        };
+        let r = recipe(&args(&["--schedule-steps", "2688"]), Recipe::default(), 672, 28_881).unwrap();
+        assert_eq!(r.schedule, want(28_881));
+        let r = recipe(&args(&["--schedule-steps", "2688", "--schedule-start", "5"]), Recipe::default(), 672, 28_881)
+            .unwrap();
+        assert_eq!(r.schedule, want(5));
+        // Without --schedule-steps the length is --epochs × --epoch-steps.
+        let r = recipe(&args(&["--epochs", "4"]), Recipe::default(), 672, 0).unwrap();
+        assert_eq!(r.schedule, want(0));
+        // A recipe flag left out keeps the stored value.
+        let stored = Recipe { active_weight: 4.0, ..Recipe::default() };
+        assert_eq!(recipe(&args(&["--epochs", "4"]), stored, 672, 0).unwrap().active_weight, 4.0);
+    }
 
     /// A resumed run's `metrics.csv` of the older format: the rows past the checkpoint go,
     /// the header becomes the new one, the kept rows get empty cone fields; a second call

@@ -78,7 +78,7 @@ pub struct VamArgs {
     #[arg(long)]
     pub model: PathBuf,
     /// Backend that runs the network: flex (default, pure Rust), tch (libtorch CPU), tch-cuda,
-    /// wgpu, vulkan (GPU through wgpu).
+    /// wgpu, vulkan (GPU through wgpu); cuda says why it is not built.
     /// One that this build lacks is an error naming its cargo feature, never a fallback.
     #[arg(long, value_enum, default_value = "flex")]
     pub device: super::device::DeviceArg,

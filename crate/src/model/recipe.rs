@@ -81,16 +81,26 @@ pub enum LrSchedule {
     /// The base rate throughout.
     #[default]
     Constant,
-    /// A linear warm-up from 0 over `warmup_steps`, then a half cosine from the base rate
-    /// down to `final_fraction` of it at `total_steps` (and that fraction after).
-    WarmupCosine { warmup_steps: u64, total_steps: u64, final_fraction: f64 },
+    /// From step `start_step` on (the base rate before it): a linear warm-up from 0 over
+    /// `warmup_steps`, then a half cosine from the base rate down to `final_fraction` of it
+    /// at `total_steps` steps after the start (and that fraction after). A new run starts
+    /// its schedule at step 0; one given on resuming a run starts where the run stands, so
+    /// a fork of a long constant-rate run anneals from there.
+    WarmupCosine {
+        warmup_steps: u64,
+        total_steps: u64,
+        final_fraction: f64,
+        /// Runs saved before this field existed started their schedule at step 0.
+        #[serde(default)]
+        start_step: u64,
+    },
 }
 
 impl LrSchedule {
     pub fn validate(&self) -> Result<(), String> {
         match *self {
             LrSchedule::Constant => Ok(()),
-            LrSchedule::WarmupCosine { warmup_steps, total_steps, final_fraction } => {
+            LrSchedule::WarmupCosine { warmup_steps, total_steps, final_fraction, .. } => {
                 if total_steps == 0 || warmup_steps >= total_steps {
                     return Err(format!(
                         "the warm-up ({warmup_steps} steps) must be shorter than the schedule ({total_steps} steps)"
@@ -108,7 +118,10 @@ impl LrSchedule {
     pub fn factor(&self, step: u64) -> f64 {
         match *self {
             LrSchedule::Constant => 1.0,
-            LrSchedule::WarmupCosine { warmup_steps, total_steps, final_fraction } => {
+            LrSchedule::WarmupCosine { warmup_steps, total_steps, final_fraction, start_step } => {
+                let Some(step) = step.checked_sub(start_step) else {
+                    return 1.0;
+                };
                 if step < warmup_steps {
                     return (step + 1) as f64 / warmup_steps as f64;
                 }
@@ -126,7 +139,7 @@ mod tests {
 
     #[test]
     fn warmup_cosine_rises_linearly_then_falls_to_its_floor() {
-        let s = LrSchedule::WarmupCosine { warmup_steps: 10, total_steps: 110, final_fraction: 0.1 };
+        let s = LrSchedule::WarmupCosine { warmup_steps: 10, total_steps: 110, final_fraction: 0.1, start_step: 0 };
         assert!((s.factor(0) - 0.1).abs() < 1e-12);
         assert!((s.factor(4) - 0.5).abs() < 1e-12);
         assert!((s.factor(10) - 1.0).abs() < 1e-12);
@@ -137,8 +150,34 @@ mod tests {
         let f: Vec<f64> = (10..=110).map(|k| s.factor(k)).collect();
         assert!(f.windows(2).all(|w| w[1] <= w[0]), "falls monotonically");
         assert_eq!(LrSchedule::Constant.factor(12345), 1.0);
-        assert!(LrSchedule::WarmupCosine { warmup_steps: 5, total_steps: 5, final_fraction: 0.0 }.validate().is_err());
-        assert!(LrSchedule::WarmupCosine { warmup_steps: 0, total_steps: 5, final_fraction: 1.5 }.validate().is_err());
+        assert!(LrSchedule::WarmupCosine { warmup_steps: 5, total_steps: 5, final_fraction: 0.0, start_step: 0 }
+            .validate()
+            .is_err());
+        assert!(LrSchedule::WarmupCosine { warmup_steps: 0, total_steps: 5, final_fraction: 1.5, start_step: 0 }
+            .validate()
+            .is_err());
+    }
+
+    #[test]
+    fn a_schedule_that_starts_late_keeps_the_base_rate_until_then_and_is_shifted_after() {
+        let at0 = LrSchedule::WarmupCosine { warmup_steps: 0, total_steps: 100, final_fraction: 0.05, start_step: 0 };
+        let late =
+            LrSchedule::WarmupCosine { warmup_steps: 0, total_steps: 100, final_fraction: 0.05, start_step: 28_000 };
+        assert_eq!(late.factor(0), 1.0);
+        assert_eq!(late.factor(27_999), 1.0);
+        for k in [0, 1, 37, 50, 99, 100, 5_000] {
+            assert_eq!(late.factor(28_000 + k), at0.factor(k), "step {k} of the schedule");
+        }
+        // No warm-up: the cosine begins at the base rate, so a fork does not jump.
+        assert_eq!(late.factor(28_000), 1.0);
+        assert!((late.factor(28_050) - 0.525).abs() < 1e-12);
+        assert!((late.factor(28_100) - 0.05).abs() < 1e-12);
+        // A schedule saved before `start_step` existed starts at step 0.
+        let old: LrSchedule = serde_json::from_str(
+            r#"{"kind":"warmup-cosine","warmup_steps":0,"total_steps":100,"final_fraction":0.05}"#,
+        )
+        .unwrap();
+        assert_eq!(old, at0);
     }
 
     #[test]

@@ -583,7 +583,8 @@ mod tests {
         };
         let first_loss = |recipe: Recipe| trainer(recipe).step(&refs);
         let plain = first_loss(Recipe::default());
-        let schedule = LrSchedule::WarmupCosine { warmup_steps: 2, total_steps: 20, final_fraction: 0.0 };
+        let schedule =
+            LrSchedule::WarmupCosine { warmup_steps: 2, total_steps: 20, final_fraction: 0.0, start_step: 0 };
         for recipe in [
             Recipe { active_weight: 5.0, ..Recipe::default() },
             Recipe { weight_decay: 1e-2, ..Recipe::default() },
@@ -787,26 +788,30 @@ mod tests {
         trains_like_flex(Device::libtorch(), "libtorch");
     }
 
+    /// A wgpu device of `api` (one per process) trains like flex.
+    #[cfg(feature = "wgpu")]
+    fn gpu_trains_like_flex(api: crate::model::backend::GraphicsApi, name: &str) {
+        let gpu = crate::model::backend::wgpu_device(api).unwrap_or_else(|e| panic!("{e}"));
+        println!("{name} on {}", gpu.adapter);
+        trains_like_flex(gpu.device, name);
+    }
+
     /// burn's wgpu runtime, pinned to Vulkan with SPIR-V kernels, trains the same network as
-    /// flex: on a GPU, or on Mesa's software Vulkan (lavapipe) in scripts/test_gpu_backends.sh.
+    /// flex. For a real Vulkan driver: Mesa 22.3's software Vulkan (lavapipe) crashes on the
+    /// first SPIR-V kernel (docs/BENCHMARKS.md "GPU"), so scripts/test_gpu_backends.sh tests
+    /// the `wgpu` build there.
     #[cfg(feature = "vulkan")]
     #[test]
     fn vulkan_trains_like_flex() {
-        use crate::model::backend::{wgpu_device, GraphicsApi};
-        let gpu = wgpu_device(GraphicsApi::Vulkan).unwrap_or_else(|e| panic!("{e}"));
-        println!("vulkan on {}", gpu.adapter);
-        trains_like_flex(gpu.device, "vulkan");
+        gpu_trains_like_flex(crate::model::backend::GraphicsApi::Vulkan, "vulkan");
     }
 
     /// The same through the API wgpu picks for the machine (WGSL kernels where no native
-    /// compiler is built in: a `wgpu`-only build).
+    /// compiler is built in: a `wgpu`-only build); on lavapipe in scripts/test_gpu_backends.sh.
     #[cfg(feature = "wgpu")]
     #[test]
     fn wgpu_trains_like_flex() {
-        use crate::model::backend::{wgpu_device, GraphicsApi};
-        let gpu = wgpu_device(GraphicsApi::Auto).unwrap_or_else(|e| panic!("{e}"));
-        println!("wgpu on {}", gpu.adapter);
-        trains_like_flex(gpu.device, "wgpu");
+        gpu_trains_like_flex(crate::model::backend::GraphicsApi::Auto, "wgpu");
     }
 
     /// A checkpoint taken right after a step holds that step's batch-norm running statistics:
