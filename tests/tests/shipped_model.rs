@@ -137,9 +137,9 @@ fn the_mirror_averaged_prediction_is_left_right_symmetric() {
 }
 
 /// The demo clips of the app: every reference event is found (same class, overlapping in
-/// time) at the right direction (≤ 20°), in at least MIN_FOUND of the clips' events.
+/// time) at the right direction (≤ 20°), in at least MIN_FOUND of the clips' events. Runs
+/// since session 22: the annealed campaign model finds 18 of the 24 (models/README.md).
 #[test]
-#[ignore = "the shipped trinity-lite is undertrained (fresh-data campaign, epoch 42, mirror-averaged; 17 of the 24 demo events within 20°): it does not reach this bar yet; see models/README.md"]
 fn the_shipped_model_finds_the_demo_events() {
     let p = Predictor::from_bytes(MODEL, Device::flex()).expect("builds");
     let dir = concat!(env!("CARGO_MANIFEST_DIR"), "/../public/demo");
