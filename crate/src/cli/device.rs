@@ -8,6 +8,17 @@
 
 use burn::tensor::Device;
 
+/// `--device`, one argument for every command that runs the network (train, eval, infer,
+/// tune-threshold, vam), flattened into each command's arguments.
+#[derive(Debug, Clone, Copy, clap::Args)]
+pub struct DeviceOpt {
+    /// Backend that runs the network: flex (default, pure Rust), tch (libtorch CPU), tch-cuda,
+    /// wgpu, vulkan (GPU through wgpu); cuda says why it is not built.
+    /// One that this build lacks is an error naming its cargo feature, never a fallback.
+    #[arg(long, value_enum, default_value = "flex")]
+    pub device: DeviceArg,
+}
+
 /// The backends `--device` names. All are listed in every build, so that `--help` shows them
 /// and a missing one can say which feature brings it.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default, clap::ValueEnum)]

@@ -18,11 +18,9 @@ pub struct Args {
     /// Model file (from `biseld train`, e.g. RUN/best.biseld).
     #[arg(long)]
     pub model: PathBuf,
-    /// Backend that runs the network: flex (default, pure Rust), tch (libtorch CPU), tch-cuda,
-    /// wgpu, vulkan (GPU through wgpu); cuda says why it is not built.
-    /// One that this build lacks is an error naming its cargo feature, never a fallback.
-    #[arg(long, value_enum, default_value = "flex")]
-    pub device: super::device::DeviceArg,
+    // `--device` (cli/device.rs).
+    #[command(flatten)]
+    pub backend: super::device::DeviceOpt,
     /// Data folder with the split sub-folders (WAV + CSV pairs).
     #[arg(long)]
     pub data: PathBuf,
@@ -63,7 +61,7 @@ pub struct Args {
 }
 
 pub fn run(a: Args) -> anyhow::Result<()> {
-    let mut pred = load_model(&a.model, a.device)?;
+    let mut pred = load_model(&a.model, a.backend.device)?;
     let items = list_split(&a.data, &a.split, a.max_files)?;
     let threshold = a.decode.apply(&mut pred);
     let chunk = ChunkConfig::default().with_hop_frames(a.hop);

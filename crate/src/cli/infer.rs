@@ -17,11 +17,9 @@ pub struct Args {
     /// Model file (from `biseld train`).
     #[arg(long)]
     pub model: PathBuf,
-    /// Backend that runs the network: flex (default, pure Rust), tch (libtorch CPU), tch-cuda,
-    /// wgpu, vulkan (GPU through wgpu); cuda says why it is not built.
-    /// One that this build lacks is an error naming its cargo feature, never a fallback.
-    #[arg(long, value_enum, default_value = "flex")]
-    pub device: super::device::DeviceArg,
+    // `--device` (cli/device.rs).
+    #[command(flatten)]
+    pub backend: super::device::DeviceOpt,
     /// Output CSV: `frame,class,azimuth,elevation` per active class and 100-ms frame.
     #[arg(long)]
     pub out: PathBuf,
@@ -37,7 +35,7 @@ pub struct Args {
 
 pub fn run(a: Args) -> anyhow::Result<()> {
     let t_load = Instant::now();
-    let mut pred = load_model(&a.model, a.device)?;
+    let mut pred = load_model(&a.model, a.backend.device)?;
     let threshold = a.decode.apply(&mut pred);
     let chunk = ChunkConfig::default().with_hop_frames(a.hop);
     chunk.validate()?;

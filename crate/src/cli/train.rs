@@ -42,11 +42,9 @@ pub struct Args {
     /// Network: trinity-lite, trinity-paper or crnn.
     #[arg(long, default_value = "trinity-lite")]
     pub model: String,
-    /// Backend that runs the network: flex (default, pure Rust), tch (libtorch CPU), tch-cuda,
-    /// wgpu, vulkan (GPU through wgpu); cuda says why it is not built.
-    /// One that this build lacks is an error naming its cargo feature, never a fallback.
-    #[arg(long, value_enum, default_value = "flex")]
-    pub device: super::device::DeviceArg,
+    // `--device` (cli/device.rs).
+    #[command(flatten)]
+    pub backend: super::device::DeviceOpt,
     /// Run folder for checkpoints, model files and the metrics history.
     #[arg(long, required_unless_present = "resume")]
     pub out: Option<PathBuf>,
@@ -196,19 +194,26 @@ fn write_checkpoint(run: &Path, ck: &Checkpoint) -> anyhow::Result<()> {
     Ok(())
 }
 
-fn read_checkpoint(run: &Path) -> anyhow::Result<Checkpoint> {
+/// The checkpoint folder of a run (`ckpt`, or `ckpt.old` when a save was cut short) and the
+/// progress it records, without reading its weights and optimizer state.
+fn read_state(run: &Path) -> anyhow::Result<(PathBuf, TrainState)> {
     for dir in [run.join("ckpt"), run.join("ckpt.old")] {
         if dir.join("state.json").exists() {
             let state: TrainState = serde_json::from_slice(&std::fs::read(dir.join("state.json"))?)
                 .with_context(|| format!("bad {}", dir.join("state.json").display()))?;
-            return Ok(Checkpoint {
-                model: std::fs::read(dir.join("model.bpk"))?,
-                optimizer: std::fs::read(dir.join("optim.bpk"))?,
-                state,
-            });
+            return Ok((dir, state));
         }
     }
     bail!("{} holds no checkpoint (ckpt/state.json): start a new run with --out", run.display())
+}
+
+fn read_checkpoint(run: &Path) -> anyhow::Result<Checkpoint> {
+    let (dir, state) = read_state(run)?;
+    Ok(Checkpoint {
+        model: std::fs::read(dir.join("model.bpk"))?,
+        optimizer: std::fs::read(dir.join("optim.bpk"))?,
+        state,
+    })
 }
 
 fn parse_range(s: &str) -> anyhow::Result<(f64, f64)> {
@@ -273,7 +278,7 @@ fn run_config(a: &Args, init: Option<&ModelFile>) -> anyhow::Result<(PathBuf, Tr
     }
     // A schedule given on resuming starts at the checkpoint's step unless told otherwise.
     let resume_step = match (resuming, a.lr_schedule, a.schedule_start) {
-        (true, Some(ScheduleArg::WarmupCosine), None) => read_checkpoint(&run_dir)?.state.steps,
+        (true, Some(ScheduleArg::WarmupCosine), None) => read_state(&run_dir)?.1.steps,
         _ => 0,
     };
     config.recipe = recipe(a, config.recipe, config.epoch_steps.unwrap_or(EPOCH_STEPS), resume_step)?;
@@ -647,7 +652,7 @@ fn validation_set(
 
 /// The trainer: from the run's checkpoint, or new (with the `--init` weights).
 fn make_trainer(a: &Args, setup: &Setup) -> anyhow::Result<Trainer> {
-    let (device, what) = a.device.open()?;
+    let (device, what) = a.backend.device.open()?;
     eprintln!("device: {what}");
     if setup.resuming {
         let ck = read_checkpoint(&setup.run_dir)?;

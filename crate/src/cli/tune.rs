@@ -19,11 +19,9 @@ pub struct Args {
     /// Model file.
     #[arg(long)]
     pub model: PathBuf,
-    /// Backend that runs the network: flex (default, pure Rust), tch (libtorch CPU), tch-cuda,
-    /// wgpu, vulkan (GPU through wgpu); cuda says why it is not built.
-    /// One that this build lacks is an error naming its cargo feature, never a fallback.
-    #[arg(long, value_enum, default_value = "flex")]
-    pub device: super::device::DeviceArg,
+    // `--device` (cli/device.rs).
+    #[command(flatten)]
+    pub backend: super::device::DeviceOpt,
     /// Data folder; the split below is scored for every threshold.
     #[arg(long)]
     pub data: PathBuf,
@@ -45,7 +43,7 @@ pub fn run(a: Args) -> anyhow::Result<()> {
     if a.split.starts_with("test") {
         anyhow::bail!("--split {}: choose the threshold on a validation split, not on a test split", a.split);
     }
-    let mut pred = load_model(&a.model, a.device)?;
+    let mut pred = load_model(&a.model, a.backend.device)?;
     let grid: Vec<f32> = a
         .grid
         .split(',')

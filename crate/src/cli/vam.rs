@@ -77,11 +77,9 @@ pub struct VamArgs {
     /// Model file (from `biseld train`).
     #[arg(long)]
     pub model: PathBuf,
-    /// Backend that runs the network: flex (default, pure Rust), tch (libtorch CPU), tch-cuda,
-    /// wgpu, vulkan (GPU through wgpu); cuda says why it is not built.
-    /// One that this build lacks is an error naming its cargo feature, never a fallback.
-    #[arg(long, value_enum, default_value = "flex")]
-    pub device: super::device::DeviceArg,
+    // `--device` (cli/device.rs).
+    #[command(flatten)]
+    pub backend: super::device::DeviceOpt,
     /// The class to explain: 0–11 or a name (alarm, baby, cough, crash, dog, female_scream,
     /// female_speech, fire, knock, male_scream, male_speech, phone).
     #[arg(long)]
@@ -134,7 +132,7 @@ fn features(input: &std::path::Path, channels: Option<ChannelArg>, btff: &mut Bt
 }
 
 pub fn run_vam(a: VamArgs) -> anyhow::Result<()> {
-    let pred = load_model(&a.model, a.device)?;
+    let pred = load_model(&a.model, a.backend.device)?;
     let mut btff = pred.btff_config().init();
     let feats = features(&a.input, a.channels, &mut btff)?;
     let req = VamRequest { class: a.class.0, span: a.span.map(|s| (s.0, s.1)), pivot: a.pivot };
