@@ -63,15 +63,19 @@ function matchAll(refs, dets) {
   });
 }
 
-// Skipped: the shipped trinity-lite is undertrained (models/README.md) and does not reach
-// the bar yet; it still runs (and logs its matches) with BISELD_E2E_DIRECTIONS=1.
-test("each demo clip: its events appear with the right classes, within 20° of the reference", { skip: !process.env.BISELD_E2E_DIRECTIONS }, async () => {
+// Runs since session 24 (skipped before: the shipped model did not reach the bar); it logs
+// every reference event's match. The page finds what the native test finds (18 of 24).
+test("each demo clip: its events appear with the right classes, within 20° of the reference", async () => {
   const index = JSON.parse(await readFile(join(ROOT, "public/demo/index.json"), "utf8"));
   let total = 0, found = 0;
   for (const demo of index) {
     await page.selectOption('[data-testid="demo"]', demo.file);
-    await page.waitForSelector('[data-testid="analysis-status"][data-state="done"]', { timeout: 120000 });
-    await page.waitForFunction((f) => document.querySelector('[data-testid="analysis-status"]').textContent.includes(f), demo.file);
+    // Done with this clip: the status reads "FILE: … events" only once its analysis is shown
+    // ("Analysing FILE: …" names it too, while the previous clip's events are still listed).
+    await page.waitForFunction((f) => {
+      const s = document.querySelector('[data-testid="analysis-status"]');
+      return s.dataset.state === "done" && s.textContent.startsWith(`${f}:`);
+    }, demo.file, { timeout: 120000 });
     const dets = await detectedEvents();
     const refs = referenceEvents(await readFile(join(ROOT, "public/demo", demo.labels), "utf8"));
     const m = matchAll(refs, dets);
