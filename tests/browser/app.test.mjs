@@ -5,7 +5,7 @@ import { test, before, after } from "node:test";
 import assert from "node:assert/strict";
 import { readFile } from "node:fs/promises";
 import { join } from "node:path";
-import { serve, launch, openApp, chooseBackend, ROOT, ARTIFACTS } from "./harness.mjs";
+import { serve, launch, openApp, chooseBackend, analysed, ROOT, ARTIFACTS } from "./harness.mjs";
 
 let server, context, page;
 const csp = [];
@@ -55,18 +55,6 @@ async function detectedEvents() {
   })));
 }
 
-/**
- * Waits until `file`'s analysis is shown. The status reads "FILE: … events" only then, in the
- * same update as the new event rows; data-state "done" alone may still be the previous clip's,
- * and "Analysing FILE: …" names the file while the previous clip's events are listed.
- */
-async function analysed(file) {
-  await page.waitForFunction((f) => {
-    const s = document.querySelector('[data-testid="analysis-status"]');
-    return s.dataset.state === "done" && s.textContent.startsWith(`${f}:`);
-  }, file, { timeout: 120000 });
-}
-
 /** For each reference event: the smallest angle to an overlapping detection of its class. */
 function matchAll(refs, dets) {
   return refs.map((r) => {
@@ -82,7 +70,7 @@ test("each demo clip: its events appear with the right classes, within 20° of t
   let total = 0, found = 0;
   for (const demo of index) {
     await page.selectOption('[data-testid="demo"]', demo.file);
-    await analysed(demo.file);
+    await analysed(page, demo.file);
     const dets = await detectedEvents();
     const refs = referenceEvents(await readFile(join(ROOT, "public/demo", demo.labels), "utf8"));
     const m = matchAll(refs, dets);
@@ -120,7 +108,7 @@ test("the sphere and timeline are drawn, and the sphere turns from the keyboard"
 test("explain on a detected event draws its VAM over the SC-map, computed in the worker", async () => {
   const index = JSON.parse(await readFile(join(ROOT, "public/demo/index.json"), "utf8"));
   await page.selectOption('[data-testid="demo"]', index[0].file);
-  await analysed(index[0].file); // the test before left another clip's events listed
+  await analysed(page, index[0].file); // the test before left another clip's events listed
   await page.waitForSelector('[data-testid="explain"]', { timeout: 10000 });
   const row = page.locator('[data-testid="event"]').first();
   const cls = await row.getAttribute("data-class");

@@ -8,7 +8,7 @@ import { test, describe, before, after } from "node:test";
 import assert from "node:assert/strict";
 import { readFile } from "node:fs/promises";
 import { join } from "node:path";
-import { serve, launch, gate, firstSeconds, ROOT } from "./harness.mjs";
+import { serve, launch, gate, firstSeconds, analysed, ROOT } from "./harness.mjs";
 
 const MODEL = "/models/biseld.f16.biseld";
 const CLIP = join(ROOT, "public/demo/demo_test_h_00000.wav");
@@ -56,10 +56,7 @@ const upload = (page, name, buffer) =>
 
 /** Waits until the analysis of `name` is done; resolves to its events. */
 async function doneWith(page, name, timeout = 180000) {
-  await page.waitForFunction(([sel, n]) => {
-    const s = document.querySelector(sel);
-    return s?.dataset.state === "done" && s.textContent.startsWith(n);
-  }, [STATUS, name], { timeout });
+  await analysed(page, name, timeout);
   return page.$$eval('[data-testid="event"]', (rows) => rows.map((r) => ({ cls: Number(r.dataset.class), start: Number(r.dataset.start) })));
 }
 

@@ -137,6 +137,19 @@ export function firstSeconds(wav, seconds) {
   throw new Error("not a WAV file with fmt and data chunks");
 }
 
+/**
+ * Waits until the analysis of `name` (a demo clip or an uploaded file) is shown. The status
+ * reads "NAME: … events" only then, in the same update as the new event rows; data-state
+ * "done" alone may still be the previous input's, and "Analysing NAME: …" names the input
+ * while the previous one's events are listed.
+ */
+export async function analysed(page, name, timeout = 120000) {
+  await page.waitForFunction((n) => {
+    const s = document.querySelector('[data-testid="analysis-status"]');
+    return s?.dataset.state === "done" && s.textContent.startsWith(`${n}:`);
+  }, name, { timeout });
+}
+
 /** The app's idle status: the model is loaded and the page waits for input. */
 export const IDLE = '[data-testid="analysis-status"][data-state="idle"]';
 

@@ -8,7 +8,7 @@ import { test, before, after } from "node:test";
 import assert from "node:assert/strict";
 import { readFile } from "node:fs/promises";
 import { join } from "node:path";
-import { serve, launch, openApp, chooseBackend, firstSeconds, ROOT, ARTIFACTS } from "./harness.mjs";
+import { serve, launch, openApp, chooseBackend, firstSeconds, analysed, ROOT, ARTIFACTS } from "./harness.mjs";
 
 let server, context, page;
 
@@ -31,10 +31,7 @@ let uploads = 0;
 async function analyse(bytes) {
   const name = `clip_${++uploads}.wav`;
   await page.setInputFiles('[data-testid="upload"]', { name, mimeType: "audio/wav", buffer: bytes });
-  await page.waitForFunction((n) => {
-    const s = document.querySelector('[data-testid="analysis-status"]');
-    return s?.dataset.state === "done" && s.textContent.includes(n);
-  }, name, { timeout: 240000 });
+  await analysed(page, name, 240000);
   const events = await page.$$eval('[data-testid="event"]', (rows) => rows.map((r) => ({
     cls: Number(r.dataset.class), start: Number(r.dataset.start), end: Number(r.dataset.end),
     az: Number(r.dataset.azimuth), el: Number(r.dataset.elevation),

@@ -6,7 +6,7 @@ import { test, before, after } from "node:test";
 import assert from "node:assert/strict";
 import { readFile } from "node:fs/promises";
 import { join } from "node:path";
-import { serve, launch, openApp, chooseBackend, firstSeconds, ROOT, ARTIFACTS } from "./harness.mjs";
+import { serve, launch, openApp, chooseBackend, firstSeconds, analysed, ROOT, ARTIFACTS } from "./harness.mjs";
 
 let server, context, page;
 
@@ -30,10 +30,7 @@ test("without the WebGPU worker on the server, webgpu says it is not built yet a
 
   const clip = firstSeconds(await readFile(join(ROOT, "public/demo/demo_test_h_00000.wav")), 4);
   await page.setInputFiles('[data-testid="upload"]', { name: "early.wav", mimeType: "audio/wav", buffer: clip });
-  await page.waitForFunction(() => {
-    const s = document.querySelector('[data-testid="analysis-status"]');
-    return s?.dataset.state === "done" && s.textContent.includes("early.wav");
-  }, null, { timeout: 120000 });
+  await analysed(page, "early.wav");
   assert.equal(await page.getAttribute('[data-testid="timing"]', "data-backend"), "cpu");
   await page.screenshot({ path: join(ARTIFACTS, "webgpu_absent.png"), fullPage: true });
 });
