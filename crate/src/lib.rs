@@ -24,6 +24,7 @@ pub mod metrics;
 pub mod model;
 pub mod pipeline;
 pub mod rng;
+pub mod wire;
 
 pub use error::{AudioError, BtffError, NpyError};
 

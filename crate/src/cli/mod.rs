@@ -15,6 +15,8 @@ mod infer;
 mod io;
 pub mod plot;
 mod render;
+#[cfg(feature = "send")]
+mod send;
 mod synth;
 #[cfg(feature = "model")]
 mod train;
@@ -92,6 +94,10 @@ pub enum Command {
     /// blocks) for one recording, as one PNG per layer.
     #[cfg(feature = "model")]
     Layers(vam::LayersArgs),
+    /// Serve a head's two ears (a sound card, or a recording looped) over WebSocket to the
+    /// operator views that listen (docs/REMOTE.md). Prints the URL to open, token included.
+    #[cfg(feature = "send")]
+    Send(send::Args),
     /// A subcommand this build does not have (the model commands without the `model` feature).
     #[cfg(not(feature = "model"))]
     #[command(external_subcommand)]
@@ -109,6 +115,8 @@ pub fn run(cli: Cli) -> anyhow::Result<()> {
         Command::Render(a) => render::run(a),
         Command::Corpus(a) => corpus::run(a),
         Command::Synth(a) => synth::run(a),
+        #[cfg(feature = "send")]
+        Command::Send(a) => send::run(a),
         #[cfg(feature = "model")]
         Command::Train(a) => train::run(*a),
         #[cfg(feature = "model")]
