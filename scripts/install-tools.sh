@@ -26,8 +26,9 @@ core() {
     cargo "${c/rustfmt/fmt}" --version >/dev/null 2>&1 || { log "rustup component add $c"; rustup component add "$c"; }
   done
   # espeak-ng/flite: `biseld corpus build` makes its speech clips with them (and its kill test runs it);
-  # dpkg-dev's dpkg-deb ships with every Debian, listed for minimal images.
-  apt_need libmysofa1 fonts-dejavu-core espeak-ng flite dpkg
+  # dpkg-dev's dpkg-deb ships with every Debian, listed for minimal images. openssl makes the
+  # test certificate of `biseld send`'s wss:// test (crate/tests/send.rs).
+  apt_need libmysofa1 fonts-dejavu-core espeak-ng flite dpkg openssl
 }
 # Build tools are compiled from crates.io (no prebuilt binaries reach this machine). Without
 # trunk's fat LTO and single codegen unit, and with both builds side by side, they took 0.77x

@@ -200,6 +200,8 @@ test("no request leaves the page's origin and the CSP is not violated", async ()
   const meta = await page.getAttribute('meta[http-equiv="Content-Security-Policy"]', "content");
   assert.match(meta, /default-src 'self'/);
   assert.match(meta, /'wasm-unsafe-eval'/);
+  // Beyond its own origin the page may open WebSockets only (the remote head), no fetch.
+  assert.match(meta, /connect-src 'self' ws: wss:;/);
 });
 
 test("a missing or broken model is reported in the page, never a blank page", async () => {

@@ -5,6 +5,9 @@ import { readFile, stat, mkdtemp, mkdir, rm } from "node:fs/promises";
 import { extname, join, normalize, resolve } from "node:path";
 import { tmpdir } from "node:os";
 import { chromium } from "playwright-core";
+import { spawn } from "node:child_process";
+import { existsSync } from "node:fs";
+import { createInterface } from "node:readline";
 
 export const ROOT = resolve(import.meta.dirname, "../..");
 export const DIST = process.env.BISELD_DIST ?? join(ROOT, "dist");
@@ -165,4 +168,22 @@ export async function openApp(context, url, { setup, timeout = 60000 } = {}) {
   await page.goto(url);
   await page.waitForSelector(IDLE, { timeout });
   return page;
+}
+
+// The debug binary the native tests built (scripts/test.sh runs them first), or BISELD_BIN.
+export const BISELD_BIN = process.env.BISELD_BIN ?? join(process.env.CARGO_TARGET_DIR ?? join(ROOT, "target"), "debug/biseld");
+
+/** Starts `biseld send`; resolves to { url, port, child } once it printed its URL. */
+export function startSender(args, bin = BISELD_BIN) {
+  if (!existsSync(bin)) return Promise.reject(new Error(`no biseld binary at ${bin}: build it (cargo build -p biseld) or set BISELD_BIN`));
+  const child = spawn(bin, ["send", ...args], { stdio: ["ignore", "pipe", "pipe"] });
+  child.stderr.on("data", (d) => process.env.BISELD_SEND_LOG && process.stderr.write(d));
+  return new Promise((ok, fail) => {
+    const lines = createInterface({ input: child.stdout });
+    lines.once("line", (line) => {
+      const url = line.replace(/^biseld send: open /, "").trim();
+      ok({ url, port: Number(new URL(url.replace(/^ws/, "http")).port), child });
+    });
+    child.once("exit", (code) => fail(new Error(`biseld send exited (${code}) before printing its URL`)));
+  });
 }

@@ -24,6 +24,7 @@ use crate::vam_view::{VamPanel, VamState};
 use crate::widgets::{select_value, About, EventList, Sphere, SubMap, Timeline};
 
 pub use crate::app::control::{DEMO_INDEX_URL, MODEL_URL};
+pub use crate::app::state::Source;
 
 /// What the ear-channel field is for (its tooltip).
 const CHANNELS_HELP: &str = "For a recording with more than two channels: which channels are the left and right ear, \
@@ -49,8 +50,10 @@ pub fn App() -> Html {
         let live_analysis = if view.mic == MicState::On { view.analysis() } else { None };
         return html! {
             <main class="operator-page">
-                <Operator analysis={live_analysis} mic={view.mic} on_mic={h.on_mic} on_close={h.close_operator}
-                    worker_bytes={control.worker_bytes()} />
+                <Operator analysis={live_analysis} mic={view.mic} on_mic={h.on_live} on_close={h.close_operator}
+                    worker_bytes={control.worker_bytes()} source={view.source} on_source={h.on_source}
+                    remote_url={view.remote_url.clone()} on_remote_url={h.on_remote_url} remote={view.remote.clone()}
+                    anchor={view.anchor} />
                 { error_line(&view.status) }
             </main>
         };
@@ -78,6 +81,10 @@ struct Handlers {
     on_channels: Callback<InputEvent>,
     on_demo: Callback<Event>,
     on_mic: Callback<MouseEvent>,
+    /// The operator view's start/stop: the microphone or the remote head, as chosen.
+    on_live: Callback<MouseEvent>,
+    on_source: Callback<Source>,
+    on_remote_url: Callback<String>,
     on_backend: Callback<Event>,
     open_operator: Callback<MouseEvent>,
     close_operator: Callback<MouseEvent>,
@@ -132,6 +139,21 @@ impl Handlers {
             let (c, mic) = (c(), view.mic);
             Callback::from(move |_: MouseEvent| c.mic_click(mic))
         };
+        let on_live = {
+            let (c, mic, source, url) = (c(), view.mic, view.source, view.remote_url.clone());
+            Callback::from(move |_: MouseEvent| match source {
+                Source::Local => c.mic_click(mic),
+                Source::Remote => c.remote_click(url.clone(), mic),
+            })
+        };
+        let on_source = {
+            let d = view.dispatcher();
+            Callback::from(move |s: Source| d.dispatch(Action::Source(s)))
+        };
+        let on_remote_url = {
+            let c = c();
+            Callback::from(move |u: String| c.set_remote_url(u))
+        };
         let on_backend = {
             let c = c();
             Callback::from(move |e: Event| {
@@ -160,6 +182,9 @@ impl Handlers {
             on_channels,
             on_demo,
             on_mic,
+            on_live,
+            on_source,
+            on_remote_url,
             on_backend,
             open_operator: dispatch(Action::Operator(true)),
             close_operator: dispatch(Action::Operator(false)),

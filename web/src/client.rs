@@ -122,6 +122,11 @@ impl Client {
         self.send(ToWorker::LiveChunk { t: arrived, left: left.to_vec(), right: right.to_vec() });
     }
 
+    /// One block of a remote head's samples, with its arrival time.
+    pub fn live_samples(&self, left: Vec<f32>, right: Vec<f32>, arrived: f64) {
+        self.send(ToWorker::LiveChunk { t: arrived, left, right });
+    }
+
     pub fn live_stop(&self) {
         self.send(ToWorker::LiveStop);
     }

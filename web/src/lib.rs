@@ -9,7 +9,7 @@
 //! Modules, each importing only from modules listed before it: [`backend`] (the backend
 //! names), [`engine`] (the analysis, no browser API), [`protocol`], [`gpu`], [`client`];
 //! [`views`] (canvas drawing), [`widgets`] (shared components), [`live_view`],
-//! [`vam_view`], [`explorer`], [`operator`], and [`app`] on top.
+//! [`vam_view`], [`explorer`], [`remote`] (the remote head's link), [`operator`], and [`app`] on top.
 
 pub mod app;
 pub mod backend;
@@ -20,6 +20,7 @@ pub mod gpu;
 pub mod live_view;
 pub mod operator;
 pub mod protocol;
+pub mod remote;
 pub mod vam_view;
 pub mod views;
 pub mod widgets;

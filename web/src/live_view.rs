@@ -4,6 +4,7 @@
 
 use std::collections::VecDeque;
 
+use biseld::data::labels::{self, LabelRow};
 use biseld::features::btff::{Features, N_BANDS, N_CHANNELS};
 use biseld::pipeline::accdoa::{self, N_OUTPUTS};
 use wasm_bindgen::prelude::*;
@@ -153,6 +154,9 @@ pub struct LogEntry {
     pub azimuth: f32,
     pub elevation: f32,
     pub alert: bool,
+    /// The wall clock at its start, ms since the Unix epoch (the remote head's capture clock
+    /// for a remote source); NaN when the live session has no clock.
+    pub wall_ms: f64,
 }
 
 /// The operator view's event log: bounded ([`LOG_ENTRIES`]), fed with the live snapshot's
@@ -186,7 +190,13 @@ impl OperatorLog {
 
     /// Merges a snapshot's events; returns the entries that are new and of an alert class.
     /// An event continues an entry of its class when it starts inside (or right after) it.
-    pub fn update(&mut self, events: &[accdoa::Event], alert_classes: &[usize]) -> Vec<LogEntry> {
+    /// `wall_of` gives the wall clock (ms) of an output frame, for new entries.
+    pub fn update(
+        &mut self,
+        events: &[accdoa::Event],
+        alert_classes: &[usize],
+        wall_of: &dyn Fn(u32) -> f64,
+    ) -> Vec<LogEntry> {
         let mut raised = Vec::new();
         for e in events {
             let class = usize::from(e.class);
@@ -212,6 +222,7 @@ impl OperatorLog {
                         azimuth: e.direction.azimuth,
                         elevation: e.direction.elevation,
                         alert: alert_classes.contains(&class),
+                        wall_ms: wall_of(e.start),
                     };
                     self.next_id += 1;
                     if entry.alert {
@@ -227,6 +238,33 @@ impl OperatorLog {
         }
         raised
     }
+
+    /// The log as the project's label CSV (docs/CONVENTIONS.md §5), frame 0 at the earliest
+    /// entry's wall-clock start, each entry placed by its own wall clock (so a reconnect's gap
+    /// keeps its true length), one row per 100-ms frame with the entry's last direction; and
+    /// that start (ms since the Unix epoch). `None` when no entry has a clock.
+    pub fn to_csv(&self) -> Option<(String, f64)> {
+        let timed: Vec<&LogEntry> = self.entries.iter().filter(|e| e.wall_ms.is_finite()).collect();
+        let t0 = timed.iter().map(|e| e.wall_ms).fold(f64::INFINITY, f64::min);
+        if !t0.is_finite() {
+            return None;
+        }
+        let mut rows = Vec::new();
+        for e in timed {
+            let first = ((e.wall_ms - t0) / 100.0).round() as u32;
+            for k in 0..e.end.saturating_sub(e.start) {
+                rows.push(LabelRow::new(first + k, e.class.min(11) as u8, e.azimuth, e.elevation));
+            }
+        }
+        rows.dedup();
+        Some((labels::write(&rows), t0))
+    }
+}
+
+/// The wall clock (ms) of output frame `frame` of a live session whose clock is `anchor`
+/// (seconds into the live timeline, wall ms there); NaN without one.
+pub fn wall_of_frame(anchor: Option<(f64, f64)>, frame: u32) -> f64 {
+    anchor.map_or(f64::NAN, |(at_s, wall)| wall + (f64::from(frame) * 0.1 - at_s) * 1000.0)
 }
 
 #[wasm_bindgen(module = "/mic.js")]
@@ -292,27 +330,51 @@ mod tests {
     #[test]
     fn an_event_is_logged_once_and_grows_in_place() {
         let mut log = OperatorLog::default();
-        let alerts = log.update(&[ev(0, 10, 12, 30.0)], &DEFAULT_ALERT_CLASSES);
+        let alerts = log.update(&[ev(0, 10, 12, 30.0)], &DEFAULT_ALERT_CLASSES, &no_clock);
         assert_eq!(alerts.len(), 1, "alarm is an alert class");
         // The next snapshot sees the same alarm, longer, and a new speech event.
-        let alerts = log.update(&[ev(0, 10, 15, 32.0), ev(10, 14, 16, -40.0)], &DEFAULT_ALERT_CLASSES);
+        let alerts = log.update(&[ev(0, 10, 15, 32.0), ev(10, 14, 16, -40.0)], &DEFAULT_ALERT_CLASSES, &no_clock);
         assert!(alerts.is_empty(), "the alarm continues; male speech is not an alert class");
         let e: Vec<&LogEntry> = log.entries().collect();
         assert_eq!(e.len(), 2);
         assert_eq!((e[1].class, e[1].start, e[1].end, e[1].azimuth), (0, 10, 15, 32.0));
         assert!(!e[0].alert && e[1].alert);
         // After a gap of more than one frame, the same class is a new event (a new alert).
-        assert_eq!(log.update(&[ev(0, 18, 20, 0.0)], &DEFAULT_ALERT_CLASSES).len(), 1);
+        assert_eq!(log.update(&[ev(0, 18, 20, 0.0)], &DEFAULT_ALERT_CLASSES, &no_clock).len(), 1);
         assert_eq!(log.alerts_raised(), 2);
         // With no alert classes chosen, nothing alerts.
-        assert!(log.update(&[ev(3, 40, 41, 0.0)], &[]).is_empty());
+        assert!(log.update(&[ev(3, 40, 41, 0.0)], &[], &no_clock).is_empty());
+        assert_eq!(log.to_csv(), None, "no clock, no wall-clock CSV");
+    }
+
+    fn no_clock(_: u32) -> f64 {
+        f64::NAN
+    }
+
+    #[test]
+    fn the_log_saves_as_label_csv_on_the_wall_clock() {
+        let mut log = OperatorLog::default();
+        // Frame 0 of the live timeline was at wall 1,000,000 ms.
+        let clock = |f: u32| wall_of_frame(Some((0.0, 1_000_000.0)), f);
+        log.update(&[ev(4, 10, 12, -179.6)], &[], &clock);
+        // After a reconnect the timeline restarted its clock: frame 0 is now 60 s later.
+        let later = |f: u32| wall_of_frame(Some((1.0, 1_060_000.0)), f);
+        log.update(&[ev(8, 20, 21, 45.2)], &[], &later);
+        let (csv, t0) = log.to_csv().expect("clocked entries");
+        assert_eq!(t0, 1_001_000.0);
+        let rows = labels::parse(&csv).expect("the project's label CSV");
+        let r: Vec<(u32, u8, i32)> = rows.iter().map(|r| (r.frame, r.class, r.azimuth)).collect();
+        // The dog at frames 0 and 1 (azimuth wrapped to 180), the knock 60 s (600 frames) later.
+        assert_eq!(r, vec![(0, 4, 180), (1, 4, 180), (600, 8, 45)]);
+        assert!((wall_of_frame(Some((2.0, 5000.0)), 30) - 6000.0).abs() < 1e-9);
+        assert!(wall_of_frame(None, 3).is_nan());
     }
 
     #[test]
     fn the_log_is_bounded() {
         let mut log = OperatorLog::default();
         for k in 0..(LOG_ENTRIES as u32 * 3) {
-            log.update(&[ev((k % 12) as u8, 10 * k, 10 * k + 2, 0.0)], &DEFAULT_ALERT_CLASSES);
+            log.update(&[ev((k % 12) as u8, 10 * k, 10 * k + 2, 0.0)], &DEFAULT_ALERT_CLASSES, &no_clock);
         }
         assert_eq!(log.len(), LOG_ENTRIES);
         let newest = log.entries().next().unwrap();

@@ -12,8 +12,10 @@ use wasm_bindgen::JsCast;
 use web_sys::HtmlInputElement;
 use yew::prelude::*;
 
+use crate::app::Source;
 use crate::engine::Analysis;
-use crate::live_view::{LogEntry, MicState, OperatorLog, DEFAULT_ALERT_CLASSES};
+use crate::live_view::{wall_of_frame, LogEntry, MicState, OperatorLog, DEFAULT_ALERT_CLASSES};
+use crate::remote::RemoteStatus;
 use crate::widgets::Sphere;
 
 #[derive(Properties)]
@@ -25,6 +27,14 @@ pub struct OperatorProps {
     pub on_close: Callback<MouseEvent>,
     /// The worker's wasm memory, bytes (0 until the first live result).
     pub worker_bytes: f64,
+    pub source: Source,
+    pub on_source: Callback<Source>,
+    /// The remote head's URL as typed.
+    pub remote_url: String,
+    pub on_remote_url: Callback<String>,
+    pub remote: Option<Rc<RemoteStatus>>,
+    /// The live session's clock (seconds into the timeline, wall ms there).
+    pub anchor: Option<(f64, f64)>,
 }
 
 impl std::fmt::Debug for OperatorProps {
@@ -35,7 +45,13 @@ impl std::fmt::Debug for OperatorProps {
 
 impl PartialEq for OperatorProps {
     fn eq(&self, o: &Self) -> bool {
-        self.analysis == o.analysis && self.mic == o.mic && self.worker_bytes.to_bits() == o.worker_bytes.to_bits()
+        self.analysis == o.analysis
+            && self.mic == o.mic
+            && self.worker_bytes.to_bits() == o.worker_bytes.to_bits()
+            && self.source == o.source
+            && self.remote_url == o.remote_url
+            && self.remote == o.remote
+            && self.anchor == o.anchor
     }
 }
 
@@ -92,6 +108,90 @@ fn wasm_bytes() -> f64 {
     }
 }
 
+/// The source choice: this computer's input or a remote head (its URL).
+fn source_picker(props: &OperatorProps) -> Html {
+    let live = matches!(props.mic, MicState::On | MicState::Starting | MicState::Waiting);
+    let pick = |src: Source| {
+        let cb = props.on_source.clone();
+        Callback::from(move |_: Event| cb.emit(src))
+    };
+    let on_url = {
+        let cb = props.on_remote_url.clone();
+        Callback::from(move |e: InputEvent| {
+            if let Some(i) = e.target().and_then(|t| t.dyn_into::<HtmlInputElement>().ok()) {
+                cb.emit(i.value());
+            }
+        })
+    };
+    html! {
+        <fieldset class="op-source" data-testid="operator-source" disabled={live}>
+            <legend>{"Listen to"}</legend>
+            <label><input type="radio" name="op-source" data-testid="source-local" checked={props.source == Source::Local}
+                onchange={pick(Source::Local)} />{"this computer's input"}</label>
+            <label><input type="radio" name="op-source" data-testid="source-remote" checked={props.source == Source::Remote}
+                onchange={pick(Source::Remote)} />{"a remote head"}</label>
+            if props.source == Source::Remote {
+                <input type="url" data-testid="remote-url" size="56" placeholder="ws://HOST:8765/?token=… (as biseld send prints it)"
+                    value={props.remote_url.clone()} oninput={on_url} aria-label="remote head URL" />
+            }
+        </fieldset>
+    }
+}
+
+/// The remote link's state, end-to-end latency and counts.
+fn remote_line(props: &OperatorProps) -> Html {
+    let Some(r) = props.remote.as_ref().filter(|_| props.source == Source::Remote) else { return html! {} };
+    let l = &r.latency;
+    let lat = if l.n > 0 {
+        format!(
+            "end-to-end latency {:.0} ms (p50 {:.0}, p95 {:.0} over the last {} results)",
+            l.last, l.p50, l.p95, l.n
+        )
+    } else {
+        "end-to-end latency: waiting for results".to_string()
+    };
+    let ping = r.rtt_ms.map_or(String::new(), |p| format!("; ping {p:.0} ms"));
+    let message = if r.message.is_empty() { String::new() } else { format!(" — {}", r.message) };
+    let s = &r.stats;
+    html! {
+        <p class={format!("remote {}", r.state.name())} data-testid="remote-state" data-state={r.state.name()}
+            data-reconnects={r.reconnects.to_string()} data-received={s.received.to_string()} data-dropped={s.dropped.to_string()}
+            data-late={s.late.to_string()} data-restarts={s.restarts.to_string()} data-rate={r.rate.to_string()}
+            data-latency-last={format!("{:.1}", l.last)} data-latency-p50={format!("{:.1}", l.p50)}
+            data-latency-p95={format!("{:.1}", l.p95)} data-latency-n={l.n.to_string()} aria-live="polite">
+            {format!("{}: {}{message}. {lat}{ping}; {} Hz; {} frames, {} dropped, {} late; {} reconnects",
+                r.host, r.state.name(), r.rate, s.received, s.dropped, s.late, r.reconnects)}
+        </p>
+    }
+}
+
+/// Downloads the event log as label CSV, named by the wall-clock time of its frame 0.
+fn save_csv(log: &OperatorLog) {
+    let Some((csv, t0)) = log.to_csv() else { return };
+    let iso = js_sys::Date::new(&wasm_bindgen::JsValue::from_f64(t0)).to_iso_string().as_string().unwrap_or_default();
+    let name = format!("biseld-events-{}.csv", iso.replace(':', "-"));
+    let parts = js_sys::Array::of1(&wasm_bindgen::JsValue::from_str(&csv));
+    let opts = web_sys::BlobPropertyBag::new();
+    opts.set_type("text/csv");
+    let Ok(blob) = web_sys::Blob::new_with_str_sequence_and_options(&parts, &opts) else { return };
+    let Ok(url) = web_sys::Url::create_object_url_with_blob(&blob) else { return };
+    let doc = web_sys::window().and_then(|w| w.document());
+    if let Some(a) =
+        doc.and_then(|d| d.create_element("a").ok()).and_then(|e| e.dyn_into::<web_sys::HtmlAnchorElement>().ok())
+    {
+        a.set_href(&url);
+        a.set_download(&name);
+        a.click();
+    }
+    // Revoked once the download has started, not before.
+    let revoke = wasm_bindgen::closure::Closure::once_into_js(move || {
+        let _ = web_sys::Url::revoke_object_url(&url);
+    });
+    if let Some(w) = web_sys::window() {
+        let _ = w.set_timeout_with_callback_and_timeout_and_arguments_0(revoke.unchecked_ref(), 5000);
+    }
+}
+
 #[component]
 pub fn Operator(props: &OperatorProps) -> Html {
     let log = use_mut_ref(OperatorLog::default);
@@ -103,9 +203,10 @@ pub fn Operator(props: &OperatorProps) -> Html {
     {
         let (log, classes, sound, alert, flash) =
             (log.clone(), alert_classes.clone(), *sound, alert.clone(), flash.clone());
+        let anchor = props.anchor;
         use_effect_with(props.analysis.clone(), move |a| {
             if let Some(a) = a {
-                let raised = log.borrow_mut().update(&a.events, &classes);
+                let raised = log.borrow_mut().update(&a.events, &classes, &|f| wall_of_frame(anchor, f));
                 if let Some(last) = raised.last() {
                     alert.set(Some(last.clone()));
                     flash.set(log.borrow().alerts_raised());
@@ -137,6 +238,10 @@ pub fn Operator(props: &OperatorProps) -> Html {
         let alert = alert.clone();
         Callback::from(move |_: MouseEvent| alert.set(None))
     };
+    let save = {
+        let log = log.clone();
+        Callback::from(move |_: MouseEvent| save_csv(&log.borrow()))
+    };
     let session_s = props.analysis.as_ref().map_or(0.0, |a| a.duration_s);
     let log_ref = log.borrow();
     html! {
@@ -154,8 +259,11 @@ pub fn Operator(props: &OperatorProps) -> Html {
                     }}
                 </button>
                 <span class="muted">{format!("listening {}", clock((session_s * 10.0) as u32))}</span>
+                <button data-testid="operator-save" onclick={save} disabled={log_ref.is_empty()}>{"Save events (CSV)"}</button>
                 <button data-testid="operator-close" onclick={props.on_close.clone()}>{"Exit operator view"}</button>
             </header>
+            { source_picker(props) }
+            { remote_line(props) }
             if let Some(a) = &*alert {
                 // A new alert restarts the flash by switching between two identical animations
                 // (no `key` here: keyed and unkeyed siblings confuse the reconciler).

@@ -88,7 +88,9 @@ pub fn write_atomic(path: &Path, bytes: &[u8]) -> anyhow::Result<()> {
     })
 }
 
-/// Appends `bytes` to the existing file `path` (a log: `metrics.csv`, `steps.csv`).
+/// Appends `bytes` to the existing file `path` (a log: `metrics.csv`, `steps.csv`); training
+/// is its only user.
+#[cfg(feature = "model")]
 pub fn append(path: &Path, bytes: &[u8]) -> anyhow::Result<()> {
     use std::io::Write as _;
     std::fs::OpenOptions::new()

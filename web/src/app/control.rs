@@ -5,6 +5,7 @@
 //! (the live buffers, the waiting input, the model's load) it keeps itself.
 
 use std::cell::{OnceCell, RefCell};
+use std::collections::VecDeque;
 use std::rc::Rc;
 
 use biseld::data::labels;
@@ -19,6 +20,7 @@ use crate::engine::{LiveStep, ModelInfo};
 use crate::fetch_bytes;
 use crate::live_view::{LiveBuf, MicHandle, MicState};
 use crate::protocol::{FromWorker, Input, Stage};
+use crate::remote::{self, Chunk, Latency, LinkState, RemoteLink, RemoteStatus};
 use crate::vam_view::VamState;
 
 /// Where the app finds its model and demo clips (copied into the site by trunk).
@@ -105,6 +107,40 @@ impl Default for LiveMaps {
     }
 }
 
+/// Blocks of a remote head remembered for the end-to-end latency.
+const REMOTE_SENT_KEPT: usize = 512;
+/// Results the latency percentiles are taken over.
+const LATENCY_KEPT: usize = 200;
+/// The least time between two remote-status redraws, ms.
+const REMOTE_STATUS_EVERY_MS: f64 = 250.0;
+
+/// The live session's side of a remote head: the stream's rate and timeline, and what the
+/// end-to-end latency needs.
+#[derive(Debug, Default)]
+struct RemoteLive {
+    rate: u32,
+    /// Samples handed to the worker since the live session (re)started.
+    fed: u64,
+    /// (arrival on the page clock, the sender's clock at the block's last sample), ms.
+    sent: VecDeque<(f64, f64)>,
+    /// End-to-end latencies of recent results, ms.
+    latencies: VecDeque<f64>,
+    status: Option<RemoteStatus>,
+    /// (seconds into the live timeline, the sender's clock there in ms).
+    anchor: Option<(f64, f64)>,
+    /// Whether the view was told the input is on.
+    announced: bool,
+    shown_at: f64,
+}
+
+impl RemoteLive {
+    fn latency(&self) -> Latency {
+        let v: Vec<f64> = self.latencies.iter().copied().collect();
+        let (p50, p95) = remote::percentiles(&v);
+        Latency { last: v.last().copied().unwrap_or(0.0), p50, p95, n: v.len() }
+    }
+}
+
 /// What the page keeps and does not draw.
 #[derive(Debug, Default)]
 struct Session {
@@ -122,6 +158,9 @@ struct Session {
     choices: u64,
     /// The running microphone (stopped by the next click).
     mic: Option<MicHandle>,
+    /// The remote head's link (stopped by the next click).
+    remote: Option<RemoteLink>,
+    remote_live: RemoteLive,
 }
 
 /// The app's controller: cheap to clone, shared by every callback. No borrow of the
@@ -148,6 +187,7 @@ impl Control {
 
     /// Starts the worker and loads the model into it; fetches the demo list (once).
     pub fn mount(&self) {
+        self.remembered_url();
         let me = self.clone();
         match Client::spawn(move |m| me.on_message(m)) {
             Ok(c) => {
@@ -231,6 +271,37 @@ impl Control {
             (Shown { analysis: Rc::new(analysis), features }, now - arrived)
         };
         self.show(Action::Live { shown, latency });
+        self.remote_latency(arrived);
+    }
+
+    /// A live result of a remote head's block that arrived at `arrived`: its end-to-end
+    /// latency (the sender's capture of its last sample to now, on the sender's clock).
+    fn remote_latency(&self, arrived: f64) {
+        let status = {
+            let mut guard = self.session.borrow_mut();
+            let s = &mut *guard;
+            let Some(link) = &s.remote else { return };
+            let r = &mut s.remote_live;
+            let Some(&(_, captured)) = r.sent.iter().rev().find(|(t, _)| *t == arrived) else { return };
+            r.latencies.push_back(js_sys::Date::now() + link.offset_ms() - captured);
+            while r.latencies.len() > LATENCY_KEPT {
+                r.latencies.pop_front();
+            }
+            let now = crate::now_ms();
+            if now - r.shown_at < REMOTE_STATUS_EVERY_MS {
+                return;
+            }
+            r.shown_at = now;
+            let latency = r.latency();
+            r.status.as_mut().map(|st| {
+                st.latency = latency;
+                (st.clone(), r.anchor)
+            })
+        };
+        if let Some((st, anchor)) = status {
+            self.show(Action::Anchor(anchor));
+            self.show(Action::Remote(Some(Rc::new(st))));
+        }
     }
 
     /// An error of the worker (not a VAM's): shown in the error line. While the model
@@ -360,6 +431,9 @@ impl Control {
     /// starts one, or while the model loads makes it wait for the model (a second click
     /// cancels that).
     pub fn mic_click(&self, mic: MicState) {
+        if self.stop_remote() {
+            return self.show(Action::MicStopped);
+        }
         let running = self.session.borrow_mut().mic.take();
         if let Some(h) = running {
             h.stop();
@@ -427,10 +501,155 @@ impl Control {
                     }
                     let label = h.label.clone();
                     me.session.borrow_mut().mic = Some(h);
+                    me.show(Action::Anchor(Some((0.0, js_sys::Date::now()))));
                     me.show(Action::MicOn { label });
                 }
                 Err(e) => me.show(Action::MicFailed(format!("Microphone: {e}"))),
             }
         });
+    }
+
+    /// Stops a running remote link (and its live session); whether one ran.
+    fn stop_remote(&self) -> bool {
+        let link = self.session.borrow_mut().remote.take();
+        let Some(link) = link else { return false };
+        link.stop();
+        if let Some(c) = self.client.get() {
+            c.live_stop();
+        }
+        let last = self.session.borrow_mut().remote_live.status.take();
+        if let Some(mut st) = last {
+            st.state = LinkState::Closed;
+            st.message = "stopped".into();
+            self.show(Action::Remote(Some(Rc::new(st))));
+        }
+        true
+    }
+
+    /// The remote-head URL field changed: remembered for this browser session only.
+    pub fn set_remote_url(&self, url: String) {
+        if let Some(store) = web_sys::window().and_then(|w| w.session_storage().ok().flatten()) {
+            let _ = store.set_item(remote::URL_KEY, &url);
+        }
+        self.show(Action::RemoteUrl(url));
+    }
+
+    /// The URL remembered in this browser session, if any (shown when the page mounts).
+    pub fn remembered_url(&self) {
+        let store = web_sys::window().and_then(|w| w.session_storage().ok().flatten());
+        if let Some(url) = store.and_then(|s| s.get_item(remote::URL_KEY).ok().flatten()) {
+            self.show(Action::RemoteUrl(url));
+        }
+    }
+
+    /// The operator view's start button with a remote head as the source: stops a running
+    /// link, or connects to `url` (the model must be ready; the URL is checked first).
+    pub fn remote_click(&self, url: String, mic: MicState) {
+        let was_live = matches!(mic, MicState::On | MicState::Starting);
+        if self.stop_remote() && was_live {
+            return self.show(Action::MicStopped);
+        }
+        if let Some(h) = self.session.borrow_mut().mic.take() {
+            h.stop();
+            if let Some(c) = self.client.get() {
+                c.live_stop();
+            }
+        }
+        let load = self.session.borrow().load.clone();
+        match load {
+            ModelLoad::Ready => {}
+            ModelLoad::Loading => {
+                return self.show(Action::MicFailed(
+                    "Remote head: the model is still loading; start listening once it is ready.".into(),
+                ))
+            }
+            ModelLoad::Failed(why) => {
+                return self.status(Status::Error(sentence_then(
+                    &why,
+                    "The remote head cannot be analysed without it; reload the page.",
+                )))
+            }
+        }
+        let https = web_sys::window().and_then(|w| w.location().protocol().ok()).is_some_and(|p| p == "https:");
+        if let Err(e) = remote::check_url(&url, https) {
+            return self.show(Action::MicFailed(format!("Remote head: {e}")));
+        }
+        self.choose();
+        self.show(Action::MicStarting);
+        self.show(Action::Remote(None));
+        {
+            let mut s = self.session.borrow_mut();
+            let t = s.live.threshold();
+            s.live = LiveBuf::default();
+            s.live_maps = LiveMaps::default();
+            s.live.set_threshold(t);
+            s.remote_live = RemoteLive::default();
+        }
+        let (a, b) = (self.clone(), self.clone());
+        let link = RemoteLink::start(&url, move |ch| a.remote_chunk(ch), move |st| b.remote_status(st));
+        self.session.borrow_mut().remote = Some(link);
+    }
+
+    /// A block from the remote head: to the worker's live pipeline. A new sample rate starts
+    /// a new live session (the worker resamples from one rate per session).
+    fn remote_chunk(&self, ch: Chunk) {
+        let n = ch.left.len();
+        if n == 0 || ch.rate == 0 {
+            return;
+        }
+        let t = crate::now_ms();
+        let (restart, had) = {
+            let mut guard = self.session.borrow_mut();
+            let s = &mut *guard;
+            let r = &mut s.remote_live;
+            let (restart, had) = (r.rate != ch.rate, r.rate != 0);
+            if restart {
+                r.rate = ch.rate;
+                r.fed = 0;
+                r.sent.clear();
+                let th = s.live.threshold();
+                s.live = LiveBuf::default();
+                s.live_maps = LiveMaps::default();
+                s.live.set_threshold(th);
+            }
+            r.anchor = Some((r.fed as f64 / f64::from(ch.rate), ch.capture_ms));
+            r.fed += n as u64;
+            r.sent.push_back((t, ch.capture_ms + n as f64 * 1000.0 / f64::from(ch.rate)));
+            while r.sent.len() > REMOTE_SENT_KEPT {
+                r.sent.pop_front();
+            }
+            (restart, had)
+        };
+        if let Some(c) = self.client.get() {
+            if restart {
+                if had {
+                    c.live_stop();
+                }
+                c.live_start(f64::from(ch.rate));
+            }
+            c.live_samples(ch.left, ch.right, t);
+        }
+    }
+
+    /// The link's state changed (or its counts, at most 4 times a second).
+    fn remote_status(&self, mut st: RemoteStatus) {
+        let (first_on, anchor) = {
+            let mut s = self.session.borrow_mut();
+            let r = &mut s.remote_live;
+            st.latency = r.latency();
+            let first_on = st.state == LinkState::Connected && !r.announced;
+            r.announced |= first_on;
+            r.status = Some(st.clone());
+            r.shown_at = crate::now_ms();
+            (first_on, r.anchor)
+        };
+        if first_on {
+            self.show(Action::MicOn { label: format!("remote head {}", st.host) });
+        }
+        if st.state == LinkState::Refused {
+            self.show(Action::MicFailed(format!("Remote head: {}", st.message)));
+        }
+        self.show(Action::Anchor(anchor));
+        self.show(Action::Remote(Some(Rc::new(st))));
     }
 }

@@ -11,7 +11,18 @@ use yew::functional::Reducible;
 use crate::backend::Backend;
 use crate::engine::{Analysis, ModelInfo};
 use crate::live_view::MicState;
+use crate::remote::RemoteStatus;
 use crate::vam_view::VamState;
+
+/// Where the live view's audio comes from (the operator view's source choice).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum Source {
+    /// This computer's input (the microphone).
+    #[default]
+    Local,
+    /// A remote head: `biseld send` on the machine with the ears (docs/REMOTE.md).
+    Remote,
+}
 
 /// A bundled demo clip (from `public/demo/index.json`).
 #[derive(Debug, Clone, PartialEq, serde::Deserialize)]
@@ -82,6 +93,14 @@ pub struct View {
     pub vam: VamState,
     pub operator: bool,
     pub explorer: bool,
+    pub source: Source,
+    /// The remote head's URL as typed (remembered for the browser session).
+    pub remote_url: String,
+    /// The remote link's state, latency and counts (while one runs or after it ended).
+    pub remote: Option<Rc<RemoteStatus>>,
+    /// The live session's clock: (seconds into the live timeline, wall clock ms since the
+    /// Unix epoch at that point), for the event log's wall-clock times.
+    pub anchor: Option<(f64, f64)>,
 }
 
 impl Default for View {
@@ -101,6 +120,10 @@ impl Default for View {
             vam: VamState::None,
             operator: false,
             explorer: false,
+            source: Source::Local,
+            remote_url: String::new(),
+            remote: None,
+            anchor: None,
         }
     }
 }
@@ -157,6 +180,10 @@ pub enum Action {
     Vam(VamState),
     Operator(bool),
     ToggleExplorer,
+    Source(Source),
+    RemoteUrl(String),
+    Remote(Option<Rc<RemoteStatus>>),
+    Anchor(Option<(f64, f64)>),
 }
 
 impl Reducible for View {
@@ -206,6 +233,10 @@ impl Reducible for View {
             Action::Vam(s) => v.vam = s,
             Action::Operator(on) => v.operator = on,
             Action::ToggleExplorer => v.explorer = !v.explorer,
+            Action::Source(src) => v.source = src,
+            Action::RemoteUrl(u) => v.remote_url = u,
+            Action::Remote(r) => v.remote = r,
+            Action::Anchor(a) => v.anchor = a,
         }
         Rc::new(v)
     }
