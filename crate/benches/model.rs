@@ -17,10 +17,11 @@ fn main() {
     };
     let reps = std::env::var("BENCH_REPS").ok().and_then(|v| v.parse().ok()).unwrap_or(3);
     let batch = std::env::var("BENCH_TRAIN_BATCH").ok().and_then(|v| v.parse().ok()).unwrap_or(16);
-    let (device, what) = biseld::model::bench::env_device().unwrap_or_else(|e| {
-        eprintln!("{e}");
-        std::process::exit(2);
-    });
+    let (device, what) = biseld::model::bench::named_device(std::env::var("BENCH_DEVICE").ok().as_deref())
+        .unwrap_or_else(|e| {
+            eprintln!("{e}");
+            std::process::exit(2);
+        });
     eprintln!("device: {what}");
     print!("{}", biseld::model::bench::table(&models, reps, batch, &device));
 }

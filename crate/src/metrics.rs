@@ -942,3 +942,38 @@ mod tests {
         best
     }
 }
+
+/// The `q`-quantile (0 ≤ q ≤ 1) of the finite values, by rank: the value at index
+/// `⌊q · n⌋` (clamped to the last) of the sorted finite values, so `q = 0.5` is the upper
+/// median. `None` when no value is finite. The workspace's one order statistic: timings,
+/// latencies, corpus levels and the explorer's cues all use it.
+pub fn quantile(values: impl IntoIterator<Item = f64>, q: f64) -> Option<f64> {
+    let mut v: Vec<f64> = values.into_iter().filter(|x| x.is_finite()).collect();
+    if v.is_empty() {
+        return None;
+    }
+    let k = ((q.clamp(0.0, 1.0) * v.len() as f64) as usize).min(v.len() - 1);
+    Some(*v.select_nth_unstable_by(k, f64::total_cmp).1)
+}
+
+/// The upper median of the finite values ([`quantile`] at 0.5); `None` when none is finite.
+pub fn median(values: impl IntoIterator<Item = f64>) -> Option<f64> {
+    quantile(values, 0.5)
+}
+
+#[cfg(test)]
+mod order_tests {
+    use super::*;
+
+    #[test]
+    fn quantiles_by_rank_over_finite_values() {
+        assert_eq!(median([3.0, 1.0, 2.0]), Some(2.0));
+        assert_eq!(median([4.0, 1.0, 3.0, 2.0]), Some(3.0), "the upper median");
+        assert_eq!(median([f64::NAN, 5.0, f64::INFINITY]), Some(5.0), "non-finite values are left out");
+        assert_eq!(median(std::iter::empty()), None);
+        let v: Vec<f64> = (1..=100).map(f64::from).collect();
+        assert_eq!(quantile(v.iter().copied(), 0.95), Some(96.0));
+        assert_eq!(quantile(v.iter().copied(), 1.0), Some(100.0));
+        assert_eq!(quantile(v.iter().copied(), 0.0), Some(1.0));
+    }
+}

@@ -64,9 +64,7 @@ pub fn wav_bytes(left: &[f32], right: &[f32], fs: u32, bits: u16, float: bool) -
 
 /// Median of finite values (NaN-free input expected).
 pub fn median(v: &[f32]) -> f32 {
-    let mut s = v.to_vec();
-    s.sort_by(f32::total_cmp);
-    s[s.len() / 2]
+    biseld::metrics::median(v.iter().map(|&x| f64::from(x))).map_or(f32::NAN, |m| m as f32)
 }
 
 /// A reference event of a label file: one class, one direction, a run of frames.

@@ -34,9 +34,8 @@ fn onset(x: &[f32]) -> usize {
     x.iter().position(|v| v.abs() >= 0.2 * peak).unwrap_or(0)
 }
 
-fn median(mut v: Vec<f32>) -> f32 {
-    v.sort_by(f32::total_cmp);
-    v[v.len() / 2]
+fn median(v: Vec<f32>) -> f32 {
+    biseld_tests::median(&v)
 }
 
 /// BTFF of 2 s of white noise rendered from `dir` (edges trimmed).

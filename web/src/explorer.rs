@@ -149,13 +149,8 @@ pub struct Rendered {
     pub ild_spectrum: Vec<f32>,
 }
 
-fn median(mut v: Vec<f32>) -> f32 {
-    v.retain(|x| x.is_finite());
-    if v.is_empty() {
-        return 0.0;
-    }
-    let k = v.len() / 2;
-    *v.select_nth_unstable_by(k, f32::total_cmp).1
+fn median(v: Vec<f32>) -> f32 {
+    biseld::metrics::median(v.into_iter().map(f64::from)).map_or(0.0, |m| m as f32)
 }
 
 /// Renders `source` from the set's direction nearest to (az, el) and computes its BTFF and cues.

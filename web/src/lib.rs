@@ -30,22 +30,31 @@ pub fn start() {
     yew::Renderer::<app::App>::new().render();
 }
 
-/// Milliseconds since page load (the browser's monotonic clock).
+/// Milliseconds since the page (or the worker) started: the global scope's monotonic clock,
+/// in the page and in its workers alike.
 pub fn now_ms() -> f64 {
-    web_sys::window().and_then(|w| w.performance()).map_or(0.0, |p| p.now())
+    js_sys::Reflect::get(&js_sys::global(), &"performance".into())
+        .ok()
+        .and_then(|p| wasm_bindgen::JsCast::dyn_into::<web_sys::Performance>(p).ok())
+        .map_or(0.0, |p| p.now())
 }
 
-/// The bytes at `url` (same origin: the model, demo clips, the default HRTF set); the error
-/// names the URL and what failed.
+/// The bytes at `url` (same origin: the model, demo clips, the default HRTF set), from the
+/// page or a worker; the error names the URL and what failed.
 pub async fn fetch_bytes(url: &str) -> Result<Vec<u8>, String> {
-    let win = web_sys::window().ok_or("no window")?;
-    let resp = wasm_bindgen_futures::JsFuture::from(win.fetch_with_str(url))
-        .await
-        .map_err(|e| format!("cannot fetch {url}: {e:?}"))?;
-    let resp: web_sys::Response =
-        wasm_bindgen::JsCast::dyn_into(resp).map_err(|_| "fetch returned no response".to_string())?;
+    use wasm_bindgen::JsCast as _;
+    let global = js_sys::global();
+    let request = if let Some(w) = global.dyn_ref::<web_sys::Window>() {
+        w.fetch_with_str(url)
+    } else if let Some(s) = global.dyn_ref::<web_sys::WorkerGlobalScope>() {
+        s.fetch_with_str(url)
+    } else {
+        return Err(format!("cannot fetch {url}: neither a page nor a worker runs this code"));
+    };
+    let resp = wasm_bindgen_futures::JsFuture::from(request).await.map_err(|e| format!("cannot fetch {url}: {e:?}"))?;
+    let resp: web_sys::Response = resp.dyn_into().map_err(|_| "fetch returned no response".to_string())?;
     if !resp.ok() {
-        return Err(format!("{url}: HTTP {}", resp.status()));
+        return Err(format!("{url}: HTTP {} {}", resp.status(), resp.status_text()));
     }
     let buf = wasm_bindgen_futures::JsFuture::from(resp.array_buffer().map_err(|e| format!("{e:?}"))?)
         .await

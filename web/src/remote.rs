@@ -118,15 +118,10 @@ pub fn is_refusal(code: u16) -> bool {
     matches!(code, 1002 | 1003 | 1008 | 1009 | 4001 | 4003)
 }
 
-/// p50 and p95 of `v` (nearest rank); zeros when empty.
+/// p50 and p95 of `v` ([`biseld::metrics::quantile`]); zeros when empty.
 pub fn percentiles(v: &[f64]) -> (f64, f64) {
-    if v.is_empty() {
-        return (0.0, 0.0);
-    }
-    let mut s = v.to_vec();
-    s.sort_by(f64::total_cmp);
-    let at = |q: f64| s[((q * s.len() as f64).ceil() as usize).clamp(1, s.len()) - 1];
-    (at(0.5), at(0.95))
+    let q = |q| biseld::metrics::quantile(v.iter().copied(), q).unwrap_or(0.0);
+    (q(0.5), q(0.95))
 }
 
 /// The page's callbacks: a block for the pipeline, a status for the view.
@@ -462,9 +457,9 @@ mod tests {
     }
 
     #[test]
-    fn percentiles_by_nearest_rank() {
+    fn percentiles_by_rank() {
         let v: Vec<f64> = (1..=100).map(f64::from).collect();
-        assert_eq!(percentiles(&v), (50.0, 95.0));
+        assert_eq!(percentiles(&v), (51.0, 96.0));
         assert_eq!(percentiles(&[7.0]), (7.0, 7.0));
         assert_eq!(percentiles(&[]), (0.0, 0.0));
     }

@@ -533,7 +533,7 @@ pub fn run(a: Args) -> anyhow::Result<()> {
     let log = EpochLog::new(&setup, stats, &batches, &trainer)?;
     if setup.init.is_some() && !setup.resuming {
         // Epoch 0: the starting weights, so the first epochs are judged against them.
-        let s = trainer.evaluate(&valid, MetricsConfig::default());
+        let s = trainer.evaluate(&valid, MetricsConfig::default())?;
         let best = trainer.record_validation(s.joint.seld_error);
         log.end_epoch(&trainer, &s, None, best)?;
     }
@@ -546,7 +546,7 @@ pub fn run(a: Args) -> anyhow::Result<()> {
     while !trainer.should_stop() {
         let (loss, trained_s, waited) = train_epoch(&mut trainer, &mut batches, &mut ck)?;
         let v0 = Instant::now();
-        let s = trainer.evaluate(&valid, MetricsConfig::default());
+        let s = trainer.evaluate(&valid, MetricsConfig::default())?;
         let best = trainer.record_validation(s.joint.seld_error);
         let epoch_s = trained_s + v0.elapsed().as_secs_f64();
         log.end_epoch(&trainer, &s, Some((loss, epoch_s, waited)), best)?;
@@ -951,7 +951,11 @@ impl<'a> EpochLog<'a> {
             write_atomic(&run_dir.join("last.biseld"), &file)?;
         }
         write_checkpoint(run_dir, &trainer.checkpoint()?)?;
-        let _ = plot_curve(&self.csv_path, &run_dir.join("curve.png"));
+        // The curve is a view of metrics.csv (written above): a failed plot is said, and
+        // training goes on.
+        if let Err(e) = plot_curve(&self.csv_path, &run_dir.join("curve.png")) {
+            eprintln!("warning: the training curve {} could not be drawn: {e:#}", run_dir.join("curve.png").display());
+        }
         Ok(())
     }
 }

@@ -26,9 +26,8 @@ pub struct BenchRow {
     pub train_batch: usize,
 }
 
-fn median(mut v: Vec<f64>) -> f64 {
-    v.sort_by(|a, b| a.total_cmp(b));
-    v[v.len() / 2]
+fn median(v: Vec<f64>) -> f64 {
+    crate::metrics::median(v).unwrap_or(f64::NAN)
 }
 
 /// Times `preset` on `dev` (flex, libtorch, …): median of `reps` runs after one warm-up.
@@ -72,19 +71,22 @@ pub fn bench(preset: &str, reps: usize, train_batch: usize, dev: &Device) -> Opt
     Some(BenchRow { model: preset.to_string(), params, infer_b1_s, infer_b8_s, train_step_s, train_batch })
 }
 
-/// The device `BENCH_DEVICE` names: `flex` (the default), `tch` (libtorch on the CPU, feature
-/// `tch`), `wgpu` or `vulkan` (features `wgpu`, `vulkan`), with a line naming what it runs on.
-pub fn env_device() -> Result<(Device, String), String> {
-    match std::env::var("BENCH_DEVICE").as_deref() {
-        Ok("flex") | Err(_) => Ok((Device::flex(), "flex".into())),
+/// The device `name` names (the benches read it from `BENCH_DEVICE`): `flex` (also for
+/// `None`), `tch` (libtorch on the CPU, feature `tch`), `wgpu` or `vulkan` (features `wgpu`,
+/// `vulkan`), with a line naming what it runs on.
+pub fn named_device(name: Option<&str>) -> Result<(Device, String), String> {
+    match name {
+        Some("flex") | None => Ok((Device::flex(), "flex".into())),
         #[cfg(feature = "tch")]
         #[allow(deprecated)]
-        Ok("tch") => Ok((Device::libtorch(), "tch".into())),
+        Some("tch") => Ok((Device::libtorch(), "tch".into())),
         #[cfg(all(feature = "wgpu", not(target_family = "wasm")))]
-        Ok("wgpu") => super::backend::wgpu_device(super::backend::GraphicsApi::Auto).map(|g| (g.device, g.adapter)),
+        Some("wgpu") => super::backend::wgpu_device(super::backend::GraphicsApi::Auto).map(|g| (g.device, g.adapter)),
         #[cfg(all(feature = "vulkan", not(target_family = "wasm")))]
-        Ok("vulkan") => super::backend::wgpu_device(super::backend::GraphicsApi::Vulkan).map(|g| (g.device, g.adapter)),
-        Ok(other) => Err(format!(
+        Some("vulkan") => {
+            super::backend::wgpu_device(super::backend::GraphicsApi::Vulkan).map(|g| (g.device, g.adapter))
+        }
+        Some(other) => Err(format!(
             "BENCH_DEVICE={other}: this build knows flex, and tch, wgpu, vulkan when built with those features"
         )),
     }

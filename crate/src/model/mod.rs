@@ -217,7 +217,8 @@ mod tests {
         let models = std::env::var("BENCH_MODELS").unwrap_or_else(|_| "trinity-lite,crnn,trinity-paper".into());
         let reps = std::env::var("BENCH_REPS").ok().and_then(|v| v.parse().ok()).unwrap_or(3);
         let batch = std::env::var("BENCH_TRAIN_BATCH").ok().and_then(|v| v.parse().ok()).unwrap_or(16);
-        let (device, what) = bench::env_device().unwrap_or_else(|e| panic!("{e}"));
+        let (device, what) =
+            bench::named_device(std::env::var("BENCH_DEVICE").ok().as_deref()).unwrap_or_else(|e| panic!("{e}"));
         let list: Vec<&str> = models.split(',').collect();
         println!("device: {what}\n{}", bench::table(&list, reps, batch, &device));
     }

@@ -95,6 +95,13 @@ pub enum TrainError {
     NoData,
     #[error("drawing training data failed: {0}")]
     Data(String),
+    /// The network could not be run on a validation recording (its score would be a lie).
+    #[error("evaluating validation recording {recording} failed: {source}")]
+    Evaluation {
+        recording: usize,
+        #[source]
+        source: crate::pipeline::chunk::ChunkError,
+    },
 }
 
 /// Where a trainer's batches come from when they are not a fixed set: the batch of
@@ -436,7 +443,7 @@ impl Trainer {
     }
 
     /// Scores of the current weights on recordings (chunked as at inference).
-    pub fn evaluate(&self, recordings: &[EvalRecording], metrics: MetricsConfig) -> Scores {
+    pub fn evaluate(&self, recordings: &[EvalRecording], metrics: MetricsConfig) -> Result<Scores, TrainError> {
         evaluate_model(
             &self.inference_model(),
             &self.device.clone().inner(),
@@ -502,24 +509,24 @@ impl burn::module::ModuleVisitor for NamedGradients {
     }
 }
 
-/// Evaluates an inference model on recordings.
+/// Evaluates an inference model on recordings. A recording the network cannot be run on is
+/// an error naming it, not a recording with no events.
 pub fn evaluate_model(
     net: &BiseldNet,
     device: &Device,
     recordings: &[EvalRecording],
     threshold: f32,
     metrics: MetricsConfig,
-) -> Scores {
+) -> Result<Scores, TrainError> {
     let mut acc = SeldAccumulator::new(metrics);
     let chunk = ChunkConfig::default();
-    for r in recordings {
-        let pred = match run_chunked(&r.features, r.frames, &chunk, |b, n| run_net(net, device, b, n)) {
-            Ok(out) => accdoa::decode(&out, 0, threshold),
-            Err(_) => Vec::new(),
-        };
+    for (i, r) in recordings.iter().enumerate() {
+        let out = run_chunked(&r.features, r.frames, &chunk, |b, n| run_net(net, device, b, n))
+            .map_err(|source| TrainError::Evaluation { recording: i, source })?;
+        let pred = accdoa::decode(&out, 0, threshold);
         acc.add(&r.labels, &pred, Some(r.frames.div_ceil(TIME_POOL) as u32));
     }
-    acc.scores()
+    Ok(acc.scores())
 }
 
 #[cfg(test)]
@@ -566,6 +573,17 @@ mod tests {
         assert_eq!(back.recipe, Recipe::default());
         let bad = TrainConfig { recipe: Recipe { adam_epsilon: 0.0, ..Recipe::default() }, ..tiny() };
         assert!(Trainer::new(bad, Device::flex()).unwrap_err().to_string().contains("Adam ε"));
+    }
+
+    #[test]
+    fn a_recording_the_network_cannot_run_on_is_an_error_not_an_empty_prediction() {
+        let t = Trainer::new(tiny(), Device::flex()).unwrap();
+        let good = EvalRecording { features: vec![0.0; 8 * 50 * 64], frames: 50, labels: vec![] };
+        let broken = EvalRecording { features: vec![0.0; 8 * 49 * 64], frames: 50, labels: vec![] };
+        assert!(t.evaluate(std::slice::from_ref(&good), MetricsConfig::default()).is_ok());
+        let e = t.evaluate(&[good, broken], MetricsConfig::default()).unwrap_err();
+        assert!(matches!(e, TrainError::Evaluation { recording: 1, .. }), "{e}");
+        assert!(e.to_string().contains("validation recording 1"), "{e}");
     }
 
     #[test]

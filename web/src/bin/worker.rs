@@ -15,13 +15,11 @@ mod wasm {
     use biseld_web::gpu::js_text;
     use biseld_web::gpu::{self, Adapter, Decision, GpuWorker};
     use biseld_web::protocol::{
-        listen, post_error_to_page as post_error, post_to_page as post, worker_scope as scope, FromWorker, Input,
-        Stage, ToWorker,
+        listen, post_error_to_page as post_error, post_to_page as post, FromWorker, Input, Stage, ToWorker,
     };
+    use biseld_web::{fetch_bytes, now_ms as now};
     use wasm_bindgen::prelude::*;
-    use wasm_bindgen::JsCast;
-    use wasm_bindgen_futures::JsFuture;
-    use web_sys::{MessageEvent, Response};
+    use web_sys::MessageEvent;
 
     /// Reads a Blob (an uploaded File) in slices with the worker's synchronous FileReader.
     struct BlobReader {
@@ -80,27 +78,6 @@ mod wasm {
     fn read_blob(blob: &web_sys::Blob) -> Result<Vec<u8>, String> {
         let reader = web_sys::FileReaderSync::new().map_err(|e| read_error(&e))?;
         Ok(read_bytes(&reader, blob, None)?.to_vec())
-    }
-
-    fn now() -> f64 {
-        js_sys::Reflect::get(&js_sys::global(), &"performance".into())
-            .ok()
-            .and_then(|p| p.dyn_into::<web_sys::Performance>().ok())
-            .map_or(0.0, |p| p.now())
-    }
-
-    async fn fetch_bytes(url: &str) -> Result<Vec<u8>, String> {
-        let resp = JsFuture::from(scope().fetch_with_str(url))
-            .await
-            .map_err(|e| format!("cannot fetch the model {url}: {e:?}"))?;
-        let resp: Response = resp.dyn_into().map_err(|_| "fetch returned no response".to_string())?;
-        if !resp.ok() {
-            return Err(format!("the model {url} could not be loaded: HTTP {} {}", resp.status(), resp.status_text()));
-        }
-        let buf = JsFuture::from(resp.array_buffer().map_err(|e| format!("{e:?}"))?)
-            .await
-            .map_err(|e| format!("reading the model {url} failed: {e:?}"))?;
-        Ok(js_sys::Uint8Array::new(&buf).to_vec())
     }
 
     /// The worker's state, shared by its message handlers.

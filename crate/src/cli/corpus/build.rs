@@ -743,12 +743,8 @@ fn remove_stale(out: &Path, expected: &BTreeSet<PathBuf>) -> anyhow::Result<usiz
     Ok(n)
 }
 
-fn median(mut v: Vec<f32>) -> f32 {
-    if v.is_empty() {
-        return 0.0;
-    }
-    v.sort_by(|a, b| a.partial_cmp(b).unwrap_or(std::cmp::Ordering::Equal));
-    v[v.len() / 2]
+fn median(v: Vec<f32>) -> f32 {
+    biseld::metrics::median(v.into_iter().map(f64::from)).map_or(0.0, |m| m as f32)
 }
 
 #[allow(clippy::too_many_arguments)]
