@@ -431,7 +431,9 @@ impl Control {
     /// starts one, or while the model loads makes it wait for the model (a second click
     /// cancels that).
     pub fn mic_click(&self, mic: MicState) {
-        if self.stop_remote() {
+        // A running remote head is stopped by this click; one that ended (refused) is only
+        // cleared, and the microphone starts.
+        if self.stop_remote() && matches!(mic, MicState::On | MicState::Starting) {
             return self.show(Action::MicStopped);
         }
         let running = self.session.borrow_mut().mic.take();
