@@ -94,37 +94,46 @@ impl Drop for Sender {
     }
 }
 
+/// A sender looping a fresh 16-bit file of `frames` samples at `rate` (test folder `test`),
+/// on a free loopback port with [`TOKEN`] and `more` flags; its samples and the file.
+fn looping(test: &str, rate: u32, frames: usize, more: &[&str]) -> (Sender, Vec<i16>, PathBuf) {
+    let file = dir(test).join("x.wav");
+    let samples = wav16(&file, rate, frames);
+    let mut args = vec!["--file", file.to_str().unwrap(), "--listen", "127.0.0.1:0", "--token", TOKEN];
+    args.extend_from_slice(more);
+    (Sender::start(&args), samples, file)
+}
+
 type Ws = WebSocket<tungstenite::stream::MaybeTlsStream<TcpStream>>;
 
-fn connect_with(url: &str, origin: Option<&str>) -> Ws {
+/// `host:port` of a `ws://` URL.
+fn host_of(url: &str) -> std::net::SocketAddr {
+    url.split("://").nth(1).unwrap().split('/').next().unwrap().parse().unwrap()
+}
+
+/// The WebSocket handshake for `url` over `tcp` (an `Origin` header if given).
+fn handshake(tcp: TcpStream, url: &str, origin: Option<&str>) -> Ws {
     use tungstenite::client::IntoClientRequest as _;
     let mut req = url.into_client_request().unwrap();
     if let Some(o) = origin {
         req.headers_mut().insert("origin", o.parse().unwrap());
     }
-    let host = url.split("://").nth(1).unwrap().split('/').next().unwrap();
-    let tcp = TcpStream::connect(host).unwrap();
     tcp.set_read_timeout(Some(Duration::from_secs(10))).unwrap();
     let (ws, _) = tungstenite::client::client(req, tungstenite::stream::MaybeTlsStream::Plain(tcp)).unwrap();
     ws
 }
 
+fn connect_with(url: &str, origin: Option<&str>) -> Ws {
+    handshake(TcpStream::connect(host_of(url)).unwrap(), url, origin)
+}
+
 /// A listener whose socket holds little (32 kB): a slow reader that the kernel's buffers do
 /// not hide from the sender.
 fn connect_small(url: &str) -> Ws {
-    use tungstenite::client::IntoClientRequest as _;
-    let host: std::net::SocketAddr = url.split("://").nth(1).unwrap().split('/').next().unwrap().parse().unwrap();
     let sock = socket2::Socket::new(socket2::Domain::IPV4, socket2::Type::STREAM, None).unwrap();
     sock.set_recv_buffer_size(32 * 1024).unwrap();
-    sock.connect(&host.into()).unwrap();
-    let tcp: TcpStream = sock.into();
-    tcp.set_read_timeout(Some(Duration::from_secs(10))).unwrap();
-    let (ws, _) = tungstenite::client::client(
-        url.into_client_request().unwrap(),
-        tungstenite::stream::MaybeTlsStream::Plain(tcp),
-    )
-    .unwrap();
-    ws
+    sock.connect(&host_of(url).into()).unwrap();
+    handshake(sock.into(), url, None)
 }
 
 fn connect(url: &str) -> Ws {
@@ -165,10 +174,7 @@ fn s16(a: &AudioFrame) -> &[i16] {
 
 #[test]
 fn frames_are_the_file_bit_for_bit_in_sequence_and_real_time() {
-    let d = dir("bits");
-    let file = d.join("x.wav");
-    let want = wav16(&file, 32_000, 16_000); // 0.5 s: the stream loops it
-    let s = Sender::start(&["--file", file.to_str().unwrap(), "--listen", "127.0.0.1:0", "--token", TOKEN]);
+    let (s, want, _) = looping("bits", 32_000, 16_000, &[]); // 0.5 s: the stream loops it
     assert!(s.url.starts_with("ws://127.0.0.1:") && s.url.ends_with(&format!("/?token={TOKEN}")), "{}", s.url);
     let mut ws = connect(&s.url);
     let first = next_frame(&mut ws);
@@ -263,21 +269,8 @@ fn steady(url: &str, stop: Arc<std::sync::atomic::AtomicBool>) -> std::thread::J
 
 #[test]
 fn refusals_close_with_a_reason_and_spare_the_other_listener() {
-    let d = dir("refusals");
-    let file = d.join("x.wav");
-    wav16(&file, 16_000, 8_000);
-    let s = Sender::start(&[
-        "--file",
-        file.to_str().unwrap(),
-        "--listen",
-        "127.0.0.1:0",
-        "--token",
-        TOKEN,
-        "--allow-origin",
-        "http://ops.example",
-        "--max-listeners",
-        "3",
-    ]);
+    let (s, _, _) =
+        looping("refusals", 16_000, 8_000, &["--allow-origin", "http://ops.example", "--max-listeners", "3"]);
     let stop = Arc::new(std::sync::atomic::AtomicBool::new(false));
     let good = steady(&s.url, stop.clone());
     std::thread::sleep(Duration::from_millis(300));
@@ -387,19 +380,7 @@ fn raw_close_code(ws: Ws) -> Option<u16> {
 
 #[test]
 fn a_silent_listener_is_closed_at_the_idle_timeout() {
-    let d = dir("idle");
-    let file = d.join("x.wav");
-    wav16(&file, 8_000, 4_000);
-    let s = Sender::start(&[
-        "--file",
-        file.to_str().unwrap(),
-        "--listen",
-        "127.0.0.1:0",
-        "--token",
-        TOKEN,
-        "--idle-timeout-s",
-        "2",
-    ]);
+    let (s, _, _) = looping("idle", 8_000, 4_000, &["--idle-timeout-s", "2"]);
     let ws = connect(&s.url);
     let t = Instant::now();
     assert_eq!(raw_close_code(ws), Some(4000));
@@ -410,19 +391,7 @@ fn a_silent_listener_is_closed_at_the_idle_timeout() {
 
 #[test]
 fn twenty_listeners_and_a_slow_one_for_a_minute_keep_memory_flat() {
-    let d = dir("soak");
-    let file = d.join("x.wav");
-    wav16(&file, 32_000, 64_000);
-    let s = Sender::start(&[
-        "--file",
-        file.to_str().unwrap(),
-        "--listen",
-        "127.0.0.1:0",
-        "--token",
-        TOKEN,
-        "--max-listeners",
-        "24",
-    ]);
+    let (s, _, _) = looping("soak", 32_000, 64_000, &["--max-listeners", "24"]);
     let stop = Arc::new(std::sync::atomic::AtomicBool::new(false));
     let steady: Vec<_> = (0..20).map(|_| steady(&s.url, stop.clone())).collect();
     // The slow one reads a frame every 100 ms: a fifth of the rate. It falls behind by the
@@ -474,11 +443,8 @@ fn twenty_listeners_and_a_slow_one_for_a_minute_keep_memory_flat() {
 
 #[test]
 fn a_killed_sender_restarted_on_its_port_streams_anew() {
-    let d = dir("restart");
-    let file = d.join("x.wav");
-    wav16(&file, 16_000, 16_000);
+    let (s, _, file) = looping("restart", 16_000, 16_000, &[]);
     let f = file.to_str().unwrap();
-    let s = Sender::start(&["--file", f, "--listen", "127.0.0.1:0", "--token", TOKEN]);
     let port = s.port().to_string();
     let mut ws = connect(&s.url);
     let a = next_frame(&mut ws);
