@@ -256,7 +256,7 @@ fn url(addr: SocketAddr, tls: bool, token: &str) -> String {
 pub fn run(a: Args) -> anyhow::Result<()> {
     check(&a)?;
     if a.list_devices {
-        return list_devices();
+        return capture::list();
     }
     let rec = match (&a.file, &a.device) {
         (Some(f), _) => Some(read_recording(f)?),
@@ -304,7 +304,7 @@ async fn serve(
         }
         None => {
             source_name = format!("input device {}", a.device.clone().unwrap_or_default());
-            start_device(a.device.as_deref().unwrap_or("default"), a.format, a.frame_ms, frames.clone(), stream)?
+            capture::start(a.device.as_deref().unwrap_or("default"), a.format, a.frame_ms, frames.clone(), stream)?
         }
     };
     let shared = Arc::new(Shared {
@@ -362,39 +362,28 @@ async fn wait_for_stop(seconds: Option<f64>, source: tokio::task::JoinHandle<any
     }
 }
 
-#[cfg(feature = "capture")]
-fn list_devices() -> anyhow::Result<()> {
-    capture::list()
-}
-
+/// The sound-card capture's stand-in in a build without the `capture` feature: the same
+/// functions, each an error that says how to get the real ones.
 #[cfg(not(feature = "capture"))]
-fn list_devices() -> anyhow::Result<()> {
-    bail!("{NO_CAPTURE}")
-}
+mod capture {
+    use super::{Bytes, SampleFormat};
+    use tokio::sync::broadcast;
 
-#[cfg(not(feature = "capture"))]
-const NO_CAPTURE: &str = "this build of biseld has no sound-card capture (--device, --list-devices): it needs the `capture` feature; on Debian `apt install libasound2-dev`, then `cargo build --release -p biseld --features capture`. --file works in every build.";
+    const NO_CAPTURE: &str = "this build of biseld has no sound-card capture (--device, --list-devices): it needs the `capture` feature; on Debian `apt install libasound2-dev`, then `cargo build --release -p biseld --features capture`. --file works in every build.";
 
-#[cfg(feature = "capture")]
-fn start_device(
-    name: &str,
-    format: SampleFormat,
-    frame_ms: u32,
-    tx: broadcast::Sender<Bytes>,
-    stream: u32,
-) -> anyhow::Result<tokio::task::JoinHandle<anyhow::Result<()>>> {
-    capture::start(name, format, frame_ms, tx, stream)
-}
+    pub fn list() -> anyhow::Result<()> {
+        anyhow::bail!("{NO_CAPTURE}")
+    }
 
-#[cfg(not(feature = "capture"))]
-fn start_device(
-    _: &str,
-    _: SampleFormat,
-    _: u32,
-    _: broadcast::Sender<Bytes>,
-    _: u32,
-) -> anyhow::Result<tokio::task::JoinHandle<anyhow::Result<()>>> {
-    bail!("{NO_CAPTURE}")
+    pub fn start(
+        _: &str,
+        _: SampleFormat,
+        _: u32,
+        _: broadcast::Sender<Bytes>,
+        _: u32,
+    ) -> anyhow::Result<tokio::task::JoinHandle<anyhow::Result<()>>> {
+        anyhow::bail!("{NO_CAPTURE}")
+    }
 }
 
 #[cfg(test)]
