@@ -163,6 +163,16 @@ struct Session {
     remote_live: RemoteLive,
 }
 
+impl Session {
+    /// A new live session: empty live buffers, the model's threshold kept.
+    fn reset_live(&mut self) {
+        let t = self.live.threshold();
+        self.live = LiveBuf::default();
+        self.live_maps = LiveMaps::default();
+        self.live.set_threshold(t);
+    }
+}
+
 /// The app's controller: cheap to clone, shared by every callback. No borrow of the
 /// session is held across a dispatch or a call to the worker's client.
 #[derive(Clone)]
@@ -477,13 +487,7 @@ impl Control {
     /// Opens the microphone and starts live analysis (the model is ready).
     fn start_mic(&self) {
         self.show(Action::MicStarting);
-        {
-            let mut s = self.session.borrow_mut();
-            let t = s.live.threshold();
-            s.live = LiveBuf::default();
-            s.live_maps = LiveMaps::default();
-            s.live.set_threshold(t);
-        }
+        self.session.borrow_mut().reset_live();
         let me = self.clone();
         spawn_local(async move {
             let client = me.client.clone();
@@ -581,10 +585,7 @@ impl Control {
         self.show(Action::Remote(None));
         {
             let mut s = self.session.borrow_mut();
-            let t = s.live.threshold();
-            s.live = LiveBuf::default();
-            s.live_maps = LiveMaps::default();
-            s.live.set_threshold(t);
+            s.reset_live();
             s.remote_live = RemoteLive::default();
         }
         let (a, b) = (self.clone(), self.clone());
@@ -601,18 +602,16 @@ impl Control {
         }
         let t = crate::now_ms();
         let (restart, had) = {
-            let mut guard = self.session.borrow_mut();
-            let s = &mut *guard;
+            let mut s = self.session.borrow_mut();
+            let (restart, had) = (s.remote_live.rate != ch.rate, s.remote_live.rate != 0);
+            if restart {
+                s.reset_live();
+            }
             let r = &mut s.remote_live;
-            let (restart, had) = (r.rate != ch.rate, r.rate != 0);
             if restart {
                 r.rate = ch.rate;
                 r.fed = 0;
                 r.sent.clear();
-                let th = s.live.threshold();
-                s.live = LiveBuf::default();
-                s.live_maps = LiveMaps::default();
-                s.live.set_threshold(th);
             }
             r.anchor = Some((r.fed as f64 / f64::from(ch.rate), ch.capture_ms));
             r.fed += n as u64;
