@@ -7,9 +7,10 @@ use std::time::Instant;
 use burn::module::Module;
 use burn::tensor::Device;
 
+use super::batch::Sequence;
 use super::config::ModelConfig;
 use super::predict::run_net;
-use super::train::{Sequence, TrainConfig, Trainer};
+use super::train::{TrainConfig, Trainer};
 use crate::pipeline::chunk::{run_chunked, ChunkConfig};
 
 /// One row of the table.

@@ -27,23 +27,22 @@
 //! `s·batch … s·batch + batch − 1`) depends on (seed, s) alone: a resumed run draws the same
 //! data, on any machine and in any thread.
 //!
-//! [`FreshBatches`] computes batches on demand; [`Prefetch`] (native only) runs it in a thread
-//! of its own, ahead of the trainer, and measures how long the trainer waited.
+//! [`FreshBatches`] computes batches on demand; [`super::batch::Prefetch`] (native only) runs
+//! it in a thread of its own, ahead of the trainer, and measures how long the trainer waited.
 
 use std::sync::Arc;
 
 use realfft::RealFftPlanner;
 use serde::{Deserialize, Serialize};
-use thiserror::Error;
 
-use super::train::{sequences, BatchSource, Sequence, TrainError};
+use super::batch::{sequences, BatchSource, DataError, Sequence};
 use super::Standardization;
 use crate::data::corpus::{CorpusIndex, EVENT_SAMPLES};
 use crate::data::render::Convolver;
 use crate::data::room::{BrirConfig, RoomRanges, RoomRenderer};
 use crate::data::synth::{
     measure_snr, permute, render_parts_in, ClipSource, DirectionSet, FilePlan, Planner, SplitCounts, SynthConfig,
-    SynthError, SynthSplit, FILE_SAMPLES, FRAME_SAMPLES, SLOTS,
+    SynthSplit, FILE_SAMPLES, FRAME_SAMPLES, SLOTS,
 };
 use crate::features::btff::{Btff, BtffConfig};
 use crate::hrtf::HrirSet;
@@ -122,26 +121,9 @@ impl Default for FreshConfig {
     }
 }
 
-/// Why fresh data could not be drawn.
-#[derive(Debug, Error, Clone, PartialEq)]
-pub enum FreshError {
-    #[error(transparent)]
-    Synth(#[from] SynthError),
-    #[error("invalid fresh-data setting: {0}")]
-    Config(String),
-    #[error("the BTFF of fresh file {file} failed: {detail}")]
-    Features { file: u64, detail: String },
-}
-
-impl From<FreshError> for TrainError {
-    fn from(e: FreshError) -> Self {
-        TrainError::Data(e.to_string())
-    }
-}
-
 impl FreshConfig {
-    pub fn validate(&self) -> Result<(), FreshError> {
-        let bad = |m: String| Err(FreshError::Config(m));
+    pub fn validate(&self) -> Result<(), DataError> {
+        let bad = |m: String| Err(DataError::Config(m));
         let (lo, hi) = self.snr_db;
         if !(lo.is_finite() && hi.is_finite() && lo <= hi && (-40.0..=100.0).contains(&lo) && hi <= 100.0) {
             return bad(format!("SNR range {lo} … {hi} dB: give -40 ≤ MIN ≤ MAX ≤ 100"));
@@ -162,7 +144,7 @@ impl FreshConfig {
         if self.files_per_block == 0 || self.files_per_block > 64 {
             return bad(format!("{} files per block: give 1 … 64", self.files_per_block));
         }
-        self.rooms.validate().map_err(|e| FreshError::Config(e.to_string()))?;
+        self.rooms.validate().map_err(|e| DataError::Config(e.to_string()))?;
         if self.head_variants > 256 || (self.head_fraction > 0.0 && self.head_variants == 0) {
             return bad(format!(
                 "{} head variations for a head fraction of {}: give 1 … 256 variations when the fraction is above 0",
@@ -228,7 +210,7 @@ impl FreshData {
         hrtf: Arc<HrirSet>,
         clips: Arc<dyn ClipSource + Send + Sync>,
         btff: BtffConfig,
-    ) -> Result<Self, FreshError> {
+    ) -> Result<Self, DataError> {
         cfg.validate()?;
         let noisy = cfg.clean_fraction < 1.0;
         let synth = SynthConfig {
@@ -243,7 +225,7 @@ impl FreshData {
         let planner = Planner::new(&corpus, &hrtf, &synth)?;
         let rooms = if cfg.room_fraction > 0.0 {
             let r = RoomRenderer::new(&hrtf, BrirConfig::default(), cfg.seed)
-                .map_err(|e| FreshError::Config(e.to_string()))?;
+                .map_err(|e| DataError::Config(e.to_string()))?;
             Some(r)
         } else {
             None
@@ -256,7 +238,7 @@ impl FreshData {
             HEAD_PINNA_RANGE,
             HEAD_EAR_EQ_DB,
         )
-        .map_err(|e| FreshError::Config(format!("head variations: {e}")))?
+        .map_err(|e| DataError::Config(format!("head variations: {e}")))?
         .into_iter()
         .map(|(_, set)| set)
         .collect();
@@ -305,7 +287,7 @@ impl FreshData {
     }
 
     /// File `n` of the stream as 12 raw (not standardized) sequences, in time order.
-    pub fn file(&self, n: u64, work: &mut Workspace) -> Result<Vec<Sequence>, FreshError> {
+    pub fn file(&self, n: u64, work: &mut Workspace) -> Result<Vec<Sequence>, DataError> {
         let (plan, draw) = self.draw(n);
         let hrtf = draw.head.and_then(|h| self.heads.get(h)).unwrap_or(&self.hrtf);
         let parts =
@@ -365,7 +347,7 @@ impl FreshData {
         let f = work
             .btff(&self.btff)
             .compute(&left, &right)
-            .map_err(|e| FreshError::Features { file: n, detail: e.to_string() })?;
+            .map_err(|e| DataError::Features { file: n, detail: e.to_string() })?;
         let seqs = sequences(f.as_slice(), f.frames(), &labels, WINDOW);
         debug_assert_eq!(seqs.len(), SEQUENCES_PER_FILE);
         debug_assert_eq!(f.frames(), SEQUENCES_PER_FILE * WINDOW);
@@ -374,7 +356,7 @@ impl FreshData {
     }
 
     /// Block `b`: its files' sequences, standardized with `stats` and shuffled.
-    pub fn block(&self, b: u64, stats: &Standardization, work: &mut Workspace) -> Result<Vec<Sequence>, FreshError> {
+    pub fn block(&self, b: u64, stats: &Standardization, work: &mut Workspace) -> Result<Vec<Sequence>, DataError> {
         let per = self.cfg.files_per_block as u64;
         let mut all = Vec::with_capacity(self.cfg.block_len());
         for n in b * per..(b + 1) * per {
@@ -390,7 +372,7 @@ impl FreshData {
     }
 
     /// Standardization statistics fitted on the first `blocks` blocks (raw features).
-    pub fn fit_standardization(&self, blocks: u64, work: &mut Workspace) -> Result<Standardization, FreshError> {
+    pub fn fit_standardization(&self, blocks: u64, work: &mut Workspace) -> Result<Standardization, DataError> {
         let identity = Standardization::default();
         let mut seqs = Vec::new();
         for b in 0..blocks.max(1) {
@@ -523,7 +505,7 @@ impl FreshBatches {
         Self { data, stats, batch: batch.max(1), work: Workspace::default(), cached: None }
     }
 
-    fn sequence(&mut self, k: u64) -> Result<Sequence, FreshError> {
+    fn sequence(&mut self, k: u64) -> Result<Sequence, DataError> {
         let per = self.data.config().block_len() as u64;
         let (b, i) = (k / per, (k % per) as usize);
         if self.cached.as_ref().is_none_or(|(cb, _)| *cb != b) {
@@ -532,113 +514,15 @@ impl FreshBatches {
         }
         match &self.cached {
             Some((_, v)) if i < v.len() => Ok(v[i].clone()),
-            _ => Err(FreshError::Config(format!("block {b} has no sequence {i}"))),
+            _ => Err(DataError::Config(format!("block {b} has no sequence {i}"))),
         }
     }
 }
 
 impl BatchSource for FreshBatches {
-    fn batch(&mut self, step: u64) -> Result<Vec<Sequence>, TrainError> {
+    fn batch(&mut self, step: u64) -> Result<Vec<Sequence>, DataError> {
         let k0 = step * self.batch as u64;
-        (k0..k0 + self.batch as u64).map(|k| self.sequence(k).map_err(TrainError::from)).collect()
-    }
-}
-
-/// A step number and its batch, as the prefetch thread hands them over.
-#[cfg(not(target_arch = "wasm32"))]
-type StepBatch = (u64, Result<Vec<Sequence>, TrainError>);
-
-/// Runs a [`BatchSource`] in a thread of its own, `depth` batches ahead of the trainer.
-/// Asking for another step than the next one restarts it there. Native only.
-#[cfg(not(target_arch = "wasm32"))]
-pub struct Prefetch {
-    make: Box<dyn Fn() -> Box<dyn BatchSource + Send> + Send>,
-    depth: usize,
-    next: u64,
-    rx: Option<std::sync::mpsc::Receiver<StepBatch>>,
-    stop: Arc<std::sync::atomic::AtomicBool>,
-    /// Seconds the trainer waited for data.
-    pub waited_s: f64,
-}
-
-#[cfg(not(target_arch = "wasm32"))]
-impl std::fmt::Debug for Prefetch {
-    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        f.debug_struct("Prefetch").field("next", &self.next).field("waited_s", &self.waited_s).finish_non_exhaustive()
-    }
-}
-
-#[cfg(not(target_arch = "wasm32"))]
-impl Prefetch {
-    /// `make` builds the source the thread runs (called again on each restart).
-    pub fn new(make: impl Fn() -> Box<dyn BatchSource + Send> + Send + 'static, depth: usize) -> Self {
-        Self {
-            make: Box::new(make),
-            depth: depth.max(1),
-            next: 0,
-            rx: None,
-            stop: Arc::new(std::sync::atomic::AtomicBool::new(false)),
-            waited_s: 0.0,
-        }
-    }
-
-    fn start(&mut self, step: u64) {
-        self.halt();
-        let (tx, rx) = std::sync::mpsc::sync_channel(self.depth);
-        let stop = Arc::new(std::sync::atomic::AtomicBool::new(false));
-        self.stop = stop.clone();
-        let mut source = (self.make)();
-        std::thread::spawn(move || {
-            let mut s = step;
-            while !stop.load(std::sync::atomic::Ordering::Relaxed) {
-                let b = source.batch(s);
-                let failed = b.is_err();
-                if tx.send((s, b)).is_err() || failed {
-                    return;
-                }
-                s += 1;
-            }
-        });
-        self.rx = Some(rx);
-        self.next = step;
-    }
-
-    fn halt(&mut self) {
-        self.stop.store(true, std::sync::atomic::Ordering::Relaxed);
-        // Dropping the receiver ends a producer blocked in `send`.
-        self.rx = None;
-    }
-}
-
-#[cfg(not(target_arch = "wasm32"))]
-impl Drop for Prefetch {
-    fn drop(&mut self) {
-        self.halt();
-    }
-}
-
-#[cfg(not(target_arch = "wasm32"))]
-impl BatchSource for Prefetch {
-    fn batch(&mut self, step: u64) -> Result<Vec<Sequence>, TrainError> {
-        if self.rx.is_none() || step != self.next {
-            self.start(step);
-        }
-        let t = std::time::Instant::now();
-        let got = self.rx.as_ref().and_then(|rx| rx.recv().ok());
-        self.waited_s += t.elapsed().as_secs_f64();
-        match got {
-            Some((s, b)) if s == step => {
-                self.next = step + 1;
-                if b.is_err() {
-                    self.rx = None;
-                }
-                b
-            }
-            _ => {
-                self.rx = None;
-                Err(TrainError::Data("the data thread stopped: see the error before this one".into()))
-            }
-        }
+        (k0..k0 + self.batch as u64).map(|k| self.sequence(k)).collect()
     }
 }
 
@@ -648,6 +532,7 @@ mod tests {
     use super::*;
     use crate::data::synth::tests::{tiny_corpus, toy_hrtf};
     use crate::features::btff::ch;
+    use crate::model::batch::Prefetch;
 
     fn data(cfg: FreshConfig) -> Arc<FreshData> {
         let (corpus, clips) = tiny_corpus();
@@ -919,7 +804,7 @@ mod tests {
         ] {
             let (corpus, clips) = tiny_corpus();
             let r = FreshData::new(cfg, Arc::new(corpus), Arc::new(toy_hrtf()), Arc::new(clips), BtffConfig::default());
-            assert!(matches!(r, Err(FreshError::Config(_))), "{r:?}");
+            assert!(matches!(r, Err(DataError::Config(_))), "{r:?}");
         }
     }
 }

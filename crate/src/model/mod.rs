@@ -8,12 +8,15 @@
 
 #[cfg(all(feature = "wgpu", not(target_family = "wasm")))]
 pub mod backend;
+pub mod batch;
 pub mod bench;
 pub mod config;
 pub mod crnn;
 pub mod dconv;
 pub mod depthwise;
 pub mod file;
+#[cfg(not(target_arch = "wasm32"))]
+pub mod fit;
 pub mod fresh;
 pub mod fused;
 pub mod mirror;

@@ -6,6 +6,8 @@
 //! of epoch `e` is a permutation drawn from `seed` and `e` alone, so a run resumed from a
 //! checkpoint (model, optimizer state, [`TrainState`]) continues with the same order.
 
+use std::ops::ControlFlow;
+
 use burn::module::Module;
 use burn::optim::{GradientsParams, ModuleOptimizer};
 use burn::store::ModuleRecord;
@@ -13,12 +15,12 @@ use burn::tensor::{Bytes, Device, Tensor, TensorData};
 use serde::{Deserialize, Serialize};
 use thiserror::Error;
 
+use super::batch::{BatchSource, Batches, DataError, EvalRecording, Sequence};
 use super::config::TIME_POOL;
 use super::mirror::Mirror;
 use super::predict::run_net;
 use super::recipe::Recipe;
 use super::{BiseldNet, ModelConfig};
-use crate::data::labels::LabelRow;
 use crate::features::btff::{N_BANDS, N_CHANNELS};
 use crate::metrics::{MetricsConfig, Scores, SeldAccumulator};
 use crate::pipeline::accdoa::{self, N_OUTPUTS};
@@ -94,7 +96,7 @@ pub enum TrainError {
     #[error("there is no training data: the train split holds no 5-s sequence")]
     NoData,
     #[error("drawing training data failed: {0}")]
-    Data(String),
+    Data(#[from] DataError),
     /// The network could not be run on a validation recording (its score would be a lie).
     #[error("evaluating validation recording {recording} failed: {source}")]
     Evaluation {
@@ -102,47 +104,6 @@ pub enum TrainError {
         #[source]
         source: crate::pipeline::chunk::ChunkError,
     },
-}
-
-/// Where a trainer's batches come from when they are not a fixed set: the batch of
-/// optimizer step `step` (0-based over the whole run). A source must give the same batch for
-/// the same step every time, so a resumed run sees the data it would have seen.
-pub trait BatchSource {
-    fn batch(&mut self, step: u64) -> Result<Vec<Sequence>, TrainError>;
-}
-
-/// One training example: standardized BTFF `[8, window, 64]` and ACCDOA targets
-/// `[window / 5, 36]`.
-#[derive(Debug, Clone, PartialEq)]
-pub struct Sequence {
-    pub features: Vec<f32>,
-    pub targets: Vec<f32>,
-}
-
-/// Cuts a recording (standardized `[8, frames, 64]` and its label rows) into consecutive
-/// sequences of `window` frames; a shorter tail is zero-padded (its labels end with it).
-pub fn sequences(features: &[f32], frames: usize, labels: &[LabelRow], window: usize) -> Vec<Sequence> {
-    let per = window / TIME_POOL;
-    let n_out = frames.div_ceil(TIME_POOL);
-    let targets = accdoa::encode(labels, n_out.div_ceil(per) * per);
-    let mut out = Vec::new();
-    let mut start = 0;
-    while start < frames {
-        let mut f = vec![0.0f32; N_CHANNELS * window * N_BANDS];
-        crate::pipeline::chunk::window_into(features, frames, start, window, &mut f);
-        let o = start / TIME_POOL;
-        out.push(Sequence { features: f, targets: targets[o * N_OUTPUTS..(o + per) * N_OUTPUTS].to_vec() });
-        start += window;
-    }
-    out
-}
-
-/// A validation (or test) recording: standardized features and the reference rows.
-#[derive(Debug, Clone, PartialEq)]
-pub struct EvalRecording {
-    pub features: Vec<f32>,
-    pub frames: usize,
-    pub labels: Vec<LabelRow>,
 }
 
 /// serde for an f64 that may be infinite (JSON has no infinity): ±inf and NaN as `null`,
@@ -178,7 +139,8 @@ pub struct TrainState {
     pub best_seld: f64,
     pub best_epoch: usize,
     pub epochs_since_best: usize,
-    /// Wall-clock seconds spent training so far, over all sessions.
+    /// Seconds of training so far, over every process that ran it: compute time, with the
+    /// pauses left out ([`super::fit`] counts them).
     pub elapsed_s: f64,
     /// Optimizer steps so far.
     pub steps: u64,
@@ -381,14 +343,13 @@ impl Trainer {
 
     /// Runs the rest of the current epoch of `steps` optimizer steps (from
     /// `state.batch_in_epoch` on), each on the batch `source` gives for its run-wide step
-    /// number `epoch · steps + batch`; `after_batch` as in [`Trainer::run_epoch`]. Returns the
-    /// epoch's mean batch loss and advances `state.epoch`.
+    /// number `epoch · steps + batch`; `after_batch` as in [`Trainer::run_epoch`].
     pub fn run_steps(
         &mut self,
         source: &mut dyn BatchSource,
         steps: usize,
-        mut after_batch: impl FnMut(&Trainer, usize, usize),
-    ) -> Result<f64, TrainError> {
+        mut after_batch: impl FnMut(&Trainer, usize, usize) -> ControlFlow<()>,
+    ) -> Result<Option<f64>, TrainError> {
         if steps == 0 {
             return Err(TrainError::Config("an epoch needs at least one optimizer step".into()));
         }
@@ -400,9 +361,24 @@ impl Trainer {
             let refs: Vec<&Sequence> = batch.iter().collect();
             let loss = self.step(&refs);
             self.after_step(loss, b);
-            after_batch(self, b + 1, steps);
+            if after_batch(self, b + 1, steps).is_break() && b + 1 < steps {
+                return Ok(None);
+            }
         }
-        Ok(self.end_epoch(steps))
+        Ok(Some(self.end_epoch(steps)))
+    }
+
+    /// The rest of the current epoch on a run's data ([`Trainer::run_epoch`] or
+    /// [`Trainer::run_steps`]).
+    pub fn run(
+        &mut self,
+        batches: &mut Batches,
+        after_batch: impl FnMut(&Trainer, usize, usize) -> ControlFlow<()>,
+    ) -> Result<Option<f64>, TrainError> {
+        match batches {
+            Batches::Fixed(data) => self.run_epoch(data, after_batch),
+            Batches::Source { source, steps } => self.run_steps(source.as_mut(), *steps, after_batch),
+        }
     }
 
     fn after_step(&mut self, loss: f32, b: usize) {
@@ -419,13 +395,14 @@ impl Trainer {
     }
 
     /// Runs the rest of the current epoch over `data` (from `state.batch_in_epoch` on),
-    /// calling `after_batch(self, done, total)` after each batch (the CLI checkpoints
-    /// there). Returns the epoch's mean batch loss and advances `state.epoch`.
+    /// calling `after_batch(self, done, total)` after each batch. Returns the epoch's mean
+    /// batch loss and advances `state.epoch`, or `None` when `after_batch` broke off before
+    /// the epoch's last batch (the state stands after batch `done`: a checkpoint resumes it).
     pub fn run_epoch(
         &mut self,
         data: &[Sequence],
-        mut after_batch: impl FnMut(&Trainer, usize, usize),
-    ) -> Result<f64, TrainError> {
+        mut after_batch: impl FnMut(&Trainer, usize, usize) -> ControlFlow<()>,
+    ) -> Result<Option<f64>, TrainError> {
         if data.is_empty() {
             return Err(TrainError::NoData);
         }
@@ -437,9 +414,11 @@ impl Trainer {
             let flips: Vec<bool> = batches[b].iter().map(|&i| self.mirrored(self.state.epoch, i)).collect();
             let loss = self.step_mirrored(&seqs, &flips);
             self.after_step(loss, b);
-            after_batch(self, b + 1, total);
+            if after_batch(self, b + 1, total).is_break() && b + 1 < total {
+                return Ok(None);
+            }
         }
-        Ok(self.end_epoch(total))
+        Ok(Some(self.end_epoch(total)))
     }
 
     /// Scores of the current weights on recordings (chunked as at inference).
@@ -530,13 +509,20 @@ pub fn evaluate_model(
 }
 
 #[cfg(test)]
-mod tests {
+pub(crate) mod tests {
     use super::*;
+    use crate::data::labels::LabelRow;
+    use crate::model::batch::sequences;
+
+    /// An `after_batch` that never stops.
+    pub(crate) fn go(_: &Trainer, _: usize, _: usize) -> ControlFlow<()> {
+        ControlFlow::Continue(())
+    }
     use crate::model::TrinityNetConfig;
 
     /// A toy task the network must learn: class 0 active pointing right when channel 4
     /// (ITD) is positive, pointing left when negative; silent otherwise.
-    fn toy(n: usize, seed: u64) -> Vec<Sequence> {
+    pub(crate) fn toy(n: usize, seed: u64) -> Vec<Sequence> {
         let mut rng = SplitMix64(seed);
         let w = 25;
         (0..n)
@@ -621,7 +607,7 @@ mod tests {
         }
     }
 
-    fn tiny() -> TrainConfig {
+    pub(crate) fn tiny() -> TrainConfig {
         let model = ModelConfig::Trinity(TrinityNetConfig {
             stem: 8,
             channels: [12, 12, 12, 12, 12, 12, 12, 12, 12, 12],
@@ -650,10 +636,10 @@ mod tests {
     fn loss_goes_down_on_a_toy_task() {
         let data = toy(32, 1);
         let mut t = Trainer::new(tiny(), Device::flex()).unwrap();
-        let first = t.run_epoch(&data, |_, _, _| {}).unwrap();
+        let first = t.run_epoch(&data, go).unwrap().unwrap();
         let mut last = first;
         for _ in 0..14 {
-            last = t.run_epoch(&data, |_, _, _| {}).unwrap();
+            last = t.run_epoch(&data, go).unwrap().unwrap();
         }
         assert!(last < first * 0.5, "loss {first} → {last}");
         assert_eq!(t.state.epoch, 15);
@@ -663,7 +649,7 @@ mod tests {
     struct Cycle(Vec<Sequence>, usize);
 
     impl BatchSource for Cycle {
-        fn batch(&mut self, step: u64) -> Result<Vec<Sequence>, TrainError> {
+        fn batch(&mut self, step: u64) -> Result<Vec<Sequence>, DataError> {
             let n = self.0.len();
             Ok((0..self.1).map(|i| self.0[(step as usize * self.1 + i) % n].clone()).collect())
         }
@@ -674,7 +660,7 @@ mod tests {
         let data = toy(32, 4);
         let mut a = Trainer::new(tiny(), Device::flex()).unwrap();
         let mut src = Cycle(data.clone(), 8);
-        let first = a.run_steps(&mut src, 4, |_, _, _| {}).unwrap();
+        let first = a.run_steps(&mut src, 4, go).unwrap().unwrap();
         // Stop after 2 steps of the second epoch, checkpoint, resume elsewhere.
         let mut b_steps = 0;
         let mut ck = None;
@@ -690,27 +676,27 @@ mod tests {
         }
         assert_eq!(b_steps, 2);
         let mut resumed = Trainer::resume(tiny(), Device::flex(), &ck.unwrap()).unwrap();
-        let lr = resumed.run_steps(&mut Cycle(data.clone(), 8), 4, |_, _, _| {}).unwrap();
-        let la = a.run_steps(&mut src, 4, |_, _, _| {}).unwrap();
+        let lr = resumed.run_steps(&mut Cycle(data.clone(), 8), 4, go).unwrap().unwrap();
+        let la = a.run_steps(&mut src, 4, go).unwrap().unwrap();
         assert!((la - lr).abs() < 1e-6 * la.abs().max(1.0), "{la} vs {lr}");
         assert_eq!(a.state, resumed.state);
         let mut last = la;
         for _ in 0..12 {
-            last = a.run_steps(&mut src, 4, |_, _, _| {}).unwrap();
+            last = a.run_steps(&mut src, 4, go).unwrap().unwrap();
         }
         assert!(last < first * 0.5, "loss {first} → {last}");
-        assert!(matches!(a.run_steps(&mut src, 0, |_, _, _| {}), Err(TrainError::Config(_))));
+        assert!(matches!(a.run_steps(&mut src, 0, go), Err(TrainError::Config(_))));
     }
 
     #[test]
     fn resume_continues_identically() {
         let data = toy(16, 2);
         let mut a = Trainer::new(tiny(), Device::flex()).unwrap();
-        a.run_epoch(&data, |_, _, _| {}).unwrap();
+        a.run_epoch(&data, go).unwrap();
         let ck = a.checkpoint().unwrap();
         let mut b = Trainer::resume(tiny(), Device::flex(), &ck).unwrap();
-        let la = a.run_epoch(&data, |_, _, _| {}).unwrap();
-        let lb = b.run_epoch(&data, |_, _, _| {}).unwrap();
+        let la = a.run_epoch(&data, go).unwrap().unwrap();
+        let lb = b.run_epoch(&data, go).unwrap().unwrap();
         assert!((la - lb).abs() < 1e-6 * la.abs().max(1.0), "{la} vs {lb}");
         assert_eq!(a.state, b.state);
         // Same seed → same batch order; another epoch → another order.
@@ -719,7 +705,7 @@ mod tests {
     }
 
     /// The inference outputs of a trainer's current weights on one toy sequence.
-    fn outputs(t: &Trainer, s: &Sequence) -> Vec<f32> {
+    pub(crate) fn outputs(t: &Trainer, s: &Sequence) -> Vec<f32> {
         let dev = Device::flex();
         let x = Tensor::<4>::from_data(TensorData::new(s.features.clone(), [1, N_CHANNELS, 25, N_BANDS]), &dev);
         t.inference_model().forward(x).into_data().try_into_vec().unwrap()
@@ -871,7 +857,7 @@ mod tests {
     fn a_warm_start_takes_a_model_files_weights() {
         let data = toy(16, 3);
         let mut a = Trainer::new(tiny(), Device::flex()).unwrap();
-        a.run_epoch(&data, |_, _, _| {}).unwrap();
+        a.run_epoch(&data, go).unwrap();
         let header = crate::model::ModelHeader::new(
             tiny().model,
             crate::features::btff::BtffConfig::default(),
@@ -885,7 +871,7 @@ mod tests {
         let (oa, ob) = (outputs(&a, &data[0]), outputs(&b, &data[0]));
         assert!(oa.iter().zip(&ob).all(|(x, y)| (x - y).abs() < 1e-6), "{oa:?} vs {ob:?}");
         // It trains on from there (fresh Adam state).
-        let before = b.run_epoch(&data, |_, _, _| {}).unwrap();
+        let before = b.run_epoch(&data, go).unwrap().unwrap();
         assert!(before.is_finite());
 
         // Weights of another network are refused, and the trainer keeps its own.
