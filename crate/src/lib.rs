@@ -16,6 +16,7 @@
 pub mod data;
 pub mod dsp;
 pub mod error;
+pub mod explore;
 pub mod features;
 pub mod geometry;
 pub mod hrtf;
@@ -46,3 +47,56 @@ pub const CLASS_NAMES: [&str; 12] = [
     "male_speech",
     "phone",
 ];
+
+/// The number of classes.
+pub const N_CLASSES: usize = CLASS_NAMES.len();
+
+/// Class indices by name: positions in [`CLASS_NAMES`].
+pub mod class {
+    pub const ALARM: usize = 0;
+    pub const BABY: usize = 1;
+    pub const COUGH: usize = 2;
+    pub const CRASH: usize = 3;
+    pub const DOG: usize = 4;
+    pub const FEMALE_SCREAM: usize = 5;
+    pub const FEMALE_SPEECH: usize = 6;
+    pub const FIRE: usize = 7;
+    pub const KNOCK: usize = 8;
+    pub const MALE_SCREAM: usize = 9;
+    pub const MALE_SPEECH: usize = 10;
+    pub const PHONE: usize = 11;
+    /// The speech classes, whose clips also make the babble backgrounds.
+    pub const SPEECH: [usize; 2] = [FEMALE_SPEECH, MALE_SPEECH];
+
+    pub fn is_speech(class: usize) -> bool {
+        SPEECH.contains(&class)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn class_constants_name_their_classes() {
+        let named = [
+            (class::ALARM, "alarm"),
+            (class::BABY, "baby"),
+            (class::COUGH, "cough"),
+            (class::CRASH, "crash"),
+            (class::DOG, "dog"),
+            (class::FEMALE_SCREAM, "female_scream"),
+            (class::FEMALE_SPEECH, "female_speech"),
+            (class::FIRE, "fire"),
+            (class::KNOCK, "knock"),
+            (class::MALE_SCREAM, "male_scream"),
+            (class::MALE_SPEECH, "male_speech"),
+            (class::PHONE, "phone"),
+        ];
+        assert_eq!(named.len(), N_CLASSES);
+        for (c, name) in named {
+            assert_eq!(CLASS_NAMES[c], name);
+        }
+        assert!(class::is_speech(class::MALE_SPEECH) && !class::is_speech(class::MALE_SCREAM));
+    }
+}

@@ -58,7 +58,7 @@ use crate::geometry::interaural_polar;
 /// Label frames (100 ms) per evaluation segment (1 s).
 pub const FRAMES_PER_SEGMENT: u32 = 10;
 /// Number of classes (docs/CONVENTIONS.md §3).
-pub const N_CLASSES: usize = 12;
+pub use crate::N_CLASSES;
 
 /// How the joint metrics average over classes.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
@@ -286,8 +286,17 @@ impl SeldAccumulator {
         let gt = group(reference, n_frames);
         let pr = group(prediction, n_frames);
 
-        // Frame-wise DOA (§6.1.2) and front/back confusion.
-        for (g, p) in gt.iter().zip(&pr) {
+        self.add_frames(&gt, &pr);
+        for s in 0..n_segments {
+            let lo = (s * fps) as usize;
+            let hi = ((s + 1) * fps).min(n_frames) as usize;
+            self.add_segment(&gt[lo..hi], &pr[lo..hi], lo);
+        }
+    }
+
+    /// Frame-wise DOA (§6.1.2), the cone-of-confusion errors and front/back confusion.
+    fn add_frames(&mut self, gt: &[FrameRows], pr: &[FrameRows]) {
+        for (g, p) in gt.iter().zip(pr) {
             self.frames += 1;
             let ng: usize = g.iter().map(|(_, d)| d.len()).sum();
             let np: usize = p.iter().map(|(_, d)| d.len()).sum();
@@ -325,102 +334,98 @@ impl SeldAccumulator {
                 }
             }
         }
+    }
 
-        for s in 0..n_segments {
-            let lo = (s * fps) as usize;
-            let hi = ((s + 1) * fps).min(n_frames) as usize;
-            let (mut loc_fp, mut loc_fn) = (0u64, 0u64);
-            let (mut seg_tp, mut seg_fp, mut seg_fn, mut seg_nref) = (0u64, 0u64, 0u64, 0u64);
-            for class in 0..N_CLASSES as u8 {
-                // Frames of the segment where the class is active: (frame, directions).
-                let gf = class_frames(&gt[lo..hi], class, lo);
-                let pf = class_frames(&pr[lo..hi], class, lo);
-                let (g_on, p_on) = (!gf.is_empty(), !pf.is_empty());
-                // Location-unaware segment SED.
-                match (g_on, p_on) {
-                    (true, true) => seg_tp += 1,
-                    (true, false) => seg_fn += 1,
-                    (false, true) => seg_fp += 1,
-                    (false, false) => {}
-                }
-                seg_nref += u64::from(g_on);
-
-                let c = &mut self.per_class[usize::from(class)];
-                let nb_gt = gf.iter().map(|(_, d)| d.len() as u64).max().unwrap_or(0);
-                let nb_pred = pf.iter().map(|(_, d)| d.len() as u64).max().unwrap_or(0);
-                c.n_ref += nb_gt;
-                match (g_on, p_on) {
-                    (true, true) => {
-                        // Track id = position of the row among the frame's rows of the class.
-                        let mut track_sum: Vec<f64> = vec![0.0; nb_gt as usize];
-                        let mut track_cnt: Vec<u64> = vec![0; nb_gt as usize];
-                        for (frame, gd) in &gf {
-                            let Some((_, pd)) = pf.iter().find(|(f, _)| f == frame) else { continue };
-                            for (i, _, dist) in match_directions(gd, pd) {
-                                track_sum[i] += dist;
-                                track_cnt[i] += 1;
-                            }
-                        }
-                        let matched: Vec<f64> = track_sum
-                            .iter()
-                            .zip(&track_cnt)
-                            .filter(|(_, n)| **n > 0)
-                            .map(|(s, n)| s / *n as f64)
-                            .collect();
-                        if matched.is_empty() {
-                            // No common frame: the reference code counts the predicted tracks as misses.
-                            loc_fn += nb_pred;
-                            c.fn_ += nb_pred;
-                            c.de_fn += nb_pred;
-                        } else {
-                            for avg in matched {
-                                c.total_de += avg;
-                                c.de_tp += 1;
-                                if avg <= self.config.doa_threshold {
-                                    c.tp += 1;
-                                } else {
-                                    loc_fp += 1;
-                                    c.fp += 1;
-                                }
-                            }
-                            if nb_pred > nb_gt {
-                                let extra = nb_pred - nb_gt;
-                                loc_fp += extra;
-                                c.fp += extra;
-                                c.de_fp += extra;
-                            } else if nb_pred < nb_gt {
-                                let missing = nb_gt - nb_pred;
-                                loc_fn += missing;
-                                c.fn_ += missing;
-                                c.de_fn += missing;
-                            }
-                        }
-                    }
-                    (true, false) => {
-                        loc_fn += nb_gt;
-                        c.fn_ += nb_gt;
-                        c.de_fn += nb_gt;
-                    }
-                    (false, true) => {
-                        loc_fp += nb_pred;
-                        c.fp += nb_pred;
-                        c.de_fp += nb_pred;
-                    }
-                    (false, false) => {}
-                }
+    /// One segment (frames `lo..` of the recording): location-aware joint counts per class and
+    /// the location-unaware segment SED.
+    fn add_segment(&mut self, gt: &[FrameRows], pr: &[FrameRows], lo: usize) {
+        let (mut loc_fp, mut loc_fn) = (0u64, 0u64);
+        let (mut seg_tp, mut seg_fp, mut seg_fn, mut seg_nref) = (0u64, 0u64, 0u64, 0u64);
+        for class in 0..N_CLASSES as u8 {
+            // Frames of the segment where the class is active: (frame, directions).
+            let gf = class_frames(gt, class, lo);
+            let pf = class_frames(pr, class, lo);
+            let (g_on, p_on) = (!gf.is_empty(), !pf.is_empty());
+            // Location-unaware segment SED.
+            match (g_on, p_on) {
+                (true, true) => seg_tp += 1,
+                (true, false) => seg_fn += 1,
+                (false, true) => seg_fp += 1,
+                (false, false) => {}
             }
-            self.pooled.substitutions += loc_fp.min(loc_fn);
-            self.pooled.deletions += loc_fn.saturating_sub(loc_fp);
-            self.pooled.insertions += loc_fp.saturating_sub(loc_fn);
+            seg_nref += u64::from(g_on);
 
-            self.sed.tp += seg_tp;
-            self.sed.fp += seg_fp;
-            self.sed.fn_ += seg_fn;
-            self.sed.n_ref += seg_nref;
-            self.sed.substitutions += seg_fn.min(seg_fp);
-            self.sed.deletions += seg_fn.saturating_sub(seg_fp);
-            self.sed.insertions += seg_fp.saturating_sub(seg_fn);
+            let c = &mut self.per_class[usize::from(class)];
+            let nb_gt = gf.iter().map(|(_, d)| d.len() as u64).max().unwrap_or(0);
+            let nb_pred = pf.iter().map(|(_, d)| d.len() as u64).max().unwrap_or(0);
+            c.n_ref += nb_gt;
+            match (g_on, p_on) {
+                (true, true) => {
+                    // Track id = position of the row among the frame's rows of the class.
+                    let mut track_sum: Vec<f64> = vec![0.0; nb_gt as usize];
+                    let mut track_cnt: Vec<u64> = vec![0; nb_gt as usize];
+                    for (frame, gd) in &gf {
+                        let Some((_, pd)) = pf.iter().find(|(f, _)| f == frame) else { continue };
+                        for (i, _, dist) in match_directions(gd, pd) {
+                            track_sum[i] += dist;
+                            track_cnt[i] += 1;
+                        }
+                    }
+                    let matched: Vec<f64> =
+                        track_sum.iter().zip(&track_cnt).filter(|(_, n)| **n > 0).map(|(s, n)| s / *n as f64).collect();
+                    if matched.is_empty() {
+                        // No common frame: the reference code counts the predicted tracks as misses.
+                        loc_fn += nb_pred;
+                        c.fn_ += nb_pred;
+                        c.de_fn += nb_pred;
+                    } else {
+                        for avg in matched {
+                            c.total_de += avg;
+                            c.de_tp += 1;
+                            if avg <= self.config.doa_threshold {
+                                c.tp += 1;
+                            } else {
+                                loc_fp += 1;
+                                c.fp += 1;
+                            }
+                        }
+                        if nb_pred > nb_gt {
+                            let extra = nb_pred - nb_gt;
+                            loc_fp += extra;
+                            c.fp += extra;
+                            c.de_fp += extra;
+                        } else if nb_pred < nb_gt {
+                            let missing = nb_gt - nb_pred;
+                            loc_fn += missing;
+                            c.fn_ += missing;
+                            c.de_fn += missing;
+                        }
+                    }
+                }
+                (true, false) => {
+                    loc_fn += nb_gt;
+                    c.fn_ += nb_gt;
+                    c.de_fn += nb_gt;
+                }
+                (false, true) => {
+                    loc_fp += nb_pred;
+                    c.fp += nb_pred;
+                    c.de_fp += nb_pred;
+                }
+                (false, false) => {}
+            }
         }
+        self.pooled.substitutions += loc_fp.min(loc_fn);
+        self.pooled.deletions += loc_fn.saturating_sub(loc_fp);
+        self.pooled.insertions += loc_fp.saturating_sub(loc_fn);
+
+        self.sed.tp += seg_tp;
+        self.sed.fp += seg_fp;
+        self.sed.fn_ += seg_fn;
+        self.sed.n_ref += seg_nref;
+        self.sed.substitutions += seg_fn.min(seg_fp);
+        self.sed.deletions += seg_fn.saturating_sub(seg_fp);
+        self.sed.insertions += seg_fp.saturating_sub(seg_fn);
     }
 
     /// The raw joint counts pooled over classes.

@@ -57,7 +57,7 @@ fn every_entry_is_complete_and_in_range() {
 #[test]
 fn every_class_has_a_source_and_real_recordings_where_promised() {
     let m = manifest();
-    let mut real = [0usize; 12];
+    let mut real = [0usize; biseld::N_CLASSES];
     for f in m.files.iter().filter(|f| f.role == Role::Event) {
         real[f.class.unwrap_or(0)] += 1;
     }

@@ -5,7 +5,7 @@ use std::path::PathBuf;
 use std::time::Instant;
 
 use anyhow::Context as _;
-use biseld::metrics::{Averaging, MetricsConfig, SeldAccumulator};
+use biseld::metrics::{Averaging, MetricsConfig, Scores, SeldAccumulator};
 use biseld::pipeline::chunk::ChunkConfig;
 
 use super::io::{load_model, write_atomic, DecodeArgs};
@@ -70,20 +70,7 @@ pub fn run(a: Args) -> anyhow::Result<()> {
     let mut acc = SeldAccumulator::new(MetricsConfig { averaging, ..Default::default() });
     let btff = pred.btff_config();
     let t0 = Instant::now();
-    let live = match &a.live {
-        Some(s) => {
-            let v: Vec<usize> = s
-                .split(',')
-                .map(|x| x.trim().parse())
-                .collect::<Result<_, _>>()
-                .with_context(|| format!("--live {s}: give WINDOW,HOP in feature frames, e.g. 100,5"))?;
-            let [window, hop] = v[..] else { anyhow::bail!("--live {s}: give exactly WINDOW,HOP") };
-            let c = biseld::pipeline::live::LiveConfig { window, hop_frames: hop };
-            c.validate().map_err(anyhow::Error::msg)?;
-            Some(c)
-        }
-        None => None,
-    };
+    let live = a.live.as_deref().map(parse_live).transpose()?;
     let noise = match &a.noise_dir {
         Some(d) => noise_files(d)?,
         None => Vec::new(),
@@ -129,6 +116,40 @@ pub fn run(a: Args) -> anyhow::Result<()> {
         let dir = a.noise_dir.as_ref().map_or(String::new(), |d| d.display().to_string());
         println!("noise: backgrounds of {dir} at {snr} dB SNR over the active frames");
     }
+    print_scores(&s, acc.config().polar_lateral_limit);
+    if let Some(path) = a.json {
+        let v = serde_json::json!({
+            "ER20": j.er, "F20": j.f, "LE_CD": j.le, "LR_CD": j.lr,
+            "SED_error": j.sed_error, "DOA_error": j.doa_error, "SELD_error": j.seld_error,
+            "front_back_confusion": s.front_back_confusion,
+            "front_back_pairs": s.front_back_pairs, "cone": s.cone,
+            "segment_sed": s.sed, "framewise_doa": s.doa, "counts": s.counts,
+            "split": a.split, "files": items.len(), "averaging": averaging,
+            "model": a.model.display().to_string(), "threshold": threshold, "hop": a.hop,
+            "snr_db": a.snr, "live": live, "mirror_average": pred.mirror_average(), "noise_dir": a.noise_dir.as_ref().map(|d| d.display().to_string()), "seed": a.seed,
+        });
+        write_atomic(&path, &serde_json::to_vec_pretty(&v)?)?;
+        eprintln!("wrote {}", path.display());
+    }
+    Ok(())
+}
+
+/// `--live WINDOW,HOP`.
+fn parse_live(s: &str) -> anyhow::Result<biseld::pipeline::live::LiveConfig> {
+    let v: Vec<usize> = s
+        .split(',')
+        .map(|x| x.trim().parse())
+        .collect::<Result<_, _>>()
+        .with_context(|| format!("--live {s}: give WINDOW,HOP in feature frames, e.g. 100,5"))?;
+    let [window, hop] = v[..] else { anyhow::bail!("--live {s}: give exactly WINDOW,HOP") };
+    let c = biseld::pipeline::live::LiveConfig { window, hop_frames: hop };
+    c.validate().map_err(anyhow::Error::msg)?;
+    Ok(c)
+}
+
+/// The scores as a Markdown table row and the lines of the other views.
+fn print_scores(s: &Scores, polar_lateral_limit: f64) {
+    let j = &s.joint;
     println!("| ER20 | F20 (%) | SED err | LE_CD (°) | LR_CD (%) | DOA err | SELD err |");
     println!("|---|---|---|---|---|---|---|");
     println!(
@@ -156,28 +177,13 @@ pub fn run(a: Args) -> anyhow::Result<()> {
         ),
         None => println!("front/back confusion: no qualifying frame pairs"),
     }
-    let c = s.cone;
+    let c = &s.cone;
     println!(
         "cone of confusion ({} same-class frame pairs): lateral error {:.1}° (estimates {:+.1}° towards the ears), polar error {} (references within {}° of the median plane)",
         c.pairs,
         c.lateral_error,
         c.lateral_outward,
         c.polar_error.map_or_else(|| "– (no such pair)".to_string(), |e| format!("{e:.1}° over {} pairs", c.polar_pairs)),
-        acc.config().polar_lateral_limit,
+        polar_lateral_limit,
     );
-    if let Some(path) = a.json {
-        let v = serde_json::json!({
-            "ER20": j.er, "F20": j.f, "LE_CD": j.le, "LR_CD": j.lr,
-            "SED_error": j.sed_error, "DOA_error": j.doa_error, "SELD_error": j.seld_error,
-            "front_back_confusion": s.front_back_confusion,
-            "front_back_pairs": s.front_back_pairs, "cone": s.cone,
-            "segment_sed": s.sed, "framewise_doa": s.doa, "counts": s.counts,
-            "split": a.split, "files": items.len(), "averaging": averaging,
-            "model": a.model.display().to_string(), "threshold": threshold, "hop": a.hop,
-            "snr_db": a.snr, "live": live, "mirror_average": pred.mirror_average(), "noise_dir": a.noise_dir.as_ref().map(|d| d.display().to_string()), "seed": a.seed,
-        });
-        write_atomic(&path, &serde_json::to_vec_pretty(&v)?)?;
-        eprintln!("wrote {}", path.display());
-    }
-    Ok(())
 }

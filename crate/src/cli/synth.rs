@@ -12,6 +12,7 @@ use biseld::data::room::{BrirConfig, RoomRenderer};
 use biseld::data::synth::{self, ClipSource, DirectionSet, SplitCounts, SynthConfig, SynthError, SynthSplit};
 use biseld::dsp::audio::{self, Stereo};
 use biseld::hrtf::format::fnv1a64;
+use biseld::hrtf::HrirSet;
 use serde::{Deserialize, Serialize};
 
 use super::io::write_atomic;
@@ -264,10 +265,48 @@ pub fn run(a: Args) -> anyhow::Result<()> {
         build: concat!("biseld ", env!("CARGO_PKG_VERSION")).into(),
     };
     let meta_path = a.out.join("meta.json");
+    if !prepare_out(&a, &meta_path, &settings, materialize)? {
+        return Ok(());
+    }
+    write_atomic(&meta_path, &pretty(&meta)?)?;
+    if !materialize {
+        eprintln!(
+            "wrote {} (on-the-fly set, {} files per epoch; no audio): a trainer renders each file with biseld::data::synth::{{Planner::plan, render_file}} from (corpus, seed). Add --materialize to write the audio.",
+            meta_path.display(),
+            counts.total()
+        );
+        meta.complete = true;
+        write_atomic(&meta_path, &pretty(&meta)?)?;
+        return Ok(());
+    }
+    let (skipped, snrs) = write_files(&a, &corpus, &hrtf, &planner, &counts)?;
+    // Only when every file was made by this run (a resumed run did not measure the rest).
+    if !snrs.is_empty() && skipped == 0 {
+        let min = snrs.iter().copied().fold(f64::INFINITY, f64::min);
+        let max = snrs.iter().copied().fold(f64::NEG_INFINITY, f64::max);
+        let mean = snrs.iter().sum::<f64>() / snrs.len() as f64;
+        meta.snr_achieved_db = Some((round3(min), round3(mean), round3(max)));
+    }
+    meta.complete = true;
+    write_atomic(&meta_path, &pretty(&meta)?)?;
+    eprintln!(
+        "wrote {} files ({} already there) to {} in {:.1} s",
+        counts.total() - skipped,
+        skipped,
+        a.out.display(),
+        t0.elapsed().as_secs_f64()
+    );
+    Ok(())
+}
+
+/// Checks `--out` against a set already there (same settings, or `--restart`) and makes the
+/// split folders, clearing the leftovers of an interrupted write. `false`: the set there is
+/// complete, nothing to do.
+fn prepare_out(a: &Args, meta_path: &Path, settings: &Settings, materialize: bool) -> anyhow::Result<bool> {
     if meta_path.exists() && !a.restart {
-        let old: Meta = serde_json::from_slice(&std::fs::read(&meta_path)?)
+        let old: Meta = serde_json::from_slice(&std::fs::read(meta_path)?)
             .with_context(|| format!("{} is unreadable: use --restart or another --out", meta_path.display()))?;
-        if old.settings != settings {
+        if old.settings != *settings {
             bail!(
                 "{} holds a Binaural Set made with other settings (seed, SNR, directions, counts, HRTF or corpus differ): use --restart to replace it, or another --out",
                 a.out.display()
@@ -275,7 +314,7 @@ pub fn run(a: Args) -> anyhow::Result<()> {
         }
         if old.complete {
             eprintln!("{} is already complete ({} files); nothing to do", a.out.display(), old.total_files);
-            return Ok(());
+            return Ok(false);
         }
         eprintln!("resuming the unfinished set in {}", a.out.display());
     }
@@ -294,22 +333,23 @@ pub fn run(a: Args) -> anyhow::Result<()> {
             }
         }
     }
-    write_atomic(&meta_path, &pretty(&meta)?)?;
-    if !materialize {
-        eprintln!(
-            "wrote {} (on-the-fly set, {} files per epoch; no audio): a trainer renders each file with biseld::data::synth::{{Planner::plan, render_file}} from (corpus, seed). Add --materialize to write the audio.",
-            meta_path.display(),
-            counts.total()
-        );
-        meta.complete = true;
-        write_atomic(&meta_path, &pretty(&meta)?)?;
-        return Ok(());
-    }
+    Ok(true)
+}
+
+/// Renders and writes every file of the set that is not there yet; returns how many were
+/// there already and the SNRs achieved in the ones made.
+fn write_files(
+    a: &Args,
+    corpus: &CorpusIndex,
+    hrtf: &HrirSet,
+    planner: &synth::Planner,
+    counts: &SplitCounts,
+) -> anyhow::Result<(usize, Vec<f64>)> {
     let source = FileClips { dir: a.corpus.clone() };
     let mut conv = Convolver::new(hrtf.filter_len());
     // The rooms of `test-room` (its tails' noise bank is made once, from the seed).
     let rooms = if counts.test_room + counts.valid_room > 0 {
-        Some(RoomRenderer::new(&hrtf, BrirConfig::default(), a.seed).context("cannot prepare the room renderer")?)
+        Some(RoomRenderer::new(hrtf, BrirConfig::default(), a.seed).context("cannot prepare the room renderer")?)
     } else {
         None
     };
@@ -330,9 +370,8 @@ pub fn run(a: Args) -> anyhow::Result<()> {
                 continue;
             }
             let plan = planner.plan(s, i as u64);
-            let (audio, labels, stats) =
-                synth::render_file_in(&corpus, &hrtf, &plan, &source, &mut conv, rooms.as_ref())
-                    .with_context(|| format!("cannot synthesize {stem}"))?;
+            let (audio, labels, stats) = synth::render_file_in(corpus, hrtf, &plan, &source, &mut conv, rooms.as_ref())
+                .with_context(|| format!("cannot synthesize {stem}"))?;
             if let Some(v) = stats.snr_db {
                 snrs.push(v);
             }
@@ -346,23 +385,8 @@ pub fn run(a: Args) -> anyhow::Result<()> {
         }
     }
     eprintln!();
-    // Only when every file was made by this run (a resumed run did not measure the rest).
-    if !snrs.is_empty() && skipped == 0 {
-        let min = snrs.iter().copied().fold(f64::INFINITY, f64::min);
-        let max = snrs.iter().copied().fold(f64::NEG_INFINITY, f64::max);
-        let mean = snrs.iter().sum::<f64>() / snrs.len() as f64;
-        meta.snr_achieved_db = Some((round3(min), round3(mean), round3(max)));
-    }
-    meta.complete = true;
-    write_atomic(&meta_path, &pretty(&meta)?)?;
-    eprintln!(
-        "wrote {} files ({} already there) to {} in {:.1} s",
-        total - skipped,
-        skipped,
-        a.out.display(),
-        t0.elapsed().as_secs_f64()
-    );
-    Ok(())
+    eprintln!();
+    Ok((skipped, snrs))
 }
 
 fn round3(v: f64) -> f64 {

@@ -611,25 +611,7 @@ impl RoomRenderer {
                 }
             }
         }
-        // Early part: Σ_order (band filter of that order) × (its images), in the frequency domain.
-        let reflect: Vec<f32> = room.absorption.iter().map(|a| (1.0 - a).sqrt()).collect();
-        for acc in scratch.acc.iter_mut() {
-            acc.iter_mut().for_each(|c| *c = Complex::new(0.0, 0.0));
-        }
-        for (order, bufs) in scratch.orders.iter().enumerate().take(max_order + 1) {
-            if bufs[0].iter().all(|v| *v == 0.0) && bufs[1].iter().all(|v| *v == 0.0) {
-                continue;
-            }
-            let gains: Vec<f32> = reflect.iter().map(|r| r.powi(order as i32)).collect();
-            for ear in 0..2 {
-                scratch.time.copy_from_slice(&bufs[ear]);
-                let _ = scratch.r2c.process(&mut scratch.time, &mut scratch.spec);
-                for ((a, s), m) in scratch.acc[ear].iter_mut().zip(&scratch.spec).zip(&self.early_masks) {
-                    let w: f32 = m.iter().zip(&gains).map(|(m, g)| m * g).sum();
-                    *a += s * w;
-                }
-            }
-        }
+        self.filter_orders(room, scratch, max_order);
         let tail_start = (self.cfg.early_ms / 1000.0 * fs).round() as usize;
         let rt60 = room.rt60();
         let slowest = rt60.iter().fold(0.0f32, |m, v| m.max(*v));
@@ -665,6 +647,29 @@ impl RoomRenderer {
         let [left, right] = out;
         let direct = place.direction().unwrap_or(Direction::new(0.0, 0.0));
         Ok(Brir { left, right, direct, direct_distance: d0, images: imgs.len(), tail_start })
+    }
+
+    /// The early part's spectrum per ear into `scratch.acc`: Σ over reflection orders of
+    /// (the walls' band filter of that order) × (the images of that order).
+    fn filter_orders(&self, room: &Room, scratch: &mut RoomScratch, max_order: usize) {
+        let reflect: Vec<f32> = room.absorption.iter().map(|a| (1.0 - a).sqrt()).collect();
+        for acc in scratch.acc.iter_mut() {
+            acc.iter_mut().for_each(|c| *c = Complex::new(0.0, 0.0));
+        }
+        for (order, bufs) in scratch.orders.iter().enumerate().take(max_order + 1) {
+            if bufs[0].iter().all(|v| *v == 0.0) && bufs[1].iter().all(|v| *v == 0.0) {
+                continue;
+            }
+            let gains: Vec<f32> = reflect.iter().map(|r| r.powi(order as i32)).collect();
+            for ear in 0..2 {
+                scratch.time.copy_from_slice(&bufs[ear]);
+                let _ = scratch.r2c.process(&mut scratch.time, &mut scratch.spec);
+                for ((a, s), m) in scratch.acc[ear].iter_mut().zip(&scratch.spec).zip(&self.early_masks) {
+                    let w: f32 = m.iter().zip(&gains).map(|(m, g)| m * g).sum();
+                    *a += s * w;
+                }
+            }
+        }
     }
 
     /// Adds the diffuse tail from `tail_start`, its level per band fitted to the images'

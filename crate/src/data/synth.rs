@@ -708,37 +708,7 @@ pub fn render_parts_in(
         }
     };
     for (k, ev) in plan.events.iter().enumerate() {
-        let clip = corpus.clips.get(ev.clip).ok_or_else(|| SynthError::Config {
-            detail: format!(
-                "plan names clip {} but the corpus has {}: plan with this corpus",
-                ev.clip,
-                corpus.clips.len()
-            ),
-        })?;
-        if clip.active.len() != EVENT_FRAMES {
-            return Err(SynthError::BadClip {
-                id: clip.id.clone(),
-                detail: format!(
-                    "`active` has {} frames instead of {EVENT_FRAMES}: rebuild the corpus",
-                    clip.active.len()
-                ),
-            });
-        }
-        let x = source.event(clip)?;
-        if x.len() != EVENT_SAMPLES {
-            return Err(SynthError::BadClip {
-                id: clip.id.clone(),
-                detail: format!("{} samples instead of {EVENT_SAMPLES} (5 s at 32 kHz): rebuild the corpus", x.len()),
-            });
-        }
-        if let Some(i) = x.iter().position(|v| !v.is_finite()) {
-            return Err(SynthError::BadClip {
-                id: clip.id.clone(),
-                detail: format!("non-finite sample at {i}: rebuild the corpus"),
-            });
-        }
-        let g = 10f32.powf(ev.gain_db / 20.0);
-        let x: Vec<f32> = x.iter().map(|v| v * g).collect();
+        let (clip, x) = event_samples(corpus, source, ev)?;
         let offset = ev.slot * EVENT_SAMPLES;
         match room.as_mut() {
             Some((r, renderer, scratch, room_conv)) => {
@@ -770,6 +740,51 @@ pub fn render_parts_in(
     }
     labels.sort();
     let events = Stereo { left, right, sample_rate: crate::SAMPLE_RATE };
+    let background = background_at_snr(corpus, source, plan, &events, &active)?;
+    Ok(RenderedParts { events, background, active, labels })
+}
+
+/// The clip an event plays, checked, and its samples at the event's gain.
+fn event_samples<'c>(
+    corpus: &'c CorpusIndex,
+    source: &dyn ClipSource,
+    ev: &EventPlan,
+) -> Result<(&'c EventClip, Vec<f32>), SynthError> {
+    let clip = corpus.clips.get(ev.clip).ok_or_else(|| SynthError::Config {
+        detail: format!("plan names clip {} but the corpus has {}: plan with this corpus", ev.clip, corpus.clips.len()),
+    })?;
+    if clip.active.len() != EVENT_FRAMES {
+        return Err(SynthError::BadClip {
+            id: clip.id.clone(),
+            detail: format!("`active` has {} frames instead of {EVENT_FRAMES}: rebuild the corpus", clip.active.len()),
+        });
+    }
+    let x = source.event(clip)?;
+    if x.len() != EVENT_SAMPLES {
+        return Err(SynthError::BadClip {
+            id: clip.id.clone(),
+            detail: format!("{} samples instead of {EVENT_SAMPLES} (5 s at 32 kHz): rebuild the corpus", x.len()),
+        });
+    }
+    if let Some(i) = x.iter().position(|v| !v.is_finite()) {
+        return Err(SynthError::BadClip {
+            id: clip.id.clone(),
+            detail: format!("non-finite sample at {i}: rebuild the corpus"),
+        });
+    }
+    let g = 10f32.powf(ev.gain_db / 20.0);
+    Ok((clip, x.iter().map(|v| v * g).collect()))
+}
+
+/// The plan's background, looped to the file's length and scaled to the plan's SNR over the
+/// events' active frames (silence when the plan has none).
+fn background_at_snr(
+    corpus: &CorpusIndex,
+    source: &dyn ClipSource,
+    plan: &FilePlan,
+    events: &Stereo,
+    active: &[bool],
+) -> Result<Stereo, SynthError> {
     let mut background =
         Stereo { left: vec![0.0; FILE_SAMPLES], right: vec![0.0; FILE_SAMPLES], sample_rate: crate::SAMPLE_RATE };
     if let (Some((bi, start)), Some(snr)) = (plan.background, plan.snr_db) {
@@ -790,7 +805,7 @@ pub fn render_parts_in(
             background.left[i] = audio.left[k];
             background.right[i] = audio.right[k];
         }
-        let mut on = active.clone();
+        let mut on = active.to_vec();
         if !on.iter().any(|&a| a) {
             on.iter_mut().for_each(|a| *a = true);
         }
@@ -806,7 +821,7 @@ pub fn render_parts_in(
         background.left.iter_mut().for_each(|v| *v *= scale);
         background.right.iter_mut().for_each(|v| *v *= scale);
     }
-    Ok(RenderedParts { events, background, active, labels })
+    Ok(background)
 }
 
 /// Renders one file: the 60-s binaural mixture and its label rows.
@@ -1203,7 +1218,7 @@ pub(crate) mod tests {
         let mut pairs = std::collections::HashSet::new();
         for i in 0..(2 * n_dirs) as u64 {
             let p = planner.plan(SynthSplit::Test, i);
-            let e = p.events.iter().find(|e| e.class == 5).unwrap();
+            let e = p.events.iter().find(|e| e.class == crate::class::FEMALE_SCREAM).unwrap();
             assert!(pairs.insert((e.clip, e.direction)), "pair repeated within a cycle");
         }
     }
@@ -1215,7 +1230,7 @@ pub(crate) mod tests {
         corpus.backgrounds.retain(|b| b.split != Split::Test);
         let e = Planner::new(&corpus, &hrtf, &small_cfg(Some(10.0))).unwrap_err();
         assert_eq!(e, SynthError::NoBackgrounds { split: "test" });
-        corpus.clips.retain(|c| !(c.class == 4 && c.split == Split::Valid));
+        corpus.clips.retain(|c| !(c.class == crate::class::DOG && c.split == Split::Valid));
         let e = Planner::new(&corpus, &hrtf, &small_cfg(None)).unwrap_err();
         assert!(e.to_string().contains("dog") && e.to_string().contains("valid"), "{e}");
         let e = Planner::new(&corpus, &hrtf, &SynthConfig { snr_db: Some(f32::NAN), ..small_cfg(None) }).unwrap_err();

@@ -88,9 +88,9 @@ fn parse_columns(path: &str, text: &str) -> Result<(Vec<f32>, Vec<f32>), HrtfErr
     Ok((l, r))
 }
 
-/// Imports a KAIST-layout set from its files (any order), measured at `source_rate` Hz
-/// (48 kHz for the KAIST database), resampled to 32 kHz.
-pub fn import(files: &[KaistFile], source_rate: u32, cfg: &ImportConfig) -> Result<HrirSet, HrtfError> {
+/// Each file's (azimuth, elevation) from its name, checked against its folder, sorted by
+/// elevation then azimuth; an empty list or a direction given twice is an error.
+fn sorted_entries(files: &[KaistFile]) -> Result<Vec<(u32, i32, &KaistFile)>, HrtfError> {
     let mut entries: Vec<(u32, i32, &KaistFile)> = Vec::new();
     for f in files {
         let norm = f.path.replace('\\', "/");
@@ -133,6 +133,13 @@ pub fn import(files: &[KaistFile], source_rate: u32, cfg: &ImportConfig) -> Resu
             });
         }
     }
+    Ok(entries)
+}
+
+/// Imports a KAIST-layout set from its files (any order), measured at `source_rate` Hz
+/// (48 kHz for the KAIST database), resampled to 32 kHz.
+pub fn import(files: &[KaistFile], source_rate: u32, cfg: &ImportConfig) -> Result<HrirSet, HrtfError> {
+    let entries = sorted_entries(files)?;
     let mut directions = Vec::with_capacity(entries.len());
     let mut data = Vec::new();
     let mut orig_len = None;

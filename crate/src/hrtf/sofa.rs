@@ -65,17 +65,7 @@ pub fn import(bytes: &[u8], cfg: &ImportConfig) -> Result<HrirSet, HrtfError> {
             ),
         });
     }
-    // Which receiver is the left ear: the larger SOFA y (listener's left).
-    let rp = &h.receiver_position.values;
-    let (li, ri) = if rp.len() >= 6 && (rp[1] - rp[4]).abs() > 1e-6 {
-        if rp[1] > rp[4] {
-            (0, 1)
-        } else {
-            (1, 0)
-        }
-    } else {
-        (0, 1)
-    };
+    let (li, ri) = ear_order(&h.receiver_position.values);
     // Delays in samples at the new rate (sofar scales them): one per receiver, or per measurement.
     let delays = &h.data_delay.values;
     let delay = |meas: usize, rec: usize| -> usize {
@@ -125,6 +115,22 @@ pub fn import(bytes: &[u8], cfg: &ImportConfig) -> Result<HrirSet, HrtfError> {
     if !post.is_empty() {
         notes.push(post);
     }
+    let info = import_info(&attr, cfg, &notes, bytes);
+    HrirSet::new(info, crate::SAMPLE_RATE, filter_len, directions, data)
+}
+
+/// Which receiver is the left ear, as (left, right): the larger SOFA y (listener's left).
+fn ear_order(rp: &[f32]) -> (usize, usize) {
+    if rp.len() >= 6 && (rp[1] - rp[4]).abs() > 1e-6 && rp[1] < rp[4] {
+        (1, 0)
+    } else {
+        (0, 1)
+    }
+}
+
+/// The set's name, source and licence (the options', else the file's attributes) and how it
+/// was processed.
+fn import_info(attr: &dyn Fn(&str) -> Option<String>, cfg: &ImportConfig, notes: &[String], bytes: &[u8]) -> HrtfInfo {
     let title = attr("Title").or_else(|| attr("DatabaseName")).unwrap_or_else(|| "SOFA HRTF".into());
     let source =
         [attr("DatabaseName"), attr("Organization"), attr("AuthorContact"), attr("References"), attr("Comment")]
@@ -133,7 +139,7 @@ pub fn import(bytes: &[u8], cfg: &ImportConfig) -> Result<HrirSet, HrtfError> {
             .collect::<Vec<_>>()
             .join("; ");
     let orig = original_shape(bytes);
-    let info = HrtfInfo {
+    HrtfInfo {
         name: if cfg.name.is_empty() { title } else { cfg.name.clone() },
         source: if cfg.source.is_empty() {
             if source.is_empty() {
@@ -152,8 +158,7 @@ pub fn import(bytes: &[u8], cfg: &ImportConfig) -> Result<HrirSet, HrtfError> {
         original_sample_rate: orig.map_or(0.0, |o| o.0),
         original_filter_len: orig.map_or(0, |o| o.1),
         processing: notes.join("; "),
-    };
-    HrirSet::new(info, crate::SAMPLE_RATE, filter_len, directions, data)
+    }
 }
 
 /// The file's own sample rate and filter length. `sofar` resamples only when the requested

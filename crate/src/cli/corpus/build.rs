@@ -13,50 +13,24 @@ use std::path::{Path, PathBuf};
 use std::time::Instant;
 
 use anyhow::{bail, Context as _};
+use biseld::data::corpus::assemble::{
+    self, assign_splits, finish_sample, join_licences, BackgroundAudio as Bg, Ingredient, Origin, Sample,
+    BACKGROUND_DBFS,
+};
 use biseld::data::corpus::attribution;
 use biseld::data::corpus::manifest::{sha256_hex, Manifest, Role};
-use biseld::data::corpus::synth_sounds::{self, SynthKind};
 use biseld::data::corpus::{
     signal, split, Background, CorpusIndex, EventClip, Split, BACKGROUND_SECONDS, EVENT_SAMPLES,
 };
 use biseld::dsp::audio::{self, Decoded, Stereo};
-use biseld::rng::{hash_str, mix64, Rng};
+use biseld::rng::{hash_str, Rng};
 use biseld::{CLASS_NAMES, SAMPLE_RATE};
 
 use super::{debs, tts, BuildArgs};
 use crate::cli::io::write_atomic;
 
-/// Variants rendered per synthesis setting (one family).
-const VARIANTS_PER_SETTING: usize = 3;
 /// Most 5-s windows taken from one long real recording (one family).
 const MAX_WINDOWS: usize = 3;
-/// Level of backgrounds, dBFS RMS (the synthesizer scales them to the SNR it is asked for).
-const BACKGROUND_DBFS: f32 = -30.0;
-
-/// Where a sample came from.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, PartialOrd, Ord)]
-enum Origin {
-    Recorded,
-    Tts,
-    Procedural,
-}
-
-/// An event sample before its split is known.
-#[derive(Debug)]
-struct Sample {
-    id: String,
-    class: usize,
-    family: String,
-    origin: Origin,
-    source: String,
-    licence: String,
-    rate_orig: u32,
-    audio: Vec<f32>,
-    active: Vec<bool>,
-    bw99: f32,
-    edge: f32,
-}
-
 fn slug(s: &str) -> String {
     let mut out = String::new();
     for ch in s.chars() {
@@ -78,45 +52,6 @@ fn to_mono_32k(d: &Decoded, what: &str) -> anyhow::Result<Vec<f32>> {
     let st = Stereo { left: mono.clone(), right: mono, sample_rate: d.sample_rate };
     let r = audio::resample(&st, SAMPLE_RATE).with_context(|| format!("cannot resample {what}"))?;
     Ok(signal::trim_silence(&r.left).to_vec())
-}
-
-#[allow(clippy::too_many_arguments)] // the fields of one Sample, named at each call
-fn finish_sample(
-    mut audio: Vec<f32>,
-    id: String,
-    class: usize,
-    family: String,
-    origin: Origin,
-    source: String,
-    licence: String,
-    rate_orig: u32,
-) -> Option<Sample> {
-    signal::normalize_level(&mut audio);
-    let active = signal::activity(&audio);
-    if !active.iter().any(|&a| a) {
-        eprintln!("  skipping {id}: no active frame (silent)");
-        return None;
-    }
-    let bw99 = signal::bandwidth_99(&audio, SAMPLE_RATE);
-    let edge = signal::upper_edge_hz(&audio, SAMPLE_RATE, 60.0);
-    Some(Sample { id, class, family, origin, source, licence, rate_orig, audio, active, bw99, edge })
-}
-
-fn join_licences<'a>(it: impl IntoIterator<Item = &'a str>) -> String {
-    let set: BTreeSet<&str> = it.into_iter().collect();
-    set.into_iter().collect::<Vec<_>>().join(" AND ")
-}
-
-/// A background before its file is written.
-struct Bg {
-    id: String,
-    family: String,
-    split: Split,
-    synthetic: bool,
-    source: String,
-    licence: String,
-    left: Vec<f32>,
-    right: Vec<f32>,
 }
 
 /// The output folder, the package cache and the scratch folder of a build.
@@ -174,7 +109,7 @@ pub fn run(a: BuildArgs) -> anyhow::Result<()> {
 
     let t = Instant::now();
     let mut bgs = recorded_backgrounds(&manifest, &decoded, a.seed)?;
-    bgs.extend(synthetic_backgrounds(&manifest, &decoded, &samples, &split_of, a.seed)?);
+    bgs.extend(assemble::synthetic_backgrounds(&ingredients(&manifest, &decoded)?, &samples, &split_of, a.seed));
     let bg_s = t.elapsed().as_secs_f64();
 
     let t = Instant::now();
@@ -332,10 +267,18 @@ fn recorded_samples(manifest: &Manifest, decoded: &HashMap<usize, Decoded>, seed
                 String::new()
             };
             let source = format!("deb:{}={}:{}{window}", f0.package, f0.version, paths.join(" + "));
-            if let Some(smp) =
-                finish_sample(clip, id, class, f0.family.clone(), Origin::Recorded, source, licence.clone(), rate_orig)
-            {
-                samples.push(smp);
+            match finish_sample(
+                clip,
+                id,
+                class,
+                f0.family.clone(),
+                Origin::Recorded,
+                source,
+                licence.clone(),
+                rate_orig,
+            ) {
+                Ok(smp) => samples.push(smp),
+                Err(silent) => eprintln!("  {silent}"),
             }
         }
     }
@@ -364,10 +307,9 @@ fn speech_samples(tools: &Tools, seed: u64, work: &Path) -> anyhow::Result<Vec<S
                 (&tools.flite, "LicenseRef-CMU-Flite")
             };
             let source = format!("tts:{} {ver}: {}", v.program, utt.recipe);
-            if let Some(s) =
-                finish_sample(clip, id, v.class, v.family(), Origin::Tts, source, lic.into(), d.sample_rate)
-            {
-                samples.push(s);
+            match finish_sample(clip, id, v.class, v.family(), Origin::Tts, source, lic.into(), d.sample_rate) {
+                Ok(s) => samples.push(s),
+                Err(silent) => eprintln!("  {silent}"),
             }
             done += 1;
         }
@@ -378,34 +320,17 @@ fn speech_samples(tools: &Tools, seed: u64, work: &Path) -> anyhow::Result<Vec<S
 }
 
 /// Phase 5: procedural clips for every class with fewer than `per_class` samples in `have`
-/// (settings of [`VARIANTS_PER_SETTING`] variants each), rendered on worker threads.
+/// ([`assemble::procedural_tasks`]), rendered on worker threads.
 fn procedural_samples(have: &[Sample], per_class: usize, seed: u64) -> Vec<Sample> {
-    let mut count = [0usize; 12];
-    for s in have {
-        count[s.class] += 1;
-    }
-    let mut tasks: Vec<(SynthKind, usize, usize)> = Vec::new();
-    for kind in SynthKind::ALL {
-        let need = per_class.saturating_sub(count[kind.class()]);
-        for s in 0..need.div_ceil(VARIANTS_PER_SETTING) {
-            for v in 0..VARIANTS_PER_SETTING {
-                tasks.push((kind, s, v));
-            }
-        }
-    }
+    let tasks = assemble::procedural_tasks(have, per_class);
     let total_tasks = tasks.len();
     let progress = std::sync::atomic::AtomicUsize::new(0);
-    let render = |&(kind, s, v): &(SynthKind, usize, usize)| {
-        let setting = mix64(seed ^ hash_str(kind.name())).wrapping_add(s as u64);
-        let x = kind.render(setting, v as u64);
-        let family = format!("synth-{}-s{s:02}", kind.name().replace('_', "-"));
-        let id = format!("{family}-v{v}");
-        let source = format!("synth:{} setting {s} variant {v} (seed {seed})", kind.name());
+    let render = |t: &assemble::ProceduralTask| {
         let n = progress.fetch_add(1, std::sync::atomic::Ordering::Relaxed) + 1;
         if n.is_multiple_of(25) || n == total_tasks {
             eprint!("\r[synthesis] {n}/{total_tasks} clips");
         }
-        finish_sample(x, id, kind.class(), family, Origin::Procedural, source, "CC0-1.0".into(), SAMPLE_RATE)
+        assemble::procedural_sample(*t, seed).inspect_err(|silent| eprintln!("  {silent}")).ok()
     };
     let threads = std::thread::available_parallelism().map(|n| n.get()).unwrap_or(1).clamp(1, 8);
     let chunk = total_tasks.div_ceil(threads).max(1);
@@ -482,97 +407,21 @@ fn recorded_backgrounds(manifest: &Manifest, decoded: &HashMap<usize, Decoded>, 
     Ok(bgs)
 }
 
-/// Phase 7: synthetic ambiences, each in its own split: traffic (procedural + the
-/// manifest's passing-vehicle recordings), babble (speech clips of the same split), street
-/// (both).
-fn synthetic_backgrounds(
-    manifest: &Manifest,
-    decoded: &HashMap<usize, Decoded>,
-    samples: &[Sample],
-    split_of: &HashMap<String, Split>,
-    seed: u64,
-) -> anyhow::Result<Vec<Bg>> {
-    let bg_len = BACKGROUND_SECONDS * SAMPLE_RATE as usize;
-    let mut families: Vec<(String, usize)> = Vec::new();
-    for k in 0..6 {
-        families.push((format!("synth-traffic-s{k}"), 1));
-        families.push((format!("synth-babble-s{k}"), 1));
-    }
-    for k in 0..4 {
-        families.push((format!("synth-street-s{k}"), 1));
-    }
-    let assigned = split::assign(&families, seed ^ 0xB7);
-    let ingredients: Vec<(Vec<f32>, &str, String)> = manifest
+/// The manifest's ingredient recordings (mixed into the synthetic traffic), mono 32 kHz.
+fn ingredients(manifest: &Manifest, decoded: &HashMap<usize, Decoded>) -> anyhow::Result<Vec<Ingredient>> {
+    manifest
         .files
         .iter()
         .enumerate()
         .filter(|(_, f)| f.role == Role::Ingredient)
         .map(|(i, f)| {
-            Ok((to_mono_32k(&decoded[&i], &f.path)?, f.licence.as_str(), format!("{}:{}", f.package, f.path)))
+            Ok(Ingredient {
+                audio: to_mono_32k(&decoded[&i], &f.path)?,
+                licence: f.licence.clone(),
+                name: format!("{}:{}", f.package, f.path),
+            })
         })
-        .collect::<anyhow::Result<_>>()?;
-    let mut bgs = Vec::new();
-    for (fam, _) in &families {
-        let sp = assigned[fam];
-        let s_seed = hash_str(&format!("{seed}/{fam}"));
-        let mut rng = Rng::new(s_seed);
-        let (mut l, mut r) = (vec![0.0f32; bg_len], vec![0.0f32; bg_len]);
-        let mut licences: BTreeSet<String> = BTreeSet::new();
-        let mut parts: Vec<String> = Vec::new();
-        let is_traffic = fam.contains("traffic") || fam.contains("street");
-        let is_babble = fam.contains("babble") || fam.contains("street");
-        if is_traffic {
-            let (tl, tr) = synth_sounds::traffic(s_seed, bg_len);
-            l.iter_mut().zip(&tl).for_each(|(a, b)| *a += b);
-            r.iter_mut().zip(&tr).for_each(|(a, b)| *a += b);
-            licences.insert("CC0-1.0".into());
-            parts.push("procedural traffic".into());
-            if !ingredients.is_empty() {
-                for _ in 0..rng.int(2, 6) {
-                    let (clip, lic, name) = &ingredients[rng.int(0, ingredients.len() - 1)];
-                    let at = rng.int(0, bg_len.saturating_sub(clip.len()));
-                    let gain = 10f32.powf(rng.range(-12.0, -3.0) as f32 / 20.0) * 4.0;
-                    synth_sounds::pan_into(&mut l, &mut r, clip, at, rng.range(-1.0, 1.0), gain);
-                    licences.insert((*lic).to_string());
-                    if !parts.contains(name) {
-                        parts.push(name.clone());
-                    }
-                }
-            }
-        }
-        if is_babble {
-            let speech: Vec<&Sample> = samples
-                .iter()
-                .filter(|s| (s.class == 6 || s.class == 10) && split_of.get(&s.family) == Some(&sp))
-                .collect();
-            let clips: Vec<&[f32]> = speech.iter().map(|s| signal::trim_silence(&s.audio)).collect();
-            let talkers = rng.int(6, 14);
-            let (bl, br) = synth_sounds::babble(&clips, talkers, s_seed, bg_len);
-            let g = if is_traffic { 0.5 } else { 1.0 };
-            l.iter_mut().zip(&bl).for_each(|(a, b)| *a += b * g);
-            r.iter_mut().zip(&br).for_each(|(a, b)| *a += b * g);
-            for s in &speech {
-                licences.insert(s.licence.clone());
-            }
-            parts.push(format!(
-                "babble of {talkers} talkers from the {} split's {} speech clips",
-                sp.name(),
-                speech.len()
-            ));
-        }
-        signal::normalize_stereo(&mut l, &mut r, BACKGROUND_DBFS);
-        bgs.push(Bg {
-            id: fam.clone(),
-            family: fam.clone(),
-            split: sp,
-            synthetic: true,
-            source: format!("synth: {} (seed {seed})", parts.join(" + ")),
-            licence: join_licences(licences.iter().map(String::as_str)),
-            left: l,
-            right: r,
-        });
-    }
-    Ok(bgs)
+        .collect()
 }
 
 /// Phase 8a: the event clips' WAVs (sorted by class and id), listed in `expected`; returns
@@ -661,58 +510,6 @@ fn write_index(
     let json = serde_json::to_vec_pretty(index).context("cannot serialize corpus.json")?;
     let _ = std::fs::remove_dir_all(&dirs.work);
     write_atomic(&dirs.index, &json)
-}
-
-/// Splits the samples' families, per class: recorded and generated families separately,
-/// and within each, full-band and band-limited families separately (so that valid and
-/// test get full-band recordings wherever a class has them, not only the small
-/// telephone-band families the split rule hands them first). A family is band-limited when
-/// any of its samples comes from a band-limited source. Returns each family's split and
-/// the report's notes on small recorded pools.
-fn assign_splits(samples: &[Sample], seed: u64) -> anyhow::Result<(HashMap<String, Split>, Vec<String>)> {
-    let mut narrow_family: HashMap<&str, bool> = HashMap::new();
-    for s in samples {
-        *narrow_family.entry(s.family.as_str()).or_insert(false) |= signal::is_narrowband(s.rate_orig);
-    }
-    let mut split_of: HashMap<String, Split> = HashMap::new();
-    let mut split_notes: Vec<String> = Vec::new();
-    for class in 0..CLASS_NAMES.len() {
-        for (real, narrow) in [(true, false), (true, true), (false, false), (false, true)] {
-            let mut fams: BTreeMap<String, usize> = BTreeMap::new();
-            for s in samples.iter().filter(|s| {
-                s.class == class && (s.origin == Origin::Recorded) == real && narrow_family[s.family.as_str()] == narrow
-            }) {
-                *fams.entry(s.family.clone()).or_insert(0) += 1;
-            }
-            if fams.is_empty() {
-                continue;
-            }
-            let list: Vec<(String, usize)> = fams.into_iter().collect();
-            let key = if real { 0 } else { 0xA5A5 } ^ if narrow { 0x5A00 } else { 0 };
-            let assign = split::assign(&list, seed ^ key ^ class as u64);
-            let c = split::counts(&list, &assign);
-            if real && c.iter().sum::<usize>() < 20 {
-                split_notes.push(format!(
-                    "{}: {} {} recorded samples from {} source families → train {}, valid {}, test {} (rule for small sets: see docs/DATA.md)",
-                    CLASS_NAMES[class],
-                    if narrow { "band-limited" } else { "full-band" },
-                    c.iter().sum::<usize>(),
-                    list.len(),
-                    c[0],
-                    c[1],
-                    c[2]
-                ));
-            }
-            for (fam, sp) in assign {
-                if let Some(prev) = split_of.insert(fam.clone(), sp) {
-                    if prev != sp {
-                        bail!("family {fam} appears in two classes with different splits; make family names unique per class in the manifest");
-                    }
-                }
-            }
-        }
-    }
-    Ok((split_of, split_notes))
 }
 
 /// Deletes files under events/ and background/ that the new index does not list (and
@@ -840,66 +637,4 @@ fn render_report(
         let _ = writeln!(s, "- {k}: {v:.1}");
     }
     s
-}
-
-#[cfg(test)]
-mod tests {
-    use super::*;
-
-    fn sample(class: usize, family: &str, k: usize, origin: Origin, rate: u32) -> Sample {
-        Sample {
-            id: format!("{family}-{k}"),
-            class,
-            family: family.into(),
-            origin,
-            source: String::new(),
-            licence: String::new(),
-            rate_orig: rate,
-            audio: Vec::new(),
-            active: Vec::new(),
-            bw99: 0.0,
-            edge: 0.0,
-        }
-    }
-
-    /// Female speech as an earlier manifest had it: ten one-sample telephone prompts and
-    /// five six-sample full-band speakers. Pooled, the prompts (the smallest families) would
-    /// take valid's and test's places; split by band, every split gets both kinds.
-    #[test]
-    fn full_band_and_band_limited_families_reach_every_split_of_their_own() {
-        let mut samples = Vec::new();
-        for f in 0..10 {
-            samples.push(sample(6, &format!("prompt-{f}"), 0, Origin::Recorded, 8000));
-        }
-        for f in 0..5 {
-            for k in 0..6 {
-                samples.push(sample(6, &format!("speaker-{f}"), k, Origin::Recorded, 44_100));
-            }
-        }
-        for f in 0..12 {
-            for k in 0..4 {
-                samples.push(sample(6, &format!("tts-{f}"), k, Origin::Tts, 22_050));
-            }
-        }
-        for seed in [1, 2024, 77] {
-            let (split_of, notes) = assign_splits(&samples, seed).expect("splits");
-            for s in Split::ALL {
-                for (prefix, what) in
-                    [("prompt-", "telephone prompt"), ("speaker-", "full-band speaker"), ("tts-", "TTS voice")]
-                {
-                    assert!(
-                        split_of.iter().any(|(f, &sp)| sp == s && f.starts_with(prefix)),
-                        "seed {seed}: no {what} in {}: {split_of:?}",
-                        s.name()
-                    );
-                }
-            }
-            assert!(notes.iter().any(|n| n.contains("band-limited 10 recorded samples")), "{notes:?}");
-        }
-        // A family mixing a band-limited and a full-band sample counts as band-limited.
-        let mixed =
-            vec![sample(2, "mixed", 0, Origin::Recorded, 11_025), sample(2, "mixed", 1, Origin::Recorded, 44_100)];
-        let (_, notes) = assign_splits(&mixed, 1).unwrap();
-        assert!(notes.iter().any(|n| n.starts_with("cough: band-limited 2")), "{notes:?}");
-    }
 }

@@ -179,33 +179,7 @@ pub fn run_pack(a: PackArgs) -> anyhow::Result<()> {
     let t0 = Instant::now();
     let splits = parse_splits(&a.splits)?;
     let (index, index_bytes) = crate::cli::synth::load_corpus(&a.corpus)?;
-    let settings = match a.codec {
-        CodecArg::Flac => {
-            if a.bits != 16 {
-                bail!(
-                    "--bits {}: FLAC packs store 16 bits (24-bit packs did not decode to their quantization; \
-                     16 bits after the per-file gain keep 70-84 dB SNR): use --bits 16, or --codec vorbis",
-                    a.bits
-                );
-            }
-            if a.quality.is_some() {
-                bail!("--quality is Vorbis's; FLAC is lossless after --bits");
-            }
-            PackSettings { codec: Codec::Flac, bits: Some(a.bits), quality: None, encoder: "flacenc 0.5".into() }
-        }
-        CodecArg::Vorbis => {
-            let q = a.quality.unwrap_or(3.0);
-            if !(-2.0..=10.0).contains(&q) {
-                bail!("--quality {q}: Vorbis quality runs from -2 to 10 (oggenc's scale)");
-            }
-            PackSettings {
-                codec: Codec::Vorbis,
-                bits: None,
-                quality: Some(q),
-                encoder: "vorbis_rs 0.5 (libvorbis aoTuV)".into(),
-            }
-        }
-    };
+    let settings = pack_settings(&a)?;
     if !(a.part_mb >= 1.0) {
         bail!("--part-mb {}: give at least 1 (MB)", a.part_mb);
     }
@@ -220,14 +194,7 @@ pub fn run_pack(a: PackArgs) -> anyhow::Result<()> {
         bail!("{} holds no clips or backgrounds in the splits {:?}", a.corpus.display(), a.splits);
     }
     std::fs::create_dir_all(&a.out).with_context(|| format!("cannot create {}", a.out.display()))?;
-    // A pack folder is rewritten whole: its manifest first (a folder without one is incomplete).
-    let _ = std::fs::remove_file(a.out.join(pack::MANIFEST_FILE));
-    for e in std::fs::read_dir(&a.out)?.flatten() {
-        let name = e.file_name().to_string_lossy().into_owned();
-        if name.starts_with("part-") && (name.ends_with(".bin") || name.ends_with(".partial")) {
-            std::fs::remove_file(e.path()).with_context(|| format!("cannot remove the old {}", e.path().display()))?;
-        }
-    }
+    clear_pack_folder(&a.out)?;
     let max_bytes = (a.part_mb * 1e6) as u64;
     let mut planner = PartPlanner::new(max_bytes);
     let (mut files, mut parts) = (Vec::new(), Vec::new());
@@ -265,20 +232,7 @@ pub fn run_pack(a: PackArgs) -> anyhow::Result<()> {
     }
     eprintln!();
     finish_part(&mut part, &mut parts)?;
-    let mut extras = Vec::new();
-    for name in pack::EXTRA_FILES {
-        match std::fs::read(a.corpus.join(name)) {
-            Ok(b) => {
-                write_atomic(&a.out.join(name), &b)?;
-                extras.push(ExtraFile { path: name.into(), bytes: b.len() as u64, sha256: pack::sha256_hex(&b) });
-            }
-            Err(_) if name == "ATTRIBUTION.md" => eprintln!(
-                "warning: {} has no ATTRIBUTION.md: the pack carries no licence list (`biseld corpus build` writes one)",
-                a.corpus.display()
-            ),
-            Err(_) => {}
-        }
-    }
+    let extras = copy_extras(&a.corpus, &a.out)?;
     let manifest = PackManifest {
         format: pack::FORMAT.into(),
         settings,
@@ -312,6 +266,69 @@ pub fn run_pack(a: PackArgs) -> anyhow::Result<()> {
     );
     eprintln!("total {:.1} MB (MiB {:.1})", total as f64 / 1e6, total as f64 / 1048576.0);
     Ok(())
+}
+
+/// The codec settings of `--codec`, `--bits` and `--quality`, checked.
+fn pack_settings(a: &PackArgs) -> anyhow::Result<PackSettings> {
+    Ok(match a.codec {
+        CodecArg::Flac => {
+            if a.bits != 16 {
+                bail!(
+                    "--bits {}: FLAC packs store 16 bits (24-bit packs did not decode to their quantization; \
+                     16 bits after the per-file gain keep 70-84 dB SNR): use --bits 16, or --codec vorbis",
+                    a.bits
+                );
+            }
+            if a.quality.is_some() {
+                bail!("--quality is Vorbis's; FLAC is lossless after --bits");
+            }
+            PackSettings { codec: Codec::Flac, bits: Some(a.bits), quality: None, encoder: "flacenc 0.5".into() }
+        }
+        CodecArg::Vorbis => {
+            let q = a.quality.unwrap_or(3.0);
+            if !(-2.0..=10.0).contains(&q) {
+                bail!("--quality {q}: Vorbis quality runs from -2 to 10 (oggenc's scale)");
+            }
+            PackSettings {
+                codec: Codec::Vorbis,
+                bits: None,
+                quality: Some(q),
+                encoder: "vorbis_rs 0.5 (libvorbis aoTuV)".into(),
+            }
+        }
+    })
+}
+
+/// A pack folder is rewritten whole: its manifest goes first (a folder without one is
+/// incomplete), then the old parts.
+fn clear_pack_folder(out: &Path) -> anyhow::Result<()> {
+    let _ = std::fs::remove_file(out.join(pack::MANIFEST_FILE));
+    for e in std::fs::read_dir(out)?.flatten() {
+        let name = e.file_name().to_string_lossy().into_owned();
+        if name.starts_with("part-") && (name.ends_with(".bin") || name.ends_with(".partial")) {
+            std::fs::remove_file(e.path()).with_context(|| format!("cannot remove the old {}", e.path().display()))?;
+        }
+    }
+    Ok(())
+}
+
+/// The corpus's licence list and other extra files, copied into the pack.
+fn copy_extras(corpus: &Path, out: &Path) -> anyhow::Result<Vec<ExtraFile>> {
+    let mut extras = Vec::new();
+    for name in pack::EXTRA_FILES {
+        match std::fs::read(corpus.join(name)) {
+            Ok(b) => {
+                write_atomic(&out.join(name), &b)?;
+                extras.push(ExtraFile { path: name.into(), bytes: b.len() as u64, sha256: pack::sha256_hex(&b) });
+            }
+            Err(_) if name == "ATTRIBUTION.md" => eprintln!(
+                "warning: {} has no ATTRIBUTION.md: the pack carries no licence list (`biseld corpus build` writes one)",
+                corpus.display()
+            ),
+            Err(_) => {}
+        }
+    }
+    Ok(extras)
 }
 
 /// A float32 WAV of `channels` at `rate` (what `biseld corpus build` writes).

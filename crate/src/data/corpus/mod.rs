@@ -10,6 +10,7 @@
 
 use serde::{Deserialize, Serialize};
 
+pub mod assemble;
 pub mod attribution;
 pub mod manifest;
 pub mod pack;
