@@ -17,11 +17,12 @@ use yew::prelude::*;
 use crate::app::control::Control;
 use crate::app::state::{Action, Status, View};
 use crate::backend::Backend;
-use crate::explorer::{Explorer, Localize};
+use crate::components::explorer::Explorer;
+use crate::components::operator::Operator;
+use crate::components::vam_view::{VamPanel, VamState};
+use crate::components::widgets::{select_value, About, EventList, Sphere, SubMap, Timeline};
 use crate::live_view::MicState;
-use crate::operator::Operator;
-use crate::vam_view::{VamPanel, VamState};
-use crate::widgets::{select_value, About, EventList, Sphere, SubMap, Timeline};
+use biseld::explore::Localize;
 
 pub use crate::app::control::{DEMO_INDEX_URL, MODEL_URL};
 pub use crate::app::state::Source;

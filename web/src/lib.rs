@@ -14,16 +14,14 @@
 pub mod app;
 pub mod backend;
 pub mod client;
+pub mod components;
 pub mod engine;
-pub mod explorer;
 pub mod gpu;
+pub mod hooks;
 pub mod live_view;
-pub mod operator;
 pub mod protocol;
 pub mod remote;
-pub mod vam_view;
 pub mod views;
-pub mod widgets;
 
 /// Mounts the app on `<body>`.
 pub fn start() {

@@ -111,33 +111,7 @@ pub fn draw_sphere(ctx: &Ctx, w: f64, h: f64, cam: &Camera, events: &[Event], ti
         let (x, y, _) = cam.project(vec_of(d), cx, cy, r * 1.12);
         let _ = ctx.fill_text(label, x - 12.0, y + 4.0);
     }
-    // The head: a disc, a nose towards the front, two ears.
-    let hr = 0.16;
-    let (hx, hy, _) = cam.project([0.0, 0.0, 0.0], cx, cy, r);
-    ctx.set_fill_style_str("#d9c2a7");
-    ctx.set_stroke_style_str("#6b5a48");
-    ctx.set_line_width(1.5);
-    ctx.begin_path();
-    let _ = ctx.arc(hx, hy, hr * r, 0.0, std::f64::consts::TAU);
-    ctx.fill();
-    ctx.stroke();
-    let (nx, ny, _) = cam.project([0.0, hr * 1.7, 0.0], cx, cy, r);
-    let (lx, ly, _) = cam.project([-hr * 0.45, hr * 0.85, 0.0], cx, cy, r);
-    let (rx, ry, _) = cam.project([hr * 0.45, hr * 0.85, 0.0], cx, cy, r);
-    ctx.begin_path();
-    ctx.move_to(lx, ly);
-    ctx.line_to(nx, ny);
-    ctx.line_to(rx, ry);
-    ctx.close_path();
-    ctx.fill();
-    ctx.stroke();
-    for side in [-1.0, 1.0] {
-        let (ex, ey, _) = cam.project([side * hr * 1.05, 0.0, 0.0], cx, cy, r);
-        ctx.begin_path();
-        let _ = ctx.ellipse(ex, ey, 0.035 * r, 0.07 * r, 0.0, 0.0, std::f64::consts::TAU);
-        ctx.fill();
-        ctx.stroke();
-    }
+    draw_head(ctx, cam, cx, cy, r);
     // Events.
     for e in events {
         let c = usize::from(e.class).min(11);
@@ -179,6 +153,36 @@ pub fn draw_sphere(ctx: &Ctx, w: f64, h: f64, cam: &Camera, events: &[Event], ti
         ctx.set_fill_style_str(INK);
         let _ = ctx.fill_text(CLASS_SHORT[c], x + 9.0, y - 6.0);
         ctx.set_global_alpha(1.0);
+    }
+}
+
+/// The head at the sphere's centre: a disc, a nose towards the front, two ears.
+fn draw_head(ctx: &Ctx, cam: &Camera, cx: f64, cy: f64, r: f64) {
+    let hr = 0.16;
+    let (hx, hy, _) = cam.project([0.0, 0.0, 0.0], cx, cy, r);
+    ctx.set_fill_style_str("#d9c2a7");
+    ctx.set_stroke_style_str("#6b5a48");
+    ctx.set_line_width(1.5);
+    ctx.begin_path();
+    let _ = ctx.arc(hx, hy, hr * r, 0.0, std::f64::consts::TAU);
+    ctx.fill();
+    ctx.stroke();
+    let (nx, ny, _) = cam.project([0.0, hr * 1.7, 0.0], cx, cy, r);
+    let (lx, ly, _) = cam.project([-hr * 0.45, hr * 0.85, 0.0], cx, cy, r);
+    let (rx, ry, _) = cam.project([hr * 0.45, hr * 0.85, 0.0], cx, cy, r);
+    ctx.begin_path();
+    ctx.move_to(lx, ly);
+    ctx.line_to(nx, ny);
+    ctx.line_to(rx, ry);
+    ctx.close_path();
+    ctx.fill();
+    ctx.stroke();
+    for side in [-1.0, 1.0] {
+        let (ex, ey, _) = cam.project([side * hr * 1.05, 0.0, 0.0], cx, cy, r);
+        ctx.begin_path();
+        let _ = ctx.ellipse(ex, ey, 0.035 * r, 0.07 * r, 0.0, 0.0, std::f64::consts::TAU);
+        ctx.fill();
+        ctx.stroke();
     }
 }
 

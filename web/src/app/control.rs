@@ -16,12 +16,12 @@ use yew::functional::UseReducerDispatcher;
 use crate::app::state::{Action, Demo, Shown, Status, View};
 use crate::backend::Backend;
 use crate::client::Client;
+use crate::components::vam_view::VamState;
 use crate::engine::{LiveStep, ModelInfo};
 use crate::fetch_bytes;
 use crate::live_view::{LiveBuf, MicHandle, MicState};
 use crate::protocol::{FromWorker, Input, Stage};
 use crate::remote::{self, Chunk, Latency, LinkState, RemoteLink, RemoteStatus};
-use crate::vam_view::VamState;
 
 /// Where the app finds its model and demo clips (copied into the site by trunk).
 /// The page loads the float16 copy of the shipped model (`biseld half`: half the download,
@@ -395,7 +395,7 @@ impl Control {
 
     /// The explorer's "let the model localize it": its rendered class sound is analysed as
     /// a file, with the direction it was rendered from as the reference.
-    pub fn localize(&self, l: crate::explorer::Localize) {
+    pub fn localize(&self, l: biseld::explore::Localize) {
         self.choose();
         self.show(Action::Reference(Some(Rc::new(l.labels))));
         self.start(l.name, Input::Bytes(l.wav), String::new());

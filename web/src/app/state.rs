@@ -9,10 +9,10 @@ use biseld::features::btff::Features;
 use yew::functional::Reducible;
 
 use crate::backend::Backend;
+use crate::components::vam_view::VamState;
 use crate::engine::{Analysis, ModelInfo};
 use crate::live_view::MicState;
 use crate::remote::RemoteStatus;
-use crate::vam_view::VamState;
 
 /// Where the live view's audio comes from (the operator view's source choice).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]

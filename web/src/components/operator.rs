@@ -13,10 +13,10 @@ use web_sys::HtmlInputElement;
 use yew::prelude::*;
 
 use crate::app::Source;
+use crate::components::widgets::Sphere;
 use crate::engine::Analysis;
 use crate::live_view::{wall_of_frame, LogEntry, MicState, OperatorLog, DEFAULT_ALERT_CLASSES};
 use crate::remote::RemoteStatus;
-use crate::widgets::Sphere;
 
 #[derive(Properties)]
 pub struct OperatorProps {
@@ -192,6 +192,25 @@ fn save_csv(log: &OperatorLog) {
     }
 }
 
+/// The event log, newest first (the first 60 shown).
+fn event_log(log: &OperatorLog) -> Html {
+    html! {
+        <div class="op-log">
+            <h2>{format!("Events ({} kept, newest first)", log.len())}</h2>
+            <ol data-testid="operator-log">
+                { for log.entries().take(60).map(|e| html! {
+                    <li key={e.id.to_string()} class={if e.alert { "alerting" } else { "" }} data-class={e.class.to_string()}>
+                        <span class={format!("swatch c{}", e.class.min(11))}></span>
+                        {format!("{}  {} ({})  az {:.0}°  el {:.0}°  {:.1} s",
+                            clock(e.start), CLASS_NAMES[e.class.min(11)], CLASS_SHORT[e.class.min(11)], e.azimuth, e.elevation,
+                            f64::from(e.end - e.start) * 0.1)}
+                    </li>
+                }) }
+            </ol>
+        </div>
+    }
+}
+
 #[component]
 pub fn Operator(props: &OperatorProps) -> Html {
     let log = use_mut_ref(OperatorLog::default);
@@ -275,19 +294,7 @@ pub fn Operator(props: &OperatorProps) -> Html {
             }
             <div class="op-main">
                 <Sphere events={props.analysis.clone()} />
-                <div class="op-log">
-                    <h2>{format!("Events ({} kept, newest first)", log_ref.len())}</h2>
-                    <ol data-testid="operator-log">
-                        { for log_ref.entries().take(60).map(|e| html! {
-                            <li key={e.id.to_string()} class={if e.alert { "alerting" } else { "" }} data-class={e.class.to_string()}>
-                                <span class={format!("swatch c{}", e.class.min(11))}></span>
-                                {format!("{}  {} ({})  az {:.0}°  el {:.0}°  {:.1} s",
-                                    clock(e.start), CLASS_NAMES[e.class.min(11)], CLASS_SHORT[e.class.min(11)], e.azimuth, e.elevation,
-                                    f64::from(e.end - e.start) * 0.1)}
-                            </li>
-                        }) }
-                    </ol>
-                </div>
+                { event_log(&log_ref) }
             </div>
             <fieldset class="op-alerts">
                 <legend>{"Alert on"}</legend>

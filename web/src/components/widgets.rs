@@ -1,6 +1,6 @@
 //! The widgets the app's views share: the DOA sphere, the event list, the timeline and
-//! tracks, a BTFF sub-map and the About panel ([`crate::app`], [`crate::operator`] and
-//! [`crate::explorer`] use them). They only draw what they are given.
+//! tracks, a BTFF sub-map and the About panel ([`crate::app`], [`crate::components::operator`] and
+//! [`crate::components::explorer`] use them). They only draw what they are given.
 
 use std::rc::Rc;
 
