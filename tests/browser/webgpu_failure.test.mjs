@@ -2,7 +2,7 @@
 // check, say why, stay on the CPU, end that worker, and not start another one for the rest
 // of the page's life (a later choice of `webgpu` gives the kept reason at once). The WebGPU
 // worker is replaced by a stand-in script served under its URL that speaks the protocol of
-// web/gpu/src/main.rs but returns 2.0 for every output (tanh outputs lie in [-1, 1]). Runs no
+// web/gpu/src/main.rs (`biseld_web::protocol::{ToGpu, FromGpu}`) but returns 2.0 for every output (tanh outputs lie in [-1, 1]). Runs no
 // network on SwiftShader, so it takes seconds.
 import { test, before, after } from "node:test";
 import assert from "node:assert/strict";
@@ -10,16 +10,18 @@ import { join } from "node:path";
 import { serve, launch, openApp, chooseBackend, ARTIFACTS } from "./harness.mjs";
 
 const STAND_IN = `
+// Envelopes as biseld_web::protocol writes them: {msg: JSON, ...binary parts}.
+const send = (m, parts = {}, transfer = []) => self.postMessage({ msg: JSON.stringify(m), ...parts }, transfer);
 self.onmessage = (ev) => {
-  const m = ev.data;
-  if (m.kind === "load") { self.postMessage({ kind: "loaded", id: m.id, ms: 1 }); return; }
+  const m = JSON.parse(ev.data.msg);
+  if (m.kind === "load") { send({ kind: "loaded", id: m.id, ms: 1 }); return; }
   if (m.kind === "infer") {
-    const frames = m.features.length / (8 * 64);
+    const frames = ev.data.features.length / (8 * 64);
     const outputs = new Float32Array(Math.ceil(frames / 5) * 36).fill(2.0);
-    self.postMessage({ kind: "outputs", id: m.id, outputs }, [outputs.buffer]);
+    send({ kind: "outputs", id: m.id }, { outputs }, [outputs.buffer]);
     return;
   }
-  self.postMessage({ kind: "error", id: m.id, message: "unknown" });
+  send({ kind: "error", id: m.id, message: "unknown" });
 };
 self.postMessage({ kind: "started" });
 `;

@@ -103,7 +103,7 @@ mod browser {
     use web_sys::{MessageEvent, Worker};
 
     use super::Adapter;
-    use crate::protocol::{get, get_f64, get_str, object, Outbox};
+    use crate::protocol::{is_started, object, FromGpu, Outbox, ToGpu};
 
     /// The WebGPU worker's script (trunk's loader shim of `web/gpu`'s `gpu_worker` binary),
     /// relative to the CPU worker that starts it.
@@ -196,19 +196,20 @@ mod browser {
         }
     }
 
-    type Reply = Result<JsValue, String>;
-
     /// The CPU worker's handle on the WebGPU worker (a nested dedicated worker): it is
     /// started only when file analysis is to run on WebGPU, so the page never loads burn's
     /// wgpu runtime otherwise, and the CPU worker's flex backend stays fast (compiled with
     /// burn's `webgpu` feature, flex in wasm was ≈ 80× slower on small windows, measured 2026-12-15).
-    /// Requests carry an id; the answer with that id resolves them. If the worker dies,
-    /// every open request fails with the reason, and so does every later one.
+    /// Requests ([`ToGpu`]) carry an id; the answer ([`FromGpu`]) with that id resolves them.
+    /// If the worker dies, every open request fails with the reason, and so does every later one.
     pub struct GpuWorker {
         worker: Worker,
         outbox: Outbox,
         next: Cell<u32>,
+        /// Open requests: the promise to resolve when the answer with that id has come.
         waiting: Rc<RefCell<HashMap<u32, Function>>>,
+        /// Answers that have come, until their request takes them.
+        answers: Rc<RefCell<HashMap<u32, FromGpu>>>,
         dead: Rc<RefCell<Option<String>>>,
         _on_message: Closure<dyn FnMut(MessageEvent)>,
         _on_error: Closure<dyn FnMut(web_sys::Event)>,
@@ -220,32 +221,38 @@ mod browser {
             let worker = Worker::new(GPU_WORKER_URL)
                 .map_err(|e| format!("the WebGPU worker could not start: {}", js_text(&e)))?;
             let waiting: Rc<RefCell<HashMap<u32, Function>>> = Rc::default();
+            let answers: Rc<RefCell<HashMap<u32, FromGpu>>> = Rc::default();
             let outbox = Outbox::new(worker.clone());
             let dead: Rc<RefCell<Option<String>>> = Rc::default();
-            // The worker is lost (its script failed, or its wasm panicked): every open
-            // request fails with the reason, and every later one at once.
+            // The worker is lost (its script failed, its wasm panicked, it sent what cannot be
+            // read): every open request fails with the reason, and every later one at once.
             let (wait, d) = (waiting.clone(), dead.clone());
             let stopped = Rc::new(move |detail: String| {
-                let why = format!("the WebGPU worker stopped: {detail}");
-                let failed = object(&[("kind", "error".into()), ("message", why.as_str().into())]);
-                for (_, resolve) in wait.borrow_mut().drain() {
-                    let _ = resolve.call1(&JsValue::NULL, &failed);
+                *d.borrow_mut() = Some(format!("the WebGPU worker stopped: {detail}"));
+                let open: Vec<Function> = wait.borrow_mut().drain().map(|(_, f)| f).collect();
+                for resolve in open {
+                    let _ = resolve.call0(&JsValue::NULL);
                 }
-                *d.borrow_mut() = Some(why);
             });
-            let (o, wait, stop) = (outbox.clone(), waiting.clone(), stopped.clone());
+            let (o, wait, ans, stop) = (outbox.clone(), waiting.clone(), answers.clone(), stopped.clone());
             let on_message = Closure::<dyn FnMut(MessageEvent)>::new(move |ev: MessageEvent| {
                 let msg = ev.data();
-                match get_str(&msg, "kind").as_str() {
-                    "started" => o.started(),
-                    "progress" => progress(get_f64(&msg, "fraction")),
-                    "panic" => stop(format!("it crashed: {}", get_str(&msg, "message"))),
-                    _ => {
-                        let id = get_f64(&msg, "id");
-                        if let Some(resolve) = wait.borrow_mut().remove(&(id as u32)) {
-                            let _ = resolve.call1(&JsValue::NULL, &msg);
+                if is_started(&msg) {
+                    return o.started();
+                }
+                match FromGpu::decode(&msg) {
+                    Ok(FromGpu::Progress { fraction, .. }) => progress(fraction),
+                    Ok(FromGpu::Panic { message }) => stop(format!("it crashed: {message}")),
+                    Ok(FromGpu::Error { id: None, message }) => stop(message),
+                    Ok(answer) => {
+                        let Some(id) = answer.id() else { return };
+                        let resolve = wait.borrow_mut().remove(&id);
+                        if let Some(resolve) = resolve {
+                            ans.borrow_mut().insert(id, answer);
+                            let _ = resolve.call0(&JsValue::NULL);
                         }
                     }
+                    Err(e) => stop(format!("it sent a message that could not be read: {e}")),
                 }
             });
             worker.set_onmessage(Some(on_message.as_ref().unchecked_ref()));
@@ -258,71 +265,72 @@ mod browser {
                 )
             });
             worker.set_onerror(Some(on_error.as_ref().unchecked_ref()));
-            Ok(Self { worker, outbox, next: Cell::new(1), waiting, dead, _on_message: on_message, _on_error: on_error })
+            Ok(Self {
+                worker,
+                outbox,
+                next: Cell::new(1),
+                waiting,
+                answers,
+                dead,
+                _on_message: on_message,
+                _on_error: on_error,
+            })
         }
 
-        /// Posts `pairs` (plus an id) and waits for the answer with that id, at most `ms`.
-        async fn request(&self, pairs: Vec<(&str, JsValue)>, transfer: js_sys::Array, ms: i32, what: &str) -> Reply {
+        /// Posts the request `make(id)` and waits for the answer with that id, at most `ms`;
+        /// an `error` answer is its message.
+        async fn request(&self, make: impl FnOnce(u32) -> ToGpu, ms: i32, what: &str) -> Result<FromGpu, String> {
             if let Some(why) = self.dead.borrow().clone() {
                 return Err(why);
             }
             let id = self.next.get();
             self.next.set(id.wrapping_add(1));
-            let answer = Promise::new(&mut |resolve, _| {
+            let (envelope, transfer) = make(id).encode()?;
+            let answered = Promise::new(&mut |resolve, _| {
                 self.waiting.borrow_mut().insert(id, resolve);
             });
-            let mut pairs = pairs;
-            pairs.push(("id", f64::from(id).into()));
             self.outbox
-                .send(object(&pairs), transfer)
+                .send(envelope, transfer)
                 .map_err(|e| format!("cannot reach the WebGPU worker: {}", js_text(&e)))?;
-            let answer = with_timeout(JsFuture::from(answer), ms, what).await;
+            let waited = with_timeout(JsFuture::from(answered), ms, what).await;
             self.waiting.borrow_mut().remove(&id);
-            let msg = answer?.map_err(|e| js_text(&e))?;
-            match get_str(&msg, "kind").as_str() {
-                "error" => Err(get_str(&msg, "message")),
-                _ => Ok(msg),
+            let answer = self.answers.borrow_mut().remove(&id);
+            waited?.map_err(|e| js_text(&e))?;
+            match answer {
+                Some(FromGpu::Error { message, .. }) => Err(message),
+                Some(answer) => Ok(answer),
+                None => Err(self.dead.borrow().clone().unwrap_or_else(|| format!("{what}: no answer came"))),
             }
         }
 
         /// Sends the model file: the worker starts burn's WebGPU device (once: burn panics
         /// on a second init) and places the model on it. Returns the worker's milliseconds.
         pub async fn load(&self, model: &[u8]) -> Result<f64, String> {
-            let buf = js_sys::Uint8Array::from(model).buffer();
-            let transfer = js_sys::Array::of1(&buf);
-            let msg = self
-                .request(
-                    vec![("kind", "load".into()), ("bytes", buf.into())],
-                    transfer,
-                    START_TIMEOUT_MS,
-                    "starting the WebGPU worker and device",
-                )
-                .await?;
-            Ok(get_f64(&msg, "ms"))
+            let model = model.to_vec();
+            let what = "starting the WebGPU worker and device";
+            match self.request(|id| ToGpu::Load { id, model }, START_TIMEOUT_MS, what).await? {
+                FromGpu::Loaded { ms, .. } => Ok(ms),
+                _ => Err(format!("{what}: the worker answered with something other than `loaded`")),
+            }
         }
 
         /// ACCDOA outputs `[ceil(T/5), 36]` of raw BTFF features `[8, T, 64]` on WebGPU,
         /// its progress reported (to [`GpuWorker::spawn`]'s callback) when `report` is set:
         /// for a file, not for the warm-up window, which no page status waits on.
-        /// The features are copied into the message now: the future borrows only the worker.
+        /// The features are copied now: the future borrows only the worker.
         pub fn outputs(
             &self,
             features: &biseld::features::btff::Features,
             ms: i32,
             report: bool,
         ) -> impl Future<Output = Result<Vec<f32>, String>> + '_ {
-            let data = js_sys::Float32Array::from(features.as_slice());
-            let transfer = js_sys::Array::of1(&data.buffer());
+            let features = features.as_slice().to_vec();
             async move {
-                let msg = self
-                    .request(
-                        vec![("kind", "infer".into()), ("features", data.into()), ("progress", report.into())],
-                        transfer,
-                        ms,
-                        "the network on WebGPU",
-                    )
-                    .await?;
-                Ok(js_sys::Float32Array::new(&get(&msg, "outputs")).to_vec())
+                let what = "the network on WebGPU";
+                match self.request(|id| ToGpu::Infer { id, progress: report, features }, ms, what).await? {
+                    FromGpu::Outputs { outputs, .. } => Ok(outputs),
+                    _ => Err(format!("{what}: the worker answered with something other than `outputs`")),
+                }
             }
         }
     }

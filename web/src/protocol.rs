@@ -25,10 +25,22 @@
 //! part missing or of the wrong type) is an error, never dropped: the worker answers it with
 //! an `error` during `message`, and the page shows what it could not read in its error line.
 //!
+//! The analysis worker and the WebGPU worker (`web/gpu`, started by the analysis worker only
+//! when file analysis runs on WebGPU) speak the same way: [`ToGpu`] and [`FromGpu`], each
+//! request with an `id` that its answer carries:
+//!
+//! | kind | way | JSON fields | parts |
+//! |---|---|---|---|
+//! | `load` | → | `id` (start burn's WebGPU device, once, and put the model on it) | `model: ArrayBuffer` (the model file) |
+//! | `infer` | → | `id`, `progress` (report progress) | `features: Float32Array` `[8, T, 64]` |
+//! | `loaded` | ← | `id`, `ms` | |
+//! | `progress` | ← | `id`, `fraction` (only when asked for) | |
+//! | `outputs` | ← | `id` | `outputs: Float32Array` `[ceil(T/5), 36]` |
+//! | `error` | ← | `id` (none when the request could not be read), `message` | |
+//! | `panic` | ← | `message` (the worker's wasm panicked: it is lost) | |
+//!
 //! Before a worker's handler is set, messages to it are held ([`Outbox`]); it says that it
-//! runs with a plain `{kind: "started"}` ([`listen`]). The WebGPU worker (`web/gpu`) speaks
-//! its own small protocol of plain objects with request ids (documented there);
-//! [`object`] and the getters below serve it.
+//! runs with a plain `{kind: "started"}` ([`listen`]).
 
 use std::cell::RefCell;
 use std::rc::Rc;
@@ -167,6 +179,64 @@ pub enum FromWorker {
         during: Stage,
         message: String,
     },
+}
+
+/// A request from the analysis worker to the WebGPU worker; `id` pairs it with its answer.
+/// Fields marked `skip` are the binary parts.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(tag = "kind", rename_all = "kebab-case")]
+pub enum ToGpu {
+    /// Start burn's WebGPU device (once: a second init panics) and put this model file on it.
+    Load {
+        id: u32,
+        #[serde(skip)]
+        model: Vec<u8>,
+    },
+    /// The network on raw BTFF features `[8, T, 64]`, with progress messages if `progress`.
+    Infer {
+        id: u32,
+        progress: bool,
+        #[serde(skip)]
+        features: Vec<f32>,
+    },
+}
+
+/// A message from the WebGPU worker to the analysis worker.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(tag = "kind", rename_all = "kebab-case")]
+pub enum FromGpu {
+    /// The model is on the device (`ms` since the request arrived).
+    Loaded {
+        id: u32,
+        #[serde(deserialize_with = "number_or_nan")]
+        ms: f64,
+    },
+    Progress {
+        id: u32,
+        #[serde(deserialize_with = "number_or_nan")]
+        fraction: f64,
+    },
+    /// ACCDOA outputs `[ceil(T/5), 36]`.
+    Outputs {
+        id: u32,
+        #[serde(skip)]
+        outputs: Vec<f32>,
+    },
+    /// The request `id` failed (no id: a request that could not be read).
+    Error { id: Option<u32>, message: String },
+    /// The worker's wasm panicked: it is lost, and so is every request still open.
+    Panic { message: String },
+}
+
+impl FromGpu {
+    /// The request it answers (none for a panic or an unreadable request).
+    pub fn id(&self) -> Option<u32> {
+        match self {
+            FromGpu::Loaded { id, .. } | FromGpu::Progress { id, .. } | FromGpu::Outputs { id, .. } => Some(*id),
+            FromGpu::Error { id, .. } => *id,
+            FromGpu::Panic { .. } => None,
+        }
+    }
 }
 
 /// A number that may be NaN: JSON has none (serde_json writes NaN as `null`), so `null`
@@ -328,6 +398,49 @@ impl FromWorker {
     }
 }
 
+impl ToGpu {
+    /// The envelope to post, its binary part transferred.
+    pub fn encode(&self) -> Result<Posted, String> {
+        let env = Envelope::new(self)?;
+        Ok(match self {
+            ToGpu::Load { model, .. } => env.bytes("model", model),
+            ToGpu::Infer { features, .. } => env.f32s("features", features),
+        }
+        .posted())
+    }
+
+    /// Reads an envelope: the message and its part. The error says what is wrong with it.
+    pub fn decode(data: &JsValue) -> Result<Self, String> {
+        let mut msg: Self = read_msg(data)?;
+        match &mut msg {
+            ToGpu::Load { model, .. } => *model = read_bytes(data, "model")?,
+            ToGpu::Infer { features, .. } => *features = read_f32s(data, "features")?,
+        }
+        Ok(msg)
+    }
+}
+
+impl FromGpu {
+    /// The envelope to post, its binary part transferred.
+    pub fn encode(&self) -> Result<Posted, String> {
+        let env = Envelope::new(self)?;
+        Ok(match self {
+            FromGpu::Outputs { outputs, .. } => env.f32s("outputs", outputs),
+            _ => env,
+        }
+        .posted())
+    }
+
+    /// Reads an envelope: the message and its part. The error says what is wrong with it.
+    pub fn decode(data: &JsValue) -> Result<Self, String> {
+        let mut msg: Self = read_msg(data)?;
+        if let FromGpu::Outputs { outputs, .. } = &mut msg {
+            *outputs = read_f32s(data, "outputs")?;
+        }
+        Ok(msg)
+    }
+}
+
 /// Messages to a worker, held back until its wasm runs (it would drop what arrives before
 /// its handler is set): [`Outbox::started`] sends them when it says `{kind: "started"}`.
 #[derive(Debug, Clone)]
@@ -393,6 +506,20 @@ pub fn post_error_to_page(during: Stage, message: &str) {
         r#"{"kind":"error","during":"worker","message":"the worker could not write an error message"}"#.into()
     });
     post(&object(&[("msg", json.into())]));
+}
+
+/// Posts a typed message from the WebGPU worker to the analysis worker, its part transferred.
+pub fn post_to_analysis_worker(msg: &FromGpu) {
+    match msg.encode() {
+        Ok((envelope, transfer)) => {
+            let _ = worker_scope().post_message_with_transfer(&envelope, &transfer);
+        }
+        Err(e) => {
+            // Only a value serde cannot write (none of ours): an envelope written by hand.
+            let json = serde_json::json!({"kind": "error", "id": msg.id(), "message": e}).to_string();
+            post(&object(&[("msg", json.into())]));
+        }
+    }
 }
 
 /// Installs a worker's message handler for the worker's lifetime and tells whoever started
@@ -495,6 +622,28 @@ mod tests {
         assert!(!FromWorker::Progress { stage: "btff".into(), fraction: 0.5 }.answers());
     }
 
+    #[test]
+    fn the_webgpu_messages_carry_their_ids_and_read_back() {
+        let infer = ToGpu::Infer { id: 7, progress: true, features: vec![0.5; 3] };
+        assert_eq!(json(&infer), serde_json::json!({"kind": "infer", "id": 7, "progress": true}));
+        assert_eq!(json(&ToGpu::Load { id: 1, model: vec![1, 2] }), serde_json::json!({"kind": "load", "id": 1}));
+        for m in [
+            FromGpu::Loaded { id: 1, ms: 250.0 },
+            FromGpu::Progress { id: 2, fraction: 0.5 },
+            FromGpu::Error { id: None, message: "unreadable".into() },
+            FromGpu::Panic { message: "index out of bounds".into() },
+        ] {
+            let back: FromGpu = serde_json::from_value(json(&m)).expect("reads back");
+            assert_eq!(back, m);
+        }
+        assert_eq!(FromGpu::Outputs { id: 4, outputs: vec![] }.id(), Some(4));
+        assert_eq!(FromGpu::Error { id: Some(5), message: String::new() }.id(), Some(5));
+        assert_eq!(FromGpu::Panic { message: String::new() }.id(), None);
+        for bad in [r#"{"kind": "infer", "progress": true}"#, r#"{"kind": "load", "id": -1}"#, r#"{"kind": "warp"}"#] {
+            assert!(serde_json::from_str::<ToGpu>(bad).is_err(), "{bad}");
+        }
+    }
+
     /// The envelope with its typed-array parts (JS objects: wasm only, under Node.js).
     #[cfg(target_arch = "wasm32")]
     #[wasm_bindgen_test::wasm_bindgen_test]
@@ -521,6 +670,15 @@ mod tests {
         assert!(FromWorker::decode(&env).is_err_and(|e| e.contains("shape")));
         let _ = js_sys::Reflect::delete_property(env.unchecked_ref::<js_sys::Object>(), &"features".into());
         assert!(FromWorker::decode(&env).is_err_and(|e| e.contains("Float32Array")));
+        let infer = ToGpu::Infer { id: 3, progress: false, features: vec![0.25; 8 * 64] };
+        let (env, transfer) = infer.encode().expect("encodes");
+        assert_eq!(transfer.length(), 1);
+        assert_eq!(ToGpu::decode(&env), Ok(infer));
+        let outputs = FromGpu::Outputs { id: 3, outputs: vec![0.5; 36] };
+        let (env, _) = outputs.encode().expect("encodes");
+        assert_eq!(FromGpu::decode(&env), Ok(outputs));
+        let _ = js_sys::Reflect::delete_property(env.unchecked_ref::<js_sys::Object>(), &"outputs".into());
+        assert!(FromGpu::decode(&env).is_err_and(|e| e.contains("Float32Array")));
         assert!(ToWorker::decode(&object(&[("kind", "load".into())])).is_err_and(|e| e.contains("envelope")));
         assert!(ToWorker::decode(&JsValue::NULL).is_err());
     }

@@ -80,27 +80,62 @@ mod wasm {
         Ok(read_bytes(&reader, blob, None)?.to_vec())
     }
 
-    /// The worker's state, shared by its message handlers.
+    /// The worker's state, shared by its message handlers: the model (none until it is
+    /// loaded), the page's backend choice, and where file analysis runs.
     #[derive(Default)]
     struct State {
-        engine: RefCell<Option<Rc<Engine>>>,
-        /// The model file as fetched (what the WebGPU worker is given).
-        model: RefCell<Rc<Vec<u8>>>,
+        model: RefCell<Option<Loaded>>,
         /// The page's backend choice (`auto` until the page says otherwise).
-        choice: RefCell<Backend>,
-        /// The adapter probe and the WebGPU worker with the model on its device: each done
-        /// at most once per page (burn panics on a second device init in one worker; after
-        /// WebGPU failed, the worker is ended and only the reason is kept).
-        adapter: RefCell<Option<Result<Adapter, String>>>,
-        gpu: RefCell<Option<Result<Rc<GpuWorker>, String>>>,
-        /// File analysis runs on the WebGPU worker (else on this worker's CPU).
-        on_gpu: Cell<bool>,
-        /// A backend switch is running (a newer choice is picked up when it ends).
-        switching: Cell<bool>,
+        choice: Cell<Backend>,
+        files: RefCell<Files>,
+    }
+
+    /// The model and what the worker keeps with it.
+    struct Loaded {
+        engine: Rc<Engine>,
+        /// The model file as fetched (what the WebGPU worker is given).
+        bytes: Rc<Vec<u8>>,
         /// The live session, while the microphone runs.
-        live: RefCell<Option<LiveSession>>,
+        live: Option<LiveSession>,
         /// The features of the last analysed file, for VAM requests about it.
-        last: RefCell<Option<Features>>,
+        last: Option<Features>,
+    }
+
+    /// Where file analysis runs, and WebGPU's state on this page.
+    #[derive(Default)]
+    struct Files {
+        /// The adapter probe: done at most once per page.
+        adapter: Option<Result<Adapter, String>>,
+        gpu: WebGpu,
+        /// File analysis runs on the WebGPU worker (else on this worker's CPU).
+        on_gpu: bool,
+        /// A backend switch is running (a newer choice is picked up when it ends).
+        switching: bool,
+    }
+
+    /// The WebGPU worker: started at most once per page (burn panics on a second device
+    /// init in one worker), kept while it works, and after it failed only the reason is
+    /// kept (the worker itself ends when the last handle on it drops).
+    #[derive(Default)]
+    enum WebGpu {
+        #[default]
+        NotStarted,
+        Running(Rc<GpuWorker>),
+        Failed(String),
+    }
+
+    impl State {
+        fn engine(&self) -> Option<Rc<Engine>> {
+            self.model.borrow().as_ref().map(|m| m.engine.clone())
+        }
+
+        /// The WebGPU worker that analyses files now, if they go to WebGPU.
+        fn file_gpu(&self) -> Option<Rc<GpuWorker>> {
+            match &*self.files.borrow() {
+                Files { on_gpu: true, gpu: WebGpu::Running(w), .. } => Some(w.clone()),
+                _ => None,
+            }
+        }
     }
 
     fn post_backend(name: Backend, note: &str, pending: bool) {
@@ -114,52 +149,55 @@ mod wasm {
     /// Applies the page's latest backend choice (again, if the choice changed while it
     /// ran). Does nothing before the model is loaded: loading calls it.
     async fn apply_backend(st: Rc<State>) {
-        if st.switching.replace(true) {
+        if std::mem::replace(&mut st.files.borrow_mut().switching, true) {
             return;
         }
         loop {
-            let choice = *st.choice.borrow();
-            let Some(engine) = st.engine.borrow().clone() else { break };
+            let choice = st.choice.get();
+            let Some(engine) = st.engine() else { break };
             let (on_gpu, note) = switch_backend(&st, &engine, choice).await;
-            st.on_gpu.set(on_gpu);
+            st.files.borrow_mut().on_gpu = on_gpu;
             post_backend(Backend::running_on(on_gpu), &note, false);
-            if *st.choice.borrow() == choice {
+            if st.choice.get() == choice {
                 break;
             }
         }
-        st.switching.set(false);
+        st.files.borrow_mut().switching = false;
     }
 
     /// The WebGPU worker with the model on its device, started on first use.
     async fn gpu_worker(st: &State) -> Result<Rc<GpuWorker>, String> {
-        if st.gpu.borrow().is_none() {
-            let started =
-                gpu::worker_script_present().await.and_then(|()| GpuWorker::spawn(|f| post_progress("model", f)));
-            let loaded = match started {
-                Ok(w) => {
-                    let model = st.model.borrow().clone();
-                    w.load(&model).await.map(|_| Rc::new(w))
-                }
-                Err(e) => Err(e),
-            };
-            *st.gpu.borrow_mut() = Some(loaded);
-        }
-        st.gpu.borrow().clone().unwrap_or_else(|| Err("not started".into()))
+        let bytes = match &st.files.borrow().gpu {
+            WebGpu::Running(w) => return Ok(w.clone()),
+            WebGpu::Failed(why) => return Err(why.clone()),
+            WebGpu::NotStarted => st.model.borrow().as_ref().map(|m| m.bytes.clone()),
+        };
+        let bytes = bytes.ok_or("the model is not loaded yet")?;
+        let started = gpu::worker_script_present().await.and_then(|()| GpuWorker::spawn(|f| post_progress("model", f)));
+        let loaded = match started {
+            Ok(w) => w.load(&bytes).await.map(|_| Rc::new(w)),
+            Err(e) => Err(e),
+        };
+        st.files.borrow_mut().gpu = match &loaded {
+            Ok(w) => WebGpu::Running(w.clone()),
+            Err(e) => WebGpu::Failed(e.clone()),
+        };
+        loaded
     }
 
     /// Where file analysis runs for `choice` (true: WebGPU) and the note saying why. WebGPU
     /// is used only after its outputs of a warm-up window agree with this worker's CPU.
     async fn switch_backend(st: &State, engine: &Engine, choice: Backend) -> (bool, String) {
-        if choice != Backend::Cpu && st.adapter.borrow().is_none() {
+        if choice != Backend::Cpu && st.files.borrow().adapter.is_none() {
             let probed = gpu::probe_adapter().await;
-            *st.adapter.borrow_mut() = Some(probed);
+            st.files.borrow_mut().adapter = Some(probed);
         }
-        let adapter = st.adapter.borrow().clone().unwrap_or_else(|| Err("not asked for".into()));
+        let adapter = st.files.borrow().adapter.clone().unwrap_or_else(|| Err("not asked for".into()));
         let note = match gpu::decide(choice, &adapter) {
             Decision::Cpu(note) => return (false, note),
             Decision::Gpu(note) => note,
         };
-        let current = Backend::running_on(st.on_gpu.get());
+        let current = Backend::running_on(st.files.borrow().on_gpu);
         post_backend(current, "Starting WebGPU and checking it against the CPU on a warm-up window…", true);
         // The CPU side of the check first: its failure says nothing about WebGPU, so it
         // must not mark WebGPU as failed for the rest of the page's life.
@@ -195,9 +233,9 @@ mod wasm {
     /// on the GPU. The reason is kept, so this page does not try WebGPU again and a later
     /// choice of `webgpu` says why at once; a reload tries afresh.
     fn forget_gpu(st: &State, why: &str) {
-        let mut gpu = st.gpu.borrow_mut();
-        if !matches!(*gpu, Some(Err(_))) {
-            *gpu = Some(Err(format!("it failed earlier on this page; reload the page to try again: {why}")));
+        let gpu = &mut st.files.borrow_mut().gpu;
+        if !matches!(gpu, WebGpu::Failed(_)) {
+            *gpu = WebGpu::Failed(format!("it failed earlier on this page; reload the page to try again: {why}"));
         }
     }
 
@@ -226,14 +264,18 @@ mod wasm {
         match msg {
             ToWorker::Load { url } => wasm_bindgen_futures::spawn_local(load(st.clone(), url)),
             ToWorker::Backend { choice } => {
-                *st.choice.borrow_mut() = choice;
+                st.choice.set(choice);
                 wasm_bindgen_futures::spawn_local(apply_backend(st.clone()));
             }
             ToWorker::Analyze { name, channels, input } => analyze(st, name, &channels, input),
             ToWorker::Vam { class, start, end } => vam(st, class, start, end),
             ToWorker::LiveStart { rate } => live_start(st, rate),
             ToWorker::LiveChunk { t, left, right } => live_chunk(st, &left, &right, t),
-            ToWorker::LiveStop => *st.live.borrow_mut() = None,
+            ToWorker::LiveStop => {
+                if let Some(m) = st.model.borrow_mut().as_mut() {
+                    m.live = None;
+                }
+            }
         }
     }
 
@@ -243,9 +285,9 @@ mod wasm {
         let loaded = fetch_bytes(&url).await.and_then(|b| Engine::from_bytes(&b).map(|e| (e, b)));
         match loaded {
             Ok((e, bytes)) => {
-                *st.model.borrow_mut() = Rc::new(bytes);
                 let info = e.info();
-                *st.engine.borrow_mut() = Some(Rc::new(e));
+                let loaded = Loaded { engine: Rc::new(e), bytes: Rc::new(bytes), live: None, last: None };
+                *st.model.borrow_mut() = Some(loaded);
                 post(&FromWorker::Ready { info, load_ms: now() - t0 });
                 apply_backend(st).await;
             }
@@ -255,28 +297,29 @@ mod wasm {
 
     /// The VAM of `class` over output frames `start..end` of the last analysed file.
     fn vam(st: &State, class: usize, start: usize, end: usize) {
-        let Some(e) = st.engine.borrow().clone() else {
+        let model = st.model.borrow();
+        let Some(m) = model.as_ref() else {
             return post_error(Stage::Vam, "the model is not loaded yet");
         };
-        let last = st.last.borrow();
-        let Some(f) = last.as_ref() else {
+        let Some(f) = m.last.as_ref() else {
             return post_error(Stage::Vam, "analyse a file first: VAM explains a file's analysis");
         };
-        match e.vam(f, class, start, end, &now) {
+        match m.engine.vam(f, class, start, end, &now) {
             Ok((info, map)) => post(&FromWorker::Vam { info, map }),
             Err(err) => post_error(Stage::Vam, &err),
         }
     }
 
     fn live_start(st: &State, rate: f64) {
-        let Some(e) = st.engine.borrow().clone() else {
+        let mut model = st.model.borrow_mut();
+        let Some(m) = model.as_mut() else {
             return post_error(Stage::Live, "the model is not loaded yet");
         };
         if !(8000.0..=384_000.0).contains(&rate) {
             return post_error(Stage::Live, &format!("the microphone's sample rate {rate} Hz is not usable"));
         }
-        match e.live_start(rate as u32, LiveConfig::default()) {
-            Ok(s) => *st.live.borrow_mut() = Some(s),
+        match m.engine.live_start(rate as u32, LiveConfig::default()) {
+            Ok(s) => m.live = Some(s),
             Err(err) => post_error(Stage::Live, &err),
         }
     }
@@ -284,10 +327,10 @@ mod wasm {
     /// One block of microphone samples: its results, if it completed a hop (a block before
     /// the session started, or after it stopped, is ignored).
     fn live_chunk(st: &State, left: &[f32], right: &[f32], arrived: f64) {
-        let Some(e) = st.engine.borrow().clone() else { return };
-        let mut ls = st.live.borrow_mut();
-        let Some(s) = ls.as_mut() else { return };
-        match e.live_push(s, left, right, &now) {
+        let mut model = st.model.borrow_mut();
+        let Some(Loaded { engine, live, .. }) = model.as_mut() else { return };
+        let Some(s) = live.as_mut() else { return };
+        match engine.live_push(s, left, right, &now) {
             Ok(mut step) => {
                 if step.n_frames == 0 && step.updates.is_empty() {
                     return;
@@ -297,7 +340,7 @@ mod wasm {
                 post(&FromWorker::Live { step, arrived, frames });
             }
             Err(err) => {
-                *ls = None;
+                *live = None;
                 post_error(Stage::Live, &err);
             }
         }
@@ -309,10 +352,10 @@ mod wasm {
             Ok(p) => p,
             Err(e) => return post_error(Stage::Analyze, &format!("{name}: ear channels {e}")),
         };
-        let Some(e) = st.engine.borrow().clone() else {
+        let Some(e) = st.engine() else {
             return post_error(Stage::Analyze, "the model is not loaded yet");
         };
-        let gpu = if st.on_gpu.get() { st.gpu.borrow().clone().and_then(Result::ok) } else { None };
+        let gpu = st.file_gpu();
         let st = st.clone();
         wasm_bindgen_futures::spawn_local(async move {
             let mut progress = post_progress;
@@ -338,18 +381,20 @@ mod wasm {
                         // WebGPU failed on a file: stay on the CPU from now on, and end the
                         // WebGPU worker (it may still be busy with the file that timed out)
                         // once this task drops its handle.
-                        st.on_gpu.set(false);
+                        st.files.borrow_mut().on_gpu = false;
                         forget_gpu(&st, why);
                         post_backend(Backend::Cpu, why, false);
                     }
                     let msg = FromWorker::Result { name, analysis, features: feats };
                     post(&msg);
-                    if let FromWorker::Result { features, .. } = msg {
-                        *st.last.borrow_mut() = Some(features);
+                    if let (FromWorker::Result { features, .. }, Some(m)) = (msg, st.model.borrow_mut().as_mut()) {
+                        m.last = Some(features);
                     }
                 }
                 Err(err) => {
-                    *st.last.borrow_mut() = None;
+                    if let Some(m) = st.model.borrow_mut().as_mut() {
+                        m.last = None;
+                    }
                     post_error(Stage::Analyze, &format!("{name}: {err}"))
                 }
             }
