@@ -57,7 +57,6 @@ pub struct Args {
 
 /// When a run stops and how often it checkpoints.
 #[derive(Debug, clap::Args)]
-#[command(next_help_heading = "Stopping and checkpoints")]
 pub struct StopArgs {
     /// Maximum number of epochs.
     #[arg(long, default_value_t = 1000)]
@@ -76,7 +75,6 @@ pub struct StopArgs {
 /// The optimizer, its learning-rate schedule and the loss (a new run's recipe, stored in its
 /// configuration; on `--resume` the recipe flags change the stored one from here on).
 #[derive(Debug, clap::Args)]
-#[command(next_help_heading = "Optimizer and recipe")]
 pub struct OptimArgs {
     /// Adam learning rate.
     #[arg(long, default_value_t = 1e-3)]
@@ -123,7 +121,6 @@ pub struct OptimArgs {
 
 /// The features and the augmentation of a fixed training set.
 #[derive(Debug, clap::Args)]
-#[command(next_help_heading = "Features and augmentation")]
 pub struct DataArgs {
     /// SC-map band spacing of the features (stored with the model).
     #[arg(long, value_enum, default_value = "mel")]
@@ -149,7 +146,6 @@ pub struct DataArgs {
 
 /// Fresh data every step (`--fresh`) and how it is drawn.
 #[derive(Debug, clap::Args)]
-#[command(next_help_heading = "Fresh data")]
 pub struct FreshArgs {
     /// Fresh data every step: render new 60-s files from --corpus and --hrtf on the fly
     /// (random clip, direction, gain, background and SNR, colour EQ, shift and mirror per
