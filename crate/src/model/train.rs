@@ -1,6 +1,7 @@
 //! The training loop (docs/CONVENTIONS.md §7, thesis §5.3.1): 5-s sequences (250 feature frames → 50
-//! output frames), ACCDOA targets, MSE loss, Adam, validation SELD error. Pure: the CLI
-//! (`biseld train`) reads the data, writes checkpoints and decides when to stop.
+//! output frames), ACCDOA targets, MSE loss, Adam, validation SELD error: the steps and the
+//! epochs. Pure: [`super::fit`] runs a whole run's epoch loop, and the CLI (`biseld train`)
+//! reads the data and writes the files.
 //!
 //! Determinism: the device is seeded before the network is initialized, and the batch order
 //! of epoch `e` is a permutation drawn from `seed` and `e` alone, so a run resumed from a
