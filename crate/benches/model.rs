@@ -1,10 +1,12 @@
-//! Model benchmark (docs/MODEL.md): parameters, native flex inference time for 60 s of
-//! audio (batch 1 and 8) and training step time.
+//! Model benchmark (docs/MODEL.md): parameters, native inference time for 60 s of audio
+//! (batch 1 and 8) on the path `Predictor` takes (the compiled plan on flex) and through
+//! burn's forward pass, and the training step time.
 //!
 //! `cargo bench -p biseld --features model --bench model [-- MODEL…]`; environment
-//! `BENCH_REPS` (default 3, the median is reported), `BENCH_TRAIN_BATCH` (16) and
-//! `BENCH_DEVICE` (`flex`, default; `tch`: libtorch on the CPU, with `--features tch`; `wgpu`
-//! or `vulkan`, with those features: a GPU, or Mesa's lavapipe on the CPU).
+//! `BENCH_REPS` (default 3: inference reports the best, the training step the median),
+//! `BENCH_TRAIN_BATCH` (16; 0 skips the training step), `BENCH_BURN=0` (skip burn's forward
+//! pass) and `BENCH_DEVICE` (`flex`, default; `tch`: libtorch on the CPU, with `--features
+//! tch`; `wgpu` or `vulkan`, with those features: a GPU, or Mesa's lavapipe on the CPU).
 //! The same table comes from `cargo test --release -p biseld --features model --lib
 //! bench_models -- --ignored --nocapture`.
 

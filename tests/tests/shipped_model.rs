@@ -52,6 +52,23 @@ fn a_damaged_model_file_is_a_clear_error() {
     assert!(e.to_lowercase().contains("biseld") || e.contains("signature"), "{e}");
 }
 
+/// The CPU predictor runs the compiled inference plan (`biseld::model::infer`), and the plan
+/// computes what burn's forward pass does, on the shipped weights and a real clip.
+#[test]
+fn the_inference_plan_computes_what_burn_does() {
+    let mut p = Predictor::from_bytes(MODEL, Device::flex()).expect("builds");
+    assert!(p.uses_plan(), "a flex predictor runs the plan");
+    let f = features(GOLDEN_WAV);
+    let planned = p.outputs(&f, &ChunkConfig::default()).expect("runs");
+    p.set_plan(false);
+    assert!(!p.uses_plan());
+    let burn = p.outputs(&f, &ChunkConfig::default()).expect("runs");
+    assert_eq!(planned.len(), burn.len());
+    let worst = planned.iter().zip(&burn).map(|(a, b)| (a - b).abs()).fold(0.0f32, f32::max);
+    assert!(worst < TOL, "max |plan − burn| = {worst}");
+    assert!(burn.iter().any(|v| v.abs() > 0.1), "outputs that say something");
+}
+
 /// `BISELD_BLESS=1 cargo test … golden_outputs` rewrites the golden file after a new model
 /// is shipped (then look at the diff of models/README.md, not at these numbers).
 #[test]

@@ -19,6 +19,7 @@ pub mod file;
 pub mod fit;
 pub mod fresh;
 pub mod fused;
+pub mod infer;
 pub mod mirror;
 pub mod predict;
 pub mod recipe;

@@ -3,10 +3,13 @@
 //! `biseld eval` and the browser; recordings analysed as they arrive go through
 //! [`crate::pipeline::Pipeline`], which runs this predictor's network frame by frame.
 
+use std::sync::Arc;
+
 use burn::module::Module;
 use burn::tensor::{Device, Tensor, TensorData};
 
 use super::file::{ModelFile, ModelFileError};
+use super::infer::InferNet;
 use super::mirror::Mirror;
 use super::BiseldNet;
 use crate::data::labels::LabelRow;
@@ -18,8 +21,12 @@ use crate::pipeline::chunk::{ChunkConfig, ChunkError, Chunked};
 #[derive(Debug, Clone)]
 pub struct Predictor {
     pub file: ModelFile,
+    /// The network in burn: what VAM differentiates, and what runs on other devices.
     pub net: BiseldNet,
     pub device: Device,
+    /// The network compiled for the CPU ([`InferNet`]), which the forward passes run on a
+    /// flex device; `None` elsewhere, or after [`Predictor::set_plan`]`(false)`.
+    plan: Option<Arc<InferNet>>,
     /// Mirror averaging: every window is also run with the ears swapped, and the output is
     /// the mean of the two, the second mirrored back (x negated). Left–right symmetric by
     /// construction — a sound equal in both ears gets no lateral component — at twice the
@@ -34,7 +41,8 @@ impl Predictor {
         let file = ModelFile::from_bytes(bytes)?;
         let net = file.build(&device)?.valid();
         let mirror = file.header.mirror_average().then(|| Mirror::new(&file.header.standardization));
-        Ok(Self { file, net, device, mirror })
+        let plan = plan_for(&net, &device);
+        Ok(Self { file, net, device, plan, mirror })
     }
 
     /// The same model on another device (WebGPU in the browser). The weights' values were
@@ -42,7 +50,27 @@ impl Predictor {
     /// read synchronously on WebGPU).
     pub fn on_device(&self, device: Device) -> Result<Self, ModelFileError> {
         let net = self.file.load_unchecked(&device)?.valid();
-        Ok(Self { file: self.file.clone(), net, device, mirror: self.mirror.clone() })
+        let plan = plan_for(&net, &device);
+        Ok(Self { file: self.file.clone(), net, device, plan, mirror: self.mirror.clone() })
+    }
+
+    /// Whether the forward passes run on the compiled plan ([`InferNet`]) rather than burn.
+    pub fn uses_plan(&self) -> bool {
+        self.plan.is_some()
+    }
+
+    /// Runs the forward passes on the compiled plan (where the device is flex) or on burn's
+    /// modules (`bench/`, and the tests that hold one against the other).
+    pub fn set_plan(&mut self, on: bool) {
+        self.plan = if on { plan_for(&self.net, &self.device) } else { None };
+    }
+
+    /// One batch through the plan or burn.
+    fn run(&self, batch: &[f32], n: usize) -> Result<Vec<f32>, String> {
+        match &self.plan {
+            Some(plan) => run_plan(plan, batch, n),
+            None => run_net(&self.net, &self.device, batch, n),
+        }
     }
 
     /// Whether predictions are mirror-averaged.
@@ -95,13 +123,16 @@ impl Predictor {
     /// Mirror-averaged when that is on.
     pub fn forward_windows(&self, batch: &[f32], n: usize) -> Result<Vec<f32>, String> {
         match self.with_mirrored(batch, n) {
-            Some(both) => run_net(&self.net, &self.device, &both, 2 * n).map(Self::averaged),
-            None => run_net(&self.net, &self.device, batch, n),
+            Some(both) => self.run(&both, 2 * n).map(Self::averaged),
+            None => self.run(batch, n),
         }
     }
 
     /// [`Predictor::forward_windows`] reading the result asynchronously (WebGPU).
     pub async fn forward_windows_async(&self, batch: &[f32], n: usize) -> Result<Vec<f32>, String> {
+        if self.plan.is_some() {
+            return self.forward_windows(batch, n);
+        }
         match self.with_mirrored(batch, n) {
             Some(both) => run_net_async(&self.net, &self.device, &both, 2 * n).await.map(Self::averaged),
             None => run_net_async(&self.net, &self.device, batch, n).await,
@@ -183,6 +214,21 @@ pub fn run_net(net: &BiseldNet, device: &Device, batch: &[f32], n: usize) -> Res
     checked_output(data)
 }
 
+/// The compiled plan of `net` when `device` is flex (the plan runs on the CPU), else `None`.
+/// A network the plan does not cover keeps burn's forward pass.
+fn plan_for(net: &BiseldNet, device: &Device) -> Option<Arc<InferNet>> {
+    if !super::depthwise::on_flex(device) || device.is_autodiff() {
+        return None;
+    }
+    InferNet::new(net).ok().map(Arc::new)
+}
+
+/// [`run_net`] on the compiled plan: the same shape checks, the same outputs to rounding.
+pub fn run_plan(plan: &InferNet, batch: &[f32], n: usize) -> Result<Vec<f32>, String> {
+    check_batch(batch, n)?;
+    plan.forward(batch, n)
+}
+
 /// [`run_net`] for devices whose reads must not block (WebGPU in a browser: burn's
 /// synchronous read panics there): the output is read with `into_data_async`.
 pub async fn run_net_async(net: &BiseldNet, device: &Device, batch: &[f32], n: usize) -> Result<Vec<f32>, String> {
@@ -196,6 +242,12 @@ pub async fn run_net_async(net: &BiseldNet, device: &Device, batch: &[f32], n: u
 
 /// The input tensor `[n, 8, W, 64]` of a flat batch, after checking its shape.
 fn input_tensor(device: &Device, batch: &[f32], n: usize) -> Result<Tensor<4>, String> {
+    let w = check_batch(batch, n)?;
+    Ok(Tensor::<4>::from_data(TensorData::new(batch.to_vec(), [n, N_CHANNELS, w, N_BANDS]), device))
+}
+
+/// The window length `W` of a flat batch of `n` windows `[8, W, 64]`, or what is wrong with it.
+fn check_batch(batch: &[f32], n: usize) -> Result<usize, String> {
     let per = n.max(1) * N_CHANNELS * N_BANDS;
     if !batch.len().is_multiple_of(per) || batch.is_empty() {
         return Err(format!("a batch of {} values is not {n} windows of [8, W, 64]", batch.len()));
@@ -204,7 +256,7 @@ fn input_tensor(device: &Device, batch: &[f32], n: usize) -> Result<Tensor<4>, S
     if !w.is_multiple_of(super::config::TIME_POOL) {
         return Err(format!("window length {w} is not a multiple of {} frames", super::config::TIME_POOL));
     }
-    Ok(Tensor::<4>::from_data(TensorData::new(batch.to_vec(), [n, N_CHANNELS, w, N_BANDS]), device))
+    Ok(w)
 }
 
 /// The network output as values, refusing non-finite ones.

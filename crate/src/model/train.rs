@@ -18,8 +18,10 @@ use thiserror::Error;
 
 use super::batch::{BatchSource, Batches, DataError, EvalRecording, Sequence};
 use super::config::TIME_POOL;
+use super::depthwise::on_flex;
+use super::infer::InferNet;
 use super::mirror::Mirror;
-use super::predict::run_net;
+use super::predict::{run_net, run_plan};
 use super::recipe::Recipe;
 use super::{BiseldNet, ModelConfig};
 use crate::features::btff::{N_BANDS, N_CHANNELS};
@@ -500,9 +502,15 @@ pub fn evaluate_model(
 ) -> Result<Scores, TrainError> {
     let mut acc = SeldAccumulator::new(metrics);
     let chunk = ChunkConfig::default();
+    // On the CPU, the compiled inference plan (the same outputs to rounding, a fraction of
+    // the time); burn's forward pass elsewhere or for a network the plan does not cover.
+    let plan = (on_flex(device) && !device.is_autodiff()).then(|| InferNet::new(net).ok()).flatten();
     for (i, r) in recordings.iter().enumerate() {
-        let out = run_chunked(&r.features, r.frames, &chunk, |b, n| run_net(net, device, b, n))
-            .map_err(|source| TrainError::Evaluation { recording: i, source })?;
+        let out = run_chunked(&r.features, r.frames, &chunk, |b, n| match &plan {
+            Some(p) => run_plan(p, b, n),
+            None => run_net(net, device, b, n),
+        })
+        .map_err(|source| TrainError::Evaluation { recording: i, source })?;
         let pred = accdoa::decode(&out, 0, threshold);
         acc.add(&r.labels, &pred, Some(r.frames.div_ceil(TIME_POOL) as u32));
     }
