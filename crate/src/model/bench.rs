@@ -9,9 +9,7 @@ use burn::tensor::Device;
 
 use super::batch::Sequence;
 use super::config::ModelConfig;
-use super::depthwise::on_flex;
-use super::infer::InferNet;
-use super::predict::{run_net, run_plan};
+use super::predict::{plan_for, run_net, run_plan};
 use super::train::{TrainConfig, Trainer};
 use crate::pipeline::chunk::{run_chunked, ChunkConfig};
 
@@ -50,7 +48,7 @@ pub fn bench(preset: &str, reps: usize, train_batch: usize, dev: &Device) -> Opt
     let dev = dev.clone();
     let net = cfg.init(&dev).valid();
     let params = net.num_params();
-    let plan = (on_flex(&dev) && !dev.is_autodiff()).then(|| InferNet::new(&net).ok()).flatten();
+    let plan = plan_for(&net, &dev);
     let time = |batch: usize, model: &WindowsFn<'_>| {
         let chunk = ChunkConfig { batch, ..Default::default() };
         let _ = run_chunked(&feats, frames, &chunk, model);

@@ -216,7 +216,7 @@ pub fn run_net(net: &BiseldNet, device: &Device, batch: &[f32], n: usize) -> Res
 
 /// The compiled plan of `net` when `device` is flex (the plan runs on the CPU), else `None`.
 /// A network the plan does not cover keeps burn's forward pass.
-fn plan_for(net: &BiseldNet, device: &Device) -> Option<Arc<InferNet>> {
+pub(crate) fn plan_for(net: &BiseldNet, device: &Device) -> Option<Arc<InferNet>> {
     if !super::depthwise::on_flex(device) || device.is_autodiff() {
         return None;
     }

@@ -18,8 +18,6 @@ use thiserror::Error;
 
 use super::batch::{BatchSource, Batches, DataError, EvalRecording, Sequence};
 use super::config::TIME_POOL;
-use super::depthwise::on_flex;
-use super::infer::InferNet;
 use super::mirror::Mirror;
 use super::predict::{run_net, run_plan};
 use super::recipe::Recipe;
@@ -504,7 +502,7 @@ pub fn evaluate_model(
     let chunk = ChunkConfig::default();
     // On the CPU, the compiled inference plan (the same outputs to rounding, a fraction of
     // the time); burn's forward pass elsewhere or for a network the plan does not cover.
-    let plan = (on_flex(device) && !device.is_autodiff()).then(|| InferNet::new(net).ok()).flatten();
+    let plan = super::predict::plan_for(net, device);
     for (i, r) in recordings.iter().enumerate() {
         let out = run_chunked(&r.features, r.frames, &chunk, |b, n| match &plan {
             Some(p) => run_plan(p, b, n),

@@ -292,7 +292,7 @@ fn recurrent_product<const FMA: bool>(u: &[f32], c: &[f32], state: &[f32], uh: &
             let mut w = [0.0f32; B];
             w.copy_from_slice(&row[start..start + B]);
             for (a, &wv) in acc.iter_mut().zip(&w) {
-                *a = if FMA { hk.mul_add(wv, *a) } else { hk * wv + *a };
+                *a = kernels::madd::<FMA>(hk, wv, *a);
             }
         }
         uh[start..start + B].copy_from_slice(&acc);
@@ -302,7 +302,7 @@ fn recurrent_product<const FMA: bool>(u: &[f32], c: &[f32], state: &[f32], uh: &
         uh[start..].copy_from_slice(&c[start..]);
         for (&hk, row) in state.iter().zip(u.chunks_exact(width)) {
             for (a, &wv) in uh[start..].iter_mut().zip(&row[start..]) {
-                *a = if FMA { hk.mul_add(wv, *a) } else { hk * wv + *a };
+                *a = kernels::madd::<FMA>(hk, wv, *a);
             }
         }
     }

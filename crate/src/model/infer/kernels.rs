@@ -60,8 +60,9 @@ pub struct Epilogue {
     pub add: bool,
 }
 
+/// `a·b + c`, fused where the kernels were compiled with FMA.
 #[inline(always)]
-fn madd<const FMA: bool>(a: f32, b: f32, c: f32) -> f32 {
+pub fn madd<const FMA: bool>(a: f32, b: f32, c: f32) -> f32 {
     if FMA {
         a.mul_add(b, c)
     } else {
