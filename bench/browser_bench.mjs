@@ -12,7 +12,9 @@
 // Prints a Markdown table and writes JSON to $OUT_DIR/result.json (default /tmp/browser_bench).
 // Run it through bench/browser_bench.sh (builds the release app first), or directly:
 //   BISELD_DIST=/tmp/biseld-dist-release CLIP60=/tmp/browser_bench/clip60.wav node bench/browser_bench.mjs
-// Knobs: RUNS (default 3), LIVE_S (seconds of live samples, default 20).
+// Knobs: RUNS (default 3), LIVE_S (seconds of live samples, default 20), QUERY (appended to
+// the page's address for the analysis and live runs, e.g. "?workers=1": the analysis worker
+// alone, no CPU helpers).
 import { readFile, readdir, writeFile, mkdir } from "node:fs/promises";
 import { existsSync } from "node:fs";
 import { join } from "node:path";
@@ -25,6 +27,7 @@ const OUT = process.env.OUT_DIR ?? "/tmp/browser_bench";
 const CLIP60 = process.env.CLIP60 ?? join(OUT, "clip60.wav");
 const RUNS = Number(process.env.RUNS ?? 3);
 const LIVE_S = Number(process.env.LIVE_S ?? 20);
+const QUERY = process.env.QUERY ?? "";
 const DONE = '[data-testid="analysis-status"][data-state="done"]';
 
 const median = (a) => { const s = [...a].sort((x, y) => x - y), n = s.length; return n ? (n % 2 ? s[(n - 1) / 2] : (s[n / 2 - 1] + s[n / 2]) / 2) : NaN; };
@@ -140,8 +143,11 @@ async function analysis60(server, { runs: nRuns = RUNS, backend = null } = {}) {
   const context = await launch();
   const page = await context.newPage();
   page.on("pageerror", (e) => console.error("page error:", e.message));
-  await page.goto(server.url);
+  await page.goto(server.url + QUERY);
   await page.waitForSelector(IDLE, { timeout: 120000 });
+  // The CPU helpers load their model after the page is idle; a person takes longer than
+  // this to pick a file.
+  await page.waitForTimeout(2000);
   if (backend) {
     const t = Date.now();
     // The switch ends with the backend the page could get (a build without WebGPU, or
@@ -177,8 +183,9 @@ async function analysis60(server, { runs: nRuns = RUNS, backend = null } = {}) {
     const m = text.match(/([\d.]+) s of audio, (\d+) events; decode (\d+) ms, BTFF (\d+) ms, model (\d+) ms/);
     if (!m) throw new Error(`analysis failed: ${text} ${await page.textContent("body")}`);
     const ranOn = await page.getAttribute('[data-testid="timing"]', "data-backend");
-    runs.push({ ms: t1 - t0, audio_s: +m[1], events: +m[2], decode_ms: +m[3], btff_ms: +m[4], model_ms: +m[5], backend: ranOn });
-    console.error(`60-s clip run ${i + 1} (${ranOn}): ${f0(t1 - t0)} ms (${text.trim()})`);
+    const workers = Number(await page.getAttribute('[data-testid="timing"]', "data-workers"));
+    runs.push({ ms: t1 - t0, audio_s: +m[1], events: +m[2], decode_ms: +m[3], btff_ms: +m[4], model_ms: +m[5], backend: ranOn, workers });
+    console.error(`60-s clip run ${i + 1} (${ranOn}, ${workers} workers): ${f0(t1 - t0)} ms (${text.trim()})`);
   }
   await context.close();
   return backend ? { runs } : runs;
@@ -192,7 +199,7 @@ async function live(server) {
   ]);
   const page = await context.newPage();
   page.on("pageerror", (e) => console.error("page error:", e.message));
-  await page.goto(server.url);
+  await page.goto(server.url + QUERY);
   await page.waitForSelector(IDLE, { timeout: 120000 });
   await page.click('[data-testid="mic"]');
   await page.waitForSelector('[data-testid="mic"][data-state="on"]', { timeout: 30000 });
@@ -291,7 +298,7 @@ const rows = [
   ["app wasm fetch+compile+instantiate (main thread)", `median ${f0(result.app_wasm_instantiate_ms.median)} ms`, ""],
   ["worker timeline (run 1, ms after navigation)", `worker_bg.wasm loaded ${f0(wt.wasm_end)}, model fetch ${f0(wt.model_start)}–${f0(wt.model_end)}, "ready" on the page ${f0(wt.ready_at)} (worker's load_ms ${f0(wt.worker_load_ms)}: fetch + Engine::from_bytes), idle ${f0(idleAt)}`, ""],
   ["**60-s clip analysis** (upload → done, CPU flex-wasm)", `median **${f0(median(an))} ms** (runs ${an.map(f0).join(", ")})`, "< 3 s"],
-  ["  of which (worker's own timings, median)", `decode ${f0(med("decode_ms"))} ms, BTFF ${f0(med("btff_ms"))} ms, model ${f0(med("model_ms"))} ms; ${runs[0]?.events} events`, ""],
+  ["  of which (worker's own timings, median)", `decode ${f0(med("decode_ms"))} ms, BTFF ${f0(med("btff_ms"))} ms, model ${f0(med("model_ms"))} ms; ${runs[0]?.events} events; CPU workers ${runs.map((r) => r.workers).join(", ")}`, ""],
   ...(gpu.unavailable ? [["60-s clip analysis, WebGPU forced", `not available: ${gpu.unavailable}`, ""]] : []),
   ...gpuRuns.map((r, i) => [`**60-s clip analysis, WebGPU forced** (SwiftShader, run ${i + 1})`, `**${f0(r.ms)} ms** (network ${f0(r.model_ms)} ms; ran on ${r.backend}; ${r.events} events)`, ""]),
   ["**live latency** (fake mic, " + LIVE_S + " s)", `${lat.length} samples: median **${f1(median(lat))} ms**, p95 ${f1(pct(lat, 95))} ms, max ${f1(Math.max(...lat))} ms (${f1(lat.length / LIVE_S)} results/s, 10 expected; load average ${liveLoad.toFixed(2)} at its start)`, "< 250 ms"],

@@ -278,6 +278,9 @@ fn status_lines(v: &View) -> Html {
     };
     // Where the shown analysis's network ran (`webgpu` or `cpu`).
     let ran_on = v.shown.as_ref().map_or("", |s| s.analysis.backend.as_str());
+    // How many CPU workers shared the network (the analysis worker and its helpers).
+    let workers = v.shown.as_ref().map_or(1, |s| s.analysis.workers);
+    let on = if workers > 1 { format!("{ran_on}, {workers} workers") } else { ran_on.to_string() };
     html! {
         <>
             if !v.note.is_empty() { <p class="note" role="status" data-testid="backend-note">{v.note.clone()}</p> }
@@ -285,8 +288,8 @@ fn status_lines(v: &View) -> Html {
             if let Status::Running { fraction, .. } = &v.status {
                 <progress max="1" value={fraction.to_string()} aria-label="analysis progress"></progress>
             }
-            <p data-testid="timing" data-ms-per-second={timing.clone()} data-backend={ran_on}>
-                if !timing.is_empty() { {format!("{timing} ms of processing per second of audio (network on {ran_on})")} }
+            <p data-testid="timing" data-ms-per-second={timing.clone()} data-backend={ran_on} data-workers={workers.to_string()}>
+                if !timing.is_empty() { {format!("{timing} ms of processing per second of audio (network on {on})")} }
             </p>
             if v.mic == MicState::On {
                 <p class="live" data-testid="live-latency" data-ms={v.latency.map_or(String::new(), |l| format!("{l:.1}"))}>

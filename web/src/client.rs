@@ -101,9 +101,10 @@ impl Client {
         }
     }
 
-    /// Asks the worker to fetch and load the model at `url`.
-    pub fn load(&self, url: &str) {
-        self.send(ToWorker::Load { url: url.into() });
+    /// Asks the worker to fetch and load the model at `url`, sharing file analysis among
+    /// `workers` CPU workers (`None`: the worker decides).
+    pub fn load(&self, url: &str, workers: Option<usize>) {
+        self.send(ToWorker::Load { url: url.into(), workers });
         self.watch(Stage::Worker, "loading the model");
     }
 

@@ -107,6 +107,14 @@ pub struct Analysis {
     /// Set when WebGPU failed on this file and the CPU analysed it instead: why.
     #[serde(default)]
     pub fallback: Option<String>,
+    /// CPU workers that computed the network's windows (the analysis worker and its helpers,
+    /// [`Engine::analyze_shared`]); 1 on WebGPU.
+    #[serde(default = "one")]
+    pub workers: usize,
+}
+
+fn one() -> usize {
+    1
 }
 
 /// A loaded model (burn flex, the CPU) plus the BTFF extractor it needs. File analysis can
@@ -279,6 +287,67 @@ impl Engine {
         Ok(done)
     }
 
+    /// [`Engine::analyze_prepared`] on the CPU with the network's windows shared among
+    /// helper workers (the page's other cores): the features are cut into whole-window runs
+    /// ([`window_shares`]), `helpers[i]` is handed run `i + 1` (each call posts its request
+    /// at once and returns the future of its answer), this engine computes run 0 meanwhile,
+    /// and the outputs are joined in order. A helper that cannot be reached, fails, or
+    /// answers with unusable outputs costs time, not the file: its run is computed here,
+    /// and the reason is returned beside the analysis (the caller stops using that helper).
+    pub async fn analyze_shared<F, Fut>(
+        &self,
+        p: Prepared,
+        helpers: Vec<F>,
+        clock: &dyn Fn() -> f64,
+        progress: &mut dyn FnMut(&str, f64),
+    ) -> Result<(Features, Analysis, Vec<(usize, String)>), String>
+    where
+        F: FnOnce(Features) -> Result<Fut, String>,
+        Fut: std::future::Future<Output = Result<Vec<f32>, String>>,
+    {
+        let t0 = clock();
+        let frames = p.feats.frames();
+        let shares = window_shares(frames, helpers.len() + 1);
+        if shares.len() < 2 {
+            let run = Run { outputs: self.cpu_outputs(&p.feats, progress)?, backend: Backend::Cpu, fallback: None };
+            let (feats, analysis) = self.finish(p, run, clock() - t0);
+            progress("done", 1.0);
+            return Ok((feats, analysis, Vec::new()));
+        }
+        let part = |r: &std::ops::Range<usize>| {
+            p.feats.frame_range(r.clone()).ok_or_else(|| format!("frames {r:?} of {frames} (a bug: please report it)"))
+        };
+        // Hand the later runs out first, so the helpers work while this worker does run 0.
+        let mut sent = Vec::with_capacity(shares.len().saturating_sub(1));
+        for (i, (r, helper)) in shares.iter().skip(1).zip(helpers).enumerate() {
+            sent.push((i, r.clone(), helper(part(r)?)));
+        }
+        let own = part(&shares[0])?;
+        let own_share = own.frames() as f64 / frames.max(1) as f64;
+        let mut outputs = self.cpu_outputs(&own, &mut |stage, f| progress(stage, f * own_share))?;
+        let mut problems = Vec::new();
+        for (i, r, started) in sent {
+            let want = r.len().div_ceil(biseld::model::config::TIME_POOL) * accdoa::N_OUTPUTS;
+            let answer = match started {
+                Ok(fut) => fut.await.and_then(|o| usable_outputs(o, want)),
+                Err(e) => Err(e),
+            };
+            match answer {
+                Ok(o) => outputs.extend(o),
+                Err(e) => {
+                    problems.push((i, e));
+                    outputs.extend(self.cpu_outputs(&part(&r)?, &mut |_, _| {})?);
+                }
+            }
+            progress("model", r.end as f64 / frames.max(1) as f64);
+        }
+        let run = Run { outputs, backend: Backend::Cpu, fallback: None };
+        let (feats, mut analysis) = self.finish(p, run, clock() - t0);
+        analysis.workers = shares.len() - problems.len();
+        progress("done", 1.0);
+        Ok((feats, analysis, problems))
+    }
+
     fn finish(&self, p: Prepared, run: Run, model_ms: f64) -> (Features, Analysis) {
         let analysis = Analysis {
             duration_s: p.duration_s,
@@ -288,6 +357,7 @@ impl Engine {
             timings: Timings { decode_ms: p.decode_ms, btff_ms: p.btff_ms, model_ms },
             backend: run.backend,
             fallback: run.fallback,
+            workers: 1,
         };
         (p.feats, analysis)
     }
@@ -333,6 +403,29 @@ impl Engine {
         let events = self.events(&outputs);
         Ok((outputs, events))
     }
+}
+
+/// Feature frames `0..frames` cut into at most `parts` runs of whole windows of
+/// [`ChunkConfig::default`] (250 frames; windows do not overlap), as even as whole windows
+/// allow, the last run ending at the recording's end (its last window zero-padded, as the
+/// whole recording's is). Each run's outputs are the whole recording's outputs of its frames
+/// (each window's depend on its own frames only), so the runs can be analysed apart and
+/// their outputs joined in order. At least one run, even for no frames.
+pub fn window_shares(frames: usize, parts: usize) -> Vec<std::ops::Range<usize>> {
+    let chunk = ChunkConfig::default();
+    debug_assert_eq!(chunk.hop_frames, chunk.window, "runs of windows are independent only without overlap");
+    let windows = frames.div_ceil(chunk.window).max(1);
+    let parts = parts.clamp(1, windows);
+    let (base, extra) = (windows / parts, windows % parts);
+    let mut first = 0;
+    (0..parts)
+        .map(|i| {
+            let n = base + usize::from(i < extra);
+            let r = first * chunk.window..((first + n) * chunk.window).min(frames);
+            first += n;
+            r
+        })
+        .collect()
 }
 
 /// WebGPU's outputs if they can stand for the network's: `want` values, each finite and in
@@ -542,6 +635,68 @@ mod tests {
         assert!(map.iter().all(|v| v.is_finite() && *v >= 0.0));
         let err = e.vam(&feats, 12, 0, 5, &clock).unwrap_err();
         assert!(err.contains("0–11"), "{err}");
+    }
+
+    /// Whole-window runs: contiguous from frame 0 to the end, each starting on a window, as
+    /// many as asked for while there are windows for them, none more than a window longer
+    /// than another (the last one may end in a partial window).
+    #[test]
+    fn window_shares_cut_whole_windows_evenly() {
+        for frames in [0usize, 1, 249, 250, 251, 1000, 3000, 3001, 180_250] {
+            let windows = frames.div_ceil(250).max(1);
+            for parts in 1..=5 {
+                let s = window_shares(frames, parts);
+                assert_eq!(s.len(), parts.min(windows), "{frames} frames, {parts} parts");
+                assert_eq!((s[0].start, s[s.len() - 1].end), (0, frames));
+                assert!(s.windows(2).all(|w| w[0].end == w[1].start && w[1].start % 250 == 0), "{s:?}");
+                let sizes: Vec<usize> = s.iter().map(|r| r.len().div_ceil(250)).collect();
+                let (lo, hi) = (sizes.iter().min().unwrap(), sizes.iter().max().unwrap());
+                assert!(hi - lo <= 1, "{frames} frames in {parts}: {sizes:?}");
+            }
+        }
+    }
+
+    /// File analysis with the windows shared among helpers gives the outputs and events of
+    /// the analysis on one worker, for any number of helpers (more than there are windows
+    /// too); a helper that cannot be reached or answers with the wrong length costs its run
+    /// being computed here, and is named.
+    #[test]
+    fn windows_shared_among_helpers_give_the_single_worker_analysis() {
+        let e = Engine::from_bytes(MODEL).expect("model");
+        let clock = || 0.0;
+        let demo = include_bytes!("../../public/demo/demo_test_00000.wav");
+        let (left, right) = Engine::decode(demo).unwrap();
+        // Two copies of the clip back to back, so there are windows to share.
+        let twice = |x: &[f32]| [x, x].concat();
+        let bytes =
+            audio::encode_wav_f32(&audio::Stereo::new(twice(&left), twice(&right), biseld::SAMPLE_RATE).unwrap());
+        let prepare = || e.prepare(bytes.clone(), ChannelPick::Stereo, &clock, &mut |_, _| {}).unwrap();
+        let (_, alone) = e.analyze(bytes.clone(), ChannelPick::Stereo, &clock, &mut |_, _| {}).unwrap();
+        let windows = alone.frames.div_ceil(250);
+        assert!(windows >= 4, "{windows} windows");
+        let helper = |f: Features| -> Result<std::future::Ready<Result<Vec<f32>, String>>, String> {
+            Ok(std::future::ready(e.infer(&f, &mut |_, _| {}).map(|(o, _)| o)))
+        };
+        let close = |a: &Analysis, b: &Analysis| {
+            a.outputs.len() == b.outputs.len()
+                && a.outputs.iter().zip(&b.outputs).all(|(x, y)| (x - y).abs() < 1e-5)
+                && a.events == b.events
+        };
+        for n in [1, 2, 3, windows + 2] {
+            let (_, shared, problems) =
+                run_now(e.analyze_shared(prepare(), vec![helper; n], &clock, &mut |_, _| {})).unwrap();
+            assert!(problems.is_empty(), "{problems:?}");
+            assert!(close(&shared, &alone), "{n} helpers: the shared analysis differs");
+        }
+        type Answer = std::future::Ready<Result<Vec<f32>, String>>;
+        type Helper<'a> = Box<dyn FnOnce(Features) -> Result<Answer, String> + 'a>;
+        let gone = |_: Features| -> Result<Answer, String> { Err("a CPU helper worker stopped: gone".into()) };
+        let short = |_: Features| -> Result<Answer, String> { Ok(std::future::ready(Ok(vec![0.0; 36]))) };
+        let helpers: Vec<Helper<'_>> = vec![Box::new(helper), Box::new(gone), Box::new(short)];
+        let (_, shared, problems) = run_now(e.analyze_shared(prepare(), helpers, &clock, &mut |_, _| {})).unwrap();
+        assert!(close(&shared, &alone), "a failed helper changed the analysis");
+        assert_eq!(problems.iter().map(|(i, _)| *i).collect::<Vec<_>>(), vec![1, 2], "{problems:?}");
+        assert!(problems[0].1.contains("gone") && problems[1].1.contains("output values"), "{problems:?}");
     }
 
     /// A future that needs no waiting (the fake WebGPU answers below), run to its end.

@@ -3,8 +3,8 @@
 //! Policy (docs/APP.md "Backends"): `auto` uses WebGPU only on a hardware adapter
 //! (software adapters such as SwiftShader were measured about 400× slower than flex in wasm);
 //! `webgpu` uses any adapter, software ones too (and says so); `cpu` never touches WebGPU.
-//! WebGPU runs in its own worker (`web/gpu`, started by the CPU worker through [`GpuWorker`]
-//! only when file analysis goes to WebGPU), which initializes burn's WebGPU device at most
+//! WebGPU runs in its own worker (`web/gpu`, started by the CPU worker through
+//! [`ModelWorker`] only when file analysis goes to WebGPU), which initializes burn's WebGPU device at most
 //! once (a second init panics). Every asynchronous step has a timeout, and before WebGPU is
 //! used a warm-up window must give the CPU's outputs (within [`GPU_TOLERANCE`]); any failure
 //! leaves the analysis on the CPU with a note saying why.
@@ -87,7 +87,7 @@ pub fn check_warmup(gpu: &[f32], cpu: &[f32]) -> Result<(), String> {
 pub use browser::*;
 
 /// The browser side: the adapter probe and timeouts (both workers), and the CPU worker's
-/// handle on the WebGPU worker ([`GpuWorker`]).
+/// handle on the workers it starts ([`ModelWorker`]: the WebGPU worker, CPU helpers).
 #[cfg(target_arch = "wasm32")]
 mod browser {
     use std::cell::{Cell, RefCell};
@@ -113,6 +113,10 @@ mod browser {
     /// on first use: ≈ 18 s measured for a small CRNN, 58 s for this network, measured 2026-12-15).
     pub const ADAPTER_TIMEOUT_MS: i32 = 10_000;
     pub const START_TIMEOUT_MS: i32 = 60_000;
+    /// The analysis worker's own script, started again as a CPU helper ([`ModelWorker::spawn_helper`]),
+    /// and the worker name that tells it so.
+    pub const HELPER_URL: &str = "./worker_loader.js";
+    pub const HELPER_NAME: &str = "biseld-cpu-helper";
     pub const WARMUP_TIMEOUT_MS: i32 = 150_000;
 
     /// `fut`, or an error naming `what` after `ms` milliseconds.
@@ -196,13 +200,21 @@ mod browser {
         }
     }
 
-    /// The CPU worker's handle on the WebGPU worker (a nested dedicated worker): it is
-    /// started only when file analysis is to run on WebGPU, so the page never loads burn's
-    /// wgpu runtime otherwise, and the CPU worker's flex backend stays fast (compiled with
-    /// burn's `webgpu` feature, flex in wasm was ≈ 80× slower on small windows, measured 2026-12-15).
-    /// Requests ([`ToGpu`]) carry an id; the answer ([`FromGpu`]) with that id resolves them.
-    /// If the worker dies, every open request fails with the reason, and so does every later one.
-    pub struct GpuWorker {
+    /// The CPU worker's handle on a worker that runs the network for it (a nested dedicated
+    /// worker), either of two kinds that speak the same requests ([`ToGpu`]: load a model, the
+    /// outputs of features):
+    /// - the WebGPU worker ([`ModelWorker::spawn_gpu`]), started only when file analysis is to
+    ///   run on WebGPU, so the page never loads burn's wgpu runtime otherwise, and the CPU
+    ///   worker's flex backend stays fast (compiled with burn's `webgpu` feature, flex in wasm
+    ///   was ≈ 80× slower on small windows, measured 2026-12-15);
+    /// - a CPU helper ([`ModelWorker::spawn_helper`]): the analysis worker's own script under the
+    ///   name [`HELPER_NAME`], which takes a share of a file's windows on another core.
+    ///
+    /// Requests carry an id; the answer ([`FromGpu`]) with that id resolves them. If the worker
+    /// dies, every open request fails with the reason, and so does every later one.
+    pub struct ModelWorker {
+        /// What the worker is, for messages ("the WebGPU worker").
+        label: &'static str,
         worker: Worker,
         outbox: Outbox,
         next: Cell<u32>,
@@ -215,11 +227,24 @@ mod browser {
         _on_error: Closure<dyn FnMut(web_sys::Event)>,
     }
 
-    impl GpuWorker {
-        /// Starts the worker; `progress(fraction)` receives its progress on a file.
-        pub fn spawn(progress: impl Fn(f64) + 'static) -> Result<Self, String> {
+    impl ModelWorker {
+        /// Starts the WebGPU worker; `progress(fraction)` receives its progress on a file.
+        pub fn spawn_gpu(progress: impl Fn(f64) + 'static) -> Result<Self, String> {
             let worker = Worker::new(GPU_WORKER_URL)
                 .map_err(|e| format!("the WebGPU worker could not start: {}", js_text(&e)))?;
+            Self::with(worker, "the WebGPU worker", progress)
+        }
+
+        /// Starts a CPU helper: the analysis worker's script named [`HELPER_NAME`].
+        pub fn spawn_helper() -> Result<Self, String> {
+            let options = web_sys::WorkerOptions::new();
+            options.set_name(HELPER_NAME);
+            let worker = Worker::new_with_options(HELPER_URL, &options)
+                .map_err(|e| format!("a CPU helper worker could not start: {}", js_text(&e)))?;
+            Self::with(worker, "a CPU helper worker", |_| {})
+        }
+
+        fn with(worker: Worker, label: &'static str, progress: impl Fn(f64) + 'static) -> Result<Self, String> {
             let waiting: Rc<RefCell<HashMap<u32, Function>>> = Rc::default();
             let answers: Rc<RefCell<HashMap<u32, FromGpu>>> = Rc::default();
             let outbox = Outbox::new(worker.clone());
@@ -228,7 +253,7 @@ mod browser {
             // read): every open request fails with the reason, and every later one at once.
             let (wait, d) = (waiting.clone(), dead.clone());
             let stopped = Rc::new(move |detail: String| {
-                *d.borrow_mut() = Some(format!("the WebGPU worker stopped: {detail}"));
+                *d.borrow_mut() = Some(format!("{label} stopped: {detail}"));
                 let open: Vec<Function> = wait.borrow_mut().drain().map(|(_, f)| f).collect();
                 for resolve in open {
                     let _ = resolve.call0(&JsValue::NULL);
@@ -266,6 +291,7 @@ mod browser {
             });
             worker.set_onerror(Some(on_error.as_ref().unchecked_ref()));
             Ok(Self {
+                label,
                 worker,
                 outbox,
                 next: Cell::new(1),
@@ -280,6 +306,12 @@ mod browser {
         /// Posts the request `make(id)` and waits for the answer with that id, at most `ms`;
         /// an `error` answer is its message.
         async fn request(&self, make: impl FnOnce(u32) -> ToGpu, ms: i32, what: &str) -> Result<FromGpu, String> {
+            let (id, answered) = self.post(make)?;
+            self.answer(id, answered, ms, what).await
+        }
+
+        /// Posts the request `make(id)` now; the promise resolves when its answer has come.
+        fn post(&self, make: impl FnOnce(u32) -> ToGpu) -> Result<(u32, Promise), String> {
             if let Some(why) = self.dead.borrow().clone() {
                 return Err(why);
             }
@@ -289,9 +321,15 @@ mod browser {
             let answered = Promise::new(&mut |resolve, _| {
                 self.waiting.borrow_mut().insert(id, resolve);
             });
-            self.outbox
-                .send(envelope, transfer)
-                .map_err(|e| format!("cannot reach the WebGPU worker: {}", js_text(&e)))?;
+            if let Err(e) = self.outbox.send(envelope, transfer) {
+                self.waiting.borrow_mut().remove(&id);
+                return Err(format!("cannot reach {}: {}", self.label, js_text(&e)));
+            }
+            Ok((id, answered))
+        }
+
+        /// The answer to the posted request `id`, waited for at most `ms`.
+        async fn answer(&self, id: u32, answered: Promise, ms: i32, what: &str) -> Result<FromGpu, String> {
             let waited = with_timeout(JsFuture::from(answered), ms, what).await;
             self.waiting.borrow_mut().remove(&id);
             let answer = self.answers.borrow_mut().remove(&id);
@@ -303,11 +341,13 @@ mod browser {
             }
         }
 
-        /// Sends the model file: the worker starts burn's WebGPU device (once: burn panics
-        /// on a second init) and places the model on it. Returns the worker's milliseconds.
+        /// Sends the model file: the WebGPU worker starts burn's WebGPU device (once: burn
+        /// panics on a second init) and places the model on it; a CPU helper loads it on
+        /// flex. Returns the worker's milliseconds.
         pub async fn load(&self, model: &[u8]) -> Result<f64, String> {
             let model = model.to_vec();
-            let what = "starting the WebGPU worker and device";
+            let what = format!("starting {} and its model", self.label);
+            let what = what.as_str();
             match self.request(|id| ToGpu::Load { id, model }, START_TIMEOUT_MS, what).await? {
                 FromGpu::Loaded { ms, .. } => Ok(ms),
                 _ => Err(format!("{what}: the worker answered with something other than `loaded`")),
@@ -315,7 +355,7 @@ mod browser {
         }
 
         /// ACCDOA outputs `[ceil(T/5), 36]` of raw BTFF features `[8, T, 64]` on WebGPU,
-        /// its progress reported (to [`GpuWorker::spawn`]'s callback) when `report` is set:
+        /// its progress reported (to [`ModelWorker::spawn_gpu`]'s callback) when `report` is set:
         /// for a file, not for the warm-up window, which no page status waits on.
         /// The features are copied now: the future borrows only the worker.
         pub fn outputs(
@@ -335,13 +375,37 @@ mod browser {
         }
     }
 
-    impl std::fmt::Debug for GpuWorker {
-        fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-            f.debug_struct("GpuWorker").field("dead", &self.dead.borrow()).finish_non_exhaustive()
+    impl ModelWorker {
+        /// Posts the request for the outputs `[ceil(T/5), 36]` of raw BTFF `features`
+        /// `[8, T, 64]` now (a CPU helper starts on them at once, while the caller computes
+        /// its own share); the future is its answer, waited for at most `ms`.
+        pub fn start_outputs(
+            self: &Rc<Self>,
+            features: Vec<f32>,
+            ms: i32,
+        ) -> Result<impl Future<Output = Result<Vec<f32>, String>> + 'static, String> {
+            let (id, answered) = self.post(|id| ToGpu::Infer { id, progress: false, features })?;
+            let me = self.clone();
+            Ok(async move {
+                let what = format!("the network on {}", me.label);
+                match me.answer(id, answered, ms, &what).await? {
+                    FromGpu::Outputs { outputs, .. } => Ok(outputs),
+                    _ => Err(format!("{what}: the worker answered with something other than `outputs`")),
+                }
+            })
         }
     }
 
-    impl Drop for GpuWorker {
+    impl std::fmt::Debug for ModelWorker {
+        fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+            f.debug_struct("ModelWorker")
+                .field("label", &self.label)
+                .field("dead", &self.dead.borrow())
+                .finish_non_exhaustive()
+        }
+    }
+
+    impl Drop for ModelWorker {
         fn drop(&mut self) {
             self.worker.terminate();
         }

@@ -117,6 +117,7 @@ impl LiveBuf {
             // Live analysis always runs on the CPU (docs/APP.md, "Backends").
             backend: Backend::Cpu,
             fallback: None,
+            workers: 1,
         }
     }
 

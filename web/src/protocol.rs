@@ -6,7 +6,7 @@
 //!
 //! | kind | way | JSON fields | parts |
 //! |---|---|---|---|
-//! | `load` | → | `url` (fetch and load the model) | |
+//! | `load` | → | `url` (fetch and load the model), `workers` (CPU workers that share a file's network; absent: one per core, at most 4) | |
 //! | `analyze` | → | `name`, `channels` (the ear pick `L,R`; empty: the file must be stereo) | `bytes: ArrayBuffer`, or `file: File` (handed over unread: the worker reads it in slices) |
 //! | `vam` | → | `class`, `start`, `end` (the VAM of the last analysed file) | |
 //! | `live-start` | → | `rate` | |
@@ -25,13 +25,14 @@
 //! part missing or of the wrong type) is an error, never dropped: the worker answers it with
 //! an `error` during `message`, and the page shows what it could not read in its error line.
 //!
-//! The analysis worker and the WebGPU worker (`web/gpu`, started by the analysis worker only
-//! when file analysis runs on WebGPU) speak the same way: [`ToGpu`] and [`FromGpu`], each
+//! The analysis worker and the workers it starts — the WebGPU worker (`web/gpu`, only when
+//! file analysis runs on WebGPU) and the CPU helpers (its own script under another name, which
+//! take shares of a file's windows) — speak the same way: [`ToGpu`] and [`FromGpu`], each
 //! request with an `id` that its answer carries:
 //!
 //! | kind | way | JSON fields | parts |
 //! |---|---|---|---|
-//! | `load` | → | `id` (start burn's WebGPU device, once, and put the model on it) | `model: ArrayBuffer` (the model file) |
+//! | `load` | → | `id` (start burn's WebGPU device, once, and put the model on it; a CPU helper loads it on flex) | `model: ArrayBuffer` (the model file) |
 //! | `infer` | → | `id`, `progress` (report progress) | `features: Float32Array` `[8, T, 64]` |
 //! | `loaded` | ← | `id`, `ms` | |
 //! | `progress` | ← | `id`, `fraction` (only when asked for) | |
@@ -92,9 +93,13 @@ impl Default for Input {
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(tag = "kind", rename_all = "kebab-case")]
 pub enum ToWorker {
-    /// Fetch and load the model at `url`.
+    /// Fetch and load the model at `url`; file analysis on the CPU shares its windows among
+    /// `workers` workers (this one and `workers − 1` helpers; `None`: one per core, at most
+    /// [`MAX_CPU_WORKERS`]).
     Load {
         url: String,
+        #[serde(default, skip_serializing_if = "Option::is_none")]
+        workers: Option<usize>,
     },
     /// Analyse a recording; `channels` is the ear pick `L,R` (empty: the file must be stereo).
     Analyze {
@@ -129,6 +134,11 @@ pub enum ToWorker {
         choice: Backend,
     },
 }
+
+/// Most CPU workers a file's network is shared among when the page does not say (the
+/// analysis worker and up to three helpers: each holds its own copy of the model and wasm
+/// memory).
+pub const MAX_CPU_WORKERS: usize = 4;
 
 /// A message from the analysis worker to the page. Fields marked `skip` are the binary
 /// parts, which travel beside the JSON.
@@ -585,7 +595,8 @@ mod tests {
     #[test]
     fn the_json_part_reads_back_and_unknown_or_malformed_messages_are_errors() {
         for m in [
-            ToWorker::Load { url: "./m.biseld".into() },
+            ToWorker::Load { url: "./m.biseld".into(), workers: None },
+            ToWorker::Load { url: "./m.biseld".into(), workers: Some(1) },
             ToWorker::Vam { class: 3, start: 10, end: 20 },
             ToWorker::LiveStart { rate: 48000.0 },
             ToWorker::LiveStop,

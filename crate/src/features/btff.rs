@@ -186,6 +186,19 @@ impl Features {
         self.data[(c * self.frames + t) * N_BANDS + b]
     }
 
+    /// Frames `range` of every channel (`[8, range.len(), 64]`). `None` when the range is
+    /// empty or reaches past the last frame.
+    pub fn frame_range(&self, range: std::ops::Range<usize>) -> Option<Features> {
+        if range.is_empty() || range.end > self.frames {
+            return None;
+        }
+        let mut data = Vec::with_capacity(N_CHANNELS * range.len() * N_BANDS);
+        for c in 0..N_CHANNELS {
+            data.extend_from_slice(&self.channel(c)[range.start * N_BANDS..range.end * N_BANDS]);
+        }
+        Some(Features { frames: range.len(), data })
+    }
+
     /// The features of the same recording with the ears swapped (see [`MIRROR`]).
     pub fn mirrored(&self) -> Features {
         let plane = self.frames * N_BANDS;
@@ -774,6 +787,22 @@ mod tests {
         let moved = f.as_slice().iter().zip(m.as_slice()).map(|(a, b)| (a - b).abs()).fold(0.0f32, f32::max);
         assert!(moved > 1.0, "mirroring moved the features by only {moved}");
         assert_eq!(m.mirrored(), f);
+    }
+
+    #[test]
+    fn a_frame_range_holds_those_frames_of_every_channel() {
+        let f = Features::from_raw((0..FRAME_LEN * 7).map(|i| i as f32).collect()).unwrap();
+        let part = f.frame_range(2..5).unwrap();
+        assert_eq!(part.shape(), [N_CHANNELS, 3, N_BANDS]);
+        for c in 0..N_CHANNELS {
+            for t in 0..3 {
+                for b in [0, 17, N_BANDS - 1] {
+                    assert_eq!(part.get(c, t, b), f.get(c, t + 2, b));
+                }
+            }
+        }
+        assert_eq!(f.frame_range(0..7).unwrap(), f);
+        assert!(f.frame_range(3..3).is_none() && f.frame_range(5..8).is_none());
     }
 
     #[test]

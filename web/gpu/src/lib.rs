@@ -1,6 +1,6 @@
 //! The WebGPU side of file analysis: burn's WebGPU device and the model on it. Used by the
 //! `gpu_worker` binary (a worker the analysis worker starts only when file analysis runs on
-//! WebGPU: `biseld_web::gpu::GpuWorker`) and by its wasm test. Browser only: natively this
+//! WebGPU: `biseld_web::gpu::ModelWorker`) and by its wasm test. Browser only: natively this
 //! crate is empty, so a native build compiles none of wgpu.
 
 #[cfg(target_arch = "wasm32")]

@@ -1,5 +1,5 @@
 //! The WebGPU worker (trunk builds it with `data-type="worker"`): started by the analysis
-//! worker (`biseld_web::gpu::GpuWorker`) only when file analysis runs on WebGPU; it holds
+//! worker (`biseld_web::gpu::ModelWorker`) only when file analysis runs on WebGPU; it holds
 //! burn's WebGPU device and the model on it, and runs the network on BTFF features.
 //!
 //! Its messages are `biseld_web::protocol`'s [`ToGpu`](biseld_web::protocol::ToGpu) (load a

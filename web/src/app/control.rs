@@ -43,6 +43,14 @@ fn model_url() -> String {
     }
 }
 
+/// How many CPU workers share a file's network: `?workers=N` (1 to 16; 1 is the analysis
+/// worker alone), else `None` (one per core, at most four).
+fn cpu_workers() -> Option<usize> {
+    let search = web_sys::window().and_then(|w| w.location().search().ok()).unwrap_or_default();
+    let param = web_sys::UrlSearchParams::new_with_str(&search).ok().and_then(|p| p.get("workers"));
+    param.and_then(|p| p.parse::<usize>().ok()).filter(|n| (1..=16).contains(n))
+}
+
 /// `first` as a sentence (a full stop added when it has none), then `more`.
 fn sentence_then(first: &str, more: &str) -> String {
     let stop = if first.trim_end().ends_with(['.', '!', '?']) { "" } else { "." };
@@ -201,7 +209,7 @@ impl Control {
         let me = self.clone();
         match Client::spawn(move |m| me.on_message(m)) {
             Ok(c) => {
-                c.load(&model_url());
+                c.load(&model_url(), cpu_workers());
                 let _ = self.client.set(c);
             }
             Err(e) => self.status(Status::Error(format!("The analysis worker could not start: {e}"))),

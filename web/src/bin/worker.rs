@@ -2,6 +2,11 @@
 //! runs decoding, the BTFF and BiSELDnet off the UI thread. It reads the page's
 //! `biseld_web::protocol::ToWorker` messages and answers with `FromWorker` ones; a message it
 //! cannot read is answered with an error, never dropped.
+//!
+//! The same script started by an analysis worker under the name
+//! `biseld_web::gpu::HELPER_NAME` is a CPU helper instead: it loads the model and answers the
+//! requests of `biseld_web::protocol::ToGpu` (the outputs of a share of a file's windows),
+//! as the WebGPU worker does, on another core.
 
 #[cfg(target_arch = "wasm32")]
 mod wasm {
@@ -13,9 +18,10 @@ mod wasm {
     use biseld_web::backend::Backend;
     use biseld_web::engine::{Engine, LiveSession};
     use biseld_web::gpu::js_text;
-    use biseld_web::gpu::{self, Adapter, Decision, GpuWorker};
+    use biseld_web::gpu::{self, Adapter, Decision, ModelWorker};
     use biseld_web::protocol::{
-        listen, post_error_to_page as post_error, post_to_page as post, FromWorker, Input, Stage, ToWorker,
+        listen, post_error_to_page as post_error, post_to_analysis_worker as reply, post_to_page as post, FromGpu,
+        FromWorker, Input, Stage, ToGpu, ToWorker, MAX_CPU_WORKERS,
     };
     use biseld_web::{fetch_bytes, now_ms as now};
     use wasm_bindgen::prelude::*;
@@ -61,7 +67,13 @@ mod wasm {
         }
     }
 
-    type BlobBlocks = biseld::dsp::audio::WavBlocks<std::io::Chain<std::io::Cursor<Vec<u8>>, BlobReader>>;
+    /// Bytes asked of the browser per read of an uploaded file: each `FileReaderSync` read is
+    /// a round trip to the browser's blob store, so one per second of audio (128 KB at
+    /// 32 kHz, 16-bit stereo) cost more than decoding it.
+    const BLOB_READ_BYTES: usize = 8 << 20;
+
+    type BlobBlocks =
+        biseld::dsp::audio::WavBlocks<std::io::Chain<std::io::Cursor<Vec<u8>>, std::io::BufReader<BlobReader>>>;
 
     /// Opens an uploaded file for block-by-block reading when it is a WAV of a common
     /// encoding (`None`: read it whole with [`read_blob`]).
@@ -70,7 +82,10 @@ mod wasm {
         let size = blob.size();
         let head_len = size.min(64.0 * 1024.0);
         let head = read_bytes(&reader, blob, Some((0.0, head_len)))?.to_vec();
-        let rest = BlobReader { reader, blob: blob.clone(), pos: head_len, size };
+        let rest = std::io::BufReader::with_capacity(
+            BLOB_READ_BYTES,
+            BlobReader { reader, blob: blob.clone(), pos: head_len, size },
+        );
         biseld::dsp::audio::WavBlocks::new(head, rest, pick).map_err(|e| e.to_string())
     }
 
@@ -88,6 +103,9 @@ mod wasm {
         /// The page's backend choice (`auto` until the page says otherwise).
         choice: Cell<Backend>,
         files: RefCell<Files>,
+        /// CPU helpers with the model loaded: file analysis on the CPU shares its windows
+        /// with them.
+        helpers: RefCell<Vec<Rc<ModelWorker>>>,
     }
 
     /// The model and what the worker keeps with it.
@@ -120,7 +138,7 @@ mod wasm {
     enum WebGpu {
         #[default]
         NotStarted,
-        Running(Rc<GpuWorker>),
+        Running(Rc<ModelWorker>),
         Failed(String),
     }
 
@@ -130,7 +148,7 @@ mod wasm {
         }
 
         /// The WebGPU worker that analyses files now, if they go to WebGPU.
-        fn file_gpu(&self) -> Option<Rc<GpuWorker>> {
+        fn file_gpu(&self) -> Option<Rc<ModelWorker>> {
             match &*self.files.borrow() {
                 Files { on_gpu: true, gpu: WebGpu::Running(w), .. } => Some(w.clone()),
                 _ => None,
@@ -166,14 +184,15 @@ mod wasm {
     }
 
     /// The WebGPU worker with the model on its device, started on first use.
-    async fn gpu_worker(st: &State) -> Result<Rc<GpuWorker>, String> {
+    async fn gpu_worker(st: &State) -> Result<Rc<ModelWorker>, String> {
         let bytes = match &st.files.borrow().gpu {
             WebGpu::Running(w) => return Ok(w.clone()),
             WebGpu::Failed(why) => return Err(why.clone()),
             WebGpu::NotStarted => st.model.borrow().as_ref().map(|m| m.bytes.clone()),
         };
         let bytes = bytes.ok_or("the model is not loaded yet")?;
-        let started = gpu::worker_script_present().await.and_then(|()| GpuWorker::spawn(|f| post_progress("model", f)));
+        let started =
+            gpu::worker_script_present().await.and_then(|()| ModelWorker::spawn_gpu(|f| post_progress("model", f)));
         let loaded = match started {
             Ok(w) => w.load(&bytes).await.map(|_| Rc::new(w)),
             Err(e) => Err(e),
@@ -247,7 +266,26 @@ mod wasm {
         (f64::from(gpu::WARMUP_TIMEOUT_MS) + 2000.0 * seconds).min(f64::from(i32::MAX)) as i32
     }
 
+    /// How long a CPU helper may take for `frames` feature frames before this worker computes
+    /// them itself: 10 s plus 1 s per second of audio (measured: 60 s of audio in 0.6 s on
+    /// one core of the 2-core VM, 2026-12-25).
+    fn helper_timeout_ms(frames: usize) -> i32 {
+        (10_000.0 + 1000.0 * frames as f64 / 50.0).min(f64::from(i32::MAX)) as i32
+    }
+
+    fn warn(text: &str) {
+        web_sys::console::warn_1(&JsValue::from_str(text));
+    }
+
+    /// The name this worker was started with (empty for the page's analysis worker).
+    fn worker_name() -> String {
+        js_sys::global().dyn_into::<web_sys::DedicatedWorkerGlobalScope>().map(|s| s.name()).unwrap_or_default()
+    }
+
     pub fn main() {
+        if worker_name() == gpu::HELPER_NAME {
+            return helper::main();
+        }
         // A panic (a bug) must reach the page as a message, not leave it waiting.
         std::panic::set_hook(Box::new(|info| post_error(Stage::Worker, &format!("the analysis crashed: {info}"))));
         let st = Rc::new(State::default());
@@ -262,7 +300,7 @@ mod wasm {
             Err(e) => return post_error(Stage::Message, &format!("the analysis worker could not read a message: {e}")),
         };
         match msg {
-            ToWorker::Load { url } => wasm_bindgen_futures::spawn_local(load(st.clone(), url)),
+            ToWorker::Load { url, workers } => wasm_bindgen_futures::spawn_local(load(st.clone(), url, workers)),
             ToWorker::Backend { choice } => {
                 st.choice.set(choice);
                 wasm_bindgen_futures::spawn_local(apply_backend(st.clone()));
@@ -279,20 +317,81 @@ mod wasm {
         }
     }
 
-    /// Fetches and loads the model, then applies the page's backend choice.
-    async fn load(st: Rc<State>, url: String) {
+    /// Fetches and loads the model, starts the CPU helpers, then applies the page's backend
+    /// choice.
+    async fn load(st: Rc<State>, url: String, workers: Option<usize>) {
         let t0 = now();
         let loaded = fetch_bytes(&url).await.and_then(|b| Engine::from_bytes(&b).map(|e| (e, b)));
         match loaded {
             Ok((e, bytes)) => {
                 let info = e.info();
-                let loaded = Loaded { engine: Rc::new(e), bytes: Rc::new(bytes), live: None, last: None };
+                let bytes = Rc::new(bytes);
+                let loaded = Loaded { engine: Rc::new(e), bytes: bytes.clone(), live: None, last: None };
                 *st.model.borrow_mut() = Some(loaded);
                 post(&FromWorker::Ready { info, load_ms: now() - t0 });
+                start_helpers(&st, &bytes, workers);
                 apply_backend(st).await;
             }
             Err(e) => post_error(Stage::Load, &e),
         }
+    }
+
+    /// Starts `workers − 1` CPU helpers (by default one per core beside this worker's, at
+    /// most [`MAX_CPU_WORKERS`] workers in all) and loads the model into each; a helper joins
+    /// file analysis once its model is loaded. One that fails to start is left out (a warning
+    /// in the console): analysis runs on the workers there are.
+    fn start_helpers(st: &Rc<State>, model: &Rc<Vec<u8>>, workers: Option<usize>) {
+        let cores = js_sys::global()
+            .dyn_into::<web_sys::WorkerGlobalScope>()
+            .map(|s| s.navigator().hardware_concurrency())
+            .unwrap_or(1.0);
+        let n = workers.unwrap_or((cores.max(1.0) as usize).min(MAX_CPU_WORKERS)).saturating_sub(1);
+        for _ in 0..n {
+            let (st, model) = (st.clone(), model.clone());
+            wasm_bindgen_futures::spawn_local(async move {
+                let started = match ModelWorker::spawn_helper() {
+                    Ok(w) => w.load(&model).await.map(|_| Rc::new(w)),
+                    Err(e) => Err(e),
+                };
+                match started {
+                    Ok(w) => st.helpers.borrow_mut().push(w),
+                    Err(e) => warn(&format!("BiSELD: a CPU helper is left out: {e}")),
+                }
+            });
+        }
+    }
+
+    /// A file's analysis after its features: on WebGPU when file analysis runs there, else
+    /// on the CPU with the windows shared among the helpers (a helper that failed is dropped
+    /// from the pool, its share computed here).
+    async fn network(
+        st: &State,
+        e: &Engine,
+        p: biseld_web::engine::Prepared,
+        gpu: Option<Rc<ModelWorker>>,
+        progress: &mut dyn FnMut(&str, f64),
+    ) -> Result<(Features, biseld_web::engine::Analysis), String> {
+        if let Some(w) = gpu {
+            let on_gpu = |f: &Features| w.outputs(f, gpu_timeout_ms(f.frames()), true);
+            return e.analyze_prepared(p, Some(on_gpu), &now, progress).await;
+        }
+        let helpers: Vec<Rc<ModelWorker>> = st.helpers.borrow().clone();
+        let calls = helpers
+            .iter()
+            .map(|h| {
+                let h = h.clone();
+                move |f: Features| {
+                    let ms = helper_timeout_ms(f.frames());
+                    h.start_outputs(f.into_vec(), ms)
+                }
+            })
+            .collect();
+        let (feats, analysis, problems) = e.analyze_shared(p, calls, &now, progress).await?;
+        for (i, why) in problems {
+            warn(&format!("BiSELD: a CPU helper failed and is dropped (its share ran here): {why}"));
+            st.helpers.borrow_mut().retain(|h| !Rc::ptr_eq(h, &helpers[i]));
+        }
+        Ok((feats, analysis))
     }
 
     /// The VAM of `class` over output frames `start..end` of the last analysed file.
@@ -370,9 +469,8 @@ mod wasm {
                     Err(err) => Err(err),
                 },
             };
-            let on_gpu = gpu.as_ref().map(|w| |f: &Features| w.outputs(f, gpu_timeout_ms(f.frames()), true));
             let result = match prepared {
-                Ok(p) => e.analyze_prepared(p, on_gpu, &now, &mut progress).await,
+                Ok(p) => network(&st, &e, p, gpu, &mut progress).await,
                 Err(err) => Err(err),
             };
             match result {
@@ -399,6 +497,53 @@ mod wasm {
                 }
             }
         });
+    }
+
+    /// The CPU helper: the model on flex, and the outputs of the features it is sent.
+    mod helper {
+        use std::cell::RefCell;
+        use std::rc::Rc;
+
+        use super::*;
+
+        fn error(id: Option<u32>, message: impl Into<String>) {
+            reply(&FromGpu::Error { id, message: message.into() });
+        }
+
+        pub fn main() {
+            // A panic (a bug) fails the open request at once: the analysis worker computes the
+            // share itself.
+            std::panic::set_hook(Box::new(|info| reply(&FromGpu::Panic { message: format!("{info}") })));
+            let engine: Rc<RefCell<Option<Engine>>> = Rc::default();
+            let on_message =
+                Closure::<dyn FnMut(MessageEvent)>::new(move |ev: MessageEvent| match ToGpu::decode(&ev.data()) {
+                    Ok(ToGpu::Load { id, model }) => {
+                        let t0 = now();
+                        match Engine::from_bytes(&model) {
+                            Ok(e) => {
+                                *engine.borrow_mut() = Some(e);
+                                reply(&FromGpu::Loaded { id, ms: now() - t0 });
+                            }
+                            Err(e) => error(Some(id), e),
+                        }
+                    }
+                    Ok(ToGpu::Infer { id, features, .. }) => {
+                        let engine = engine.borrow();
+                        let Some(e) = engine.as_ref() else {
+                            return error(Some(id), "the CPU helper has no model yet");
+                        };
+                        let Some(features) = Features::from_raw(features) else {
+                            return error(Some(id), "the features have the wrong shape (a bug: please report it)");
+                        };
+                        match e.infer(&features, &mut |_, _| {}) {
+                            Ok((outputs, _)) => reply(&FromGpu::Outputs { id, outputs }),
+                            Err(e) => error(Some(id), e),
+                        }
+                    }
+                    Err(e) => error(None, format!("the CPU helper could not read a request: {e}")),
+                });
+            listen(on_message);
+        }
     }
 }
 

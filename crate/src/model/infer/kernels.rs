@@ -4,7 +4,11 @@
 //!
 //! Safe Rust written for the auto-vectorizer: the micro-kernel keeps an `MR × NR` block of
 //! outputs in fixed-size arrays (8 AVX registers at `MR = 4`, `NR = 16`), reads one
-//! `NR`-wide row of the right-hand side and `MR` packed weights per step of the reduction.
+//! `NR`-wide row of the right-hand side and `MR` packed weights per step of the reduction
+//! (in wasm32 too: `NR = 8`, which fits its 16 accumulator vectors into fewer registers, was
+//! slower in the browser, measured 2026-12-25). ReLU and pooling are a
+//! comparison and a select (`relu`, `larger`), which maps onto one vector max in SSE and
+//! wasm's `f32x4.pmax`; `f32::max`'s NaN rule does not.
 //! On x86-64 CPUs with AVX2 and FMA, the whole tile job is compiled a second time with those
 //! features and picked at run time through `pulp`'s safe dispatch (`V3::vectorize`); there
 //! the multiply–adds are fused (`f32::mul_add`). Elsewhere (SSE2 only, or wasm32 with
@@ -15,6 +19,26 @@
 pub const MR: usize = 4;
 /// Columns per block of the micro-kernel.
 pub const NR: usize = 16;
+
+/// `max(v, 0)` as a select (0 for NaN, which the checked-finite input never gives).
+#[inline(always)]
+pub fn relu(v: f32) -> f32 {
+    if v > 0.0 {
+        v
+    } else {
+        0.0
+    }
+}
+
+/// The larger of `a` and `b` as a select (`a` when either is NaN).
+#[inline(always)]
+pub fn larger(a: f32, b: f32) -> f32 {
+    if b > a {
+        b
+    } else {
+        a
+    }
+}
 
 /// A row-major weight matrix `[rows × k]` packed in panels of [`MR`] rows: panel `b` holds
 /// rows `b·MR …` as `[k][MR]`, rows past the end zero.
@@ -106,7 +130,7 @@ pub fn gemm<const FMA: bool>(
             let acc = block_product_partial::<FMA>(panel, w.k, bias4, rhs, j, width);
             for (a, out) in acc.iter().zip(block.iter_mut()) {
                 for (y, &v) in out[j..cols].iter_mut().zip(a) {
-                    let v = if ep.relu { v.max(0.0) } else { v };
+                    let v = if ep.relu { relu(v) } else { v };
                     *y = if ep.add { *y + v } else { v };
                 }
             }
@@ -183,7 +207,7 @@ fn store<const N: usize>(acc: &[[f32; N]; MR], block: &mut [&mut [f32]], j: usiz
     for (a, out) in acc.iter().zip(block.iter_mut()) {
         let o = &mut out[j..j + N];
         for (y, &v) in o.iter_mut().zip(a) {
-            let v = if ep.relu { v.max(0.0) } else { v };
+            let v = if ep.relu { relu(v) } else { v };
             *y = if ep.add { *y + v } else { v };
         }
     }

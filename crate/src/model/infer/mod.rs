@@ -571,8 +571,8 @@ fn pool_size(p: &MaxPool2d) -> Result<[usize; 2], String> {
 
 /// Max over non-overlapping `[pt, pf]` blocks of every plane of `x` (`[c][t][f]`) into `out`
 /// (`[c][t/pt][f/pf]`, remainders dropped as `MaxPool2d` drops them): the maximum over the
-/// block's rows first (elementwise, vectorized), then over each run of `pf` columns. `max`
-/// ignores NaN; the input was checked finite.
+/// block's rows first (elementwise, vectorized), then over each run of `pf` columns, with
+/// [`kernels::larger`] (a select; the input was checked finite).
 fn max_pool(x: &[f32], [t, f]: [usize; 2], [pt, pf]: [usize; 2], out: &mut [f32]) {
     let (nt, nf) = (t / pt, f / pf);
     let mut rows = vec![0.0f32; f];
@@ -581,11 +581,11 @@ fn max_pool(x: &[f32], [t, f]: [usize; 2], [pt, pf]: [usize; 2], out: &mut [f32]
             rows.copy_from_slice(&plane[i * pt * f..(i * pt + 1) * f]);
             for r in i * pt + 1..(i + 1) * pt {
                 for (m, &v) in rows.iter_mut().zip(&plane[r * f..(r + 1) * f]) {
-                    *m = m.max(v);
+                    *m = kernels::larger(*m, v);
                 }
             }
             for (o, block) in row.iter_mut().zip(rows.chunks_exact(pf)) {
-                *o = block.iter().fold(f32::NEG_INFINITY, |m, &v| m.max(v));
+                *o = block.iter().fold(f32::NEG_INFINITY, |m, &v| kernels::larger(m, v));
             }
         }
     }
