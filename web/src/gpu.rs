@@ -4,8 +4,8 @@
 //! (software adapters such as SwiftShader were measured about 400× slower than flex in wasm);
 //! `webgpu` uses any adapter, software ones too (and says so); `cpu` never touches WebGPU.
 //! WebGPU runs in its own worker (`web/gpu`, started by the CPU worker through
-//! [`ModelWorker`] only when file analysis goes to WebGPU), which initializes burn's WebGPU device at most
-//! once (a second init panics). Every asynchronous step has a timeout, and before WebGPU is
+//! [`ModelWorker`] only when file analysis goes to WebGPU), which initializes burn's WebGPU
+//! device at most once (a second init panics). Every asynchronous step has a timeout, and before WebGPU is
 //! used a warm-up window must give the CPU's outputs (within [`GPU_TOLERANCE`]); any failure
 //! leaves the analysis on the CPU with a note saying why.
 
@@ -113,11 +113,11 @@ mod browser {
     /// on first use: ≈ 18 s measured for a small CRNN, 58 s for this network, measured 2026-12-15).
     pub const ADAPTER_TIMEOUT_MS: i32 = 10_000;
     pub const START_TIMEOUT_MS: i32 = 60_000;
-    /// The analysis worker's own script, started again as a CPU helper ([`ModelWorker::spawn_helper`]),
-    /// and the worker name that tells it so.
+    pub const WARMUP_TIMEOUT_MS: i32 = 150_000;
+    /// The analysis worker's own script, started again as a CPU helper
+    /// ([`ModelWorker::spawn_helper`]), and the worker name that tells it so.
     pub const HELPER_URL: &str = "./worker_loader.js";
     pub const HELPER_NAME: &str = "biseld-cpu-helper";
-    pub const WARMUP_TIMEOUT_MS: i32 = 150_000;
 
     /// `fut`, or an error naming `what` after `ms` milliseconds.
     pub async fn with_timeout<T>(fut: impl Future<Output = T>, ms: i32, what: &str) -> Result<T, String> {
