@@ -346,14 +346,39 @@ fn refusals_close_with_a_reason_and_spare_the_other_listener() {
     }
 }
 
-/// Reads raw bytes (never answering the sender's pings) until the sender closes; the close
-/// code found among the server frames, if any.
-fn raw_close_code(ws: Ws) -> Option<u16> {
-    let mut tcp = match ws.into_inner() {
-        tungstenite::stream::MaybeTlsStream::Plain(t) => t,
-        _ => unreachable!(),
+/// A WebSocket handshake by hand: the TCP stream and the bytes that came after the server's
+/// response (its first frames may share a read with it; a tungstenite client would keep them
+/// in its own buffer, out of reach of a raw reader).
+fn raw_handshake(url: &str) -> (TcpStream, Vec<u8>) {
+    use std::io::Write as _;
+    let addr = host_of(url);
+    let rest = url.split("://").nth(1).unwrap();
+    let path = rest.find('/').map_or("/", |i| &rest[i..]);
+    let mut tcp = TcpStream::connect(addr).unwrap();
+    tcp.set_read_timeout(Some(Duration::from_secs(10))).unwrap();
+    let req = format!(
+        "GET {path} HTTP/1.1\r\nHost: {addr}\r\nUpgrade: websocket\r\nConnection: Upgrade\r\n\
+         Sec-WebSocket-Key: dGhlIHNhbXBsZSBub25jZQ==\r\nSec-WebSocket-Version: 13\r\n\r\n"
+    );
+    tcp.write_all(req.as_bytes()).unwrap();
+    let mut got = Vec::new();
+    let mut chunk = [0u8; 4096];
+    let end = loop {
+        let n = tcp.read(&mut chunk).unwrap();
+        assert!(n > 0, "the sender closed during the handshake: {}", String::from_utf8_lossy(&got));
+        got.extend_from_slice(&chunk[..n]);
+        if let Some(i) = got.windows(4).position(|w| w == b"\r\n\r\n") {
+            break i + 4;
+        }
     };
-    let mut buf = Vec::new();
+    let head = String::from_utf8_lossy(&got[..end]).into_owned();
+    assert!(head.starts_with("HTTP/1.1 101"), "the sender refused the upgrade: {head}");
+    (tcp, got[end..].to_vec())
+}
+
+/// Reads raw bytes (never answering the sender's pings) until the sender closes; the close
+/// code found among the server frames, if any. `tcp` and `buf` come from [`raw_handshake`].
+fn raw_close_code((mut tcp, mut buf): (TcpStream, Vec<u8>)) -> Option<u16> {
     let mut chunk = [0u8; 65536];
     while let Ok(n) = tcp.read(&mut chunk) {
         if n == 0 {
@@ -381,9 +406,9 @@ fn raw_close_code(ws: Ws) -> Option<u16> {
 #[test]
 fn a_silent_listener_is_closed_at_the_idle_timeout() {
     let (s, _, _) = looping("idle", 8_000, 4_000, &["--idle-timeout-s", "2"]);
-    let ws = connect(&s.url);
+    let raw = raw_handshake(&s.url);
     let t = Instant::now();
-    assert_eq!(raw_close_code(ws), Some(4000));
+    assert_eq!(raw_close_code(raw), Some(4000));
     // Pings go out every 5 s; the first check after 2 s of silence is the one at 5 s.
     assert!(t.elapsed() < Duration::from_secs(12), "{:?}", t.elapsed());
     assert!(s.logged("idle timeout"));
