@@ -270,7 +270,7 @@ impl Engine {
             None => Run { outputs: self.cpu_outputs(&p.feats, progress)?, backend: Backend::Cpu, fallback: None },
             Some(on_gpu) => {
                 progress("model", 0.0);
-                let want = p.feats.frames().div_ceil(biseld::model::config::TIME_POOL) * accdoa::N_OUTPUTS;
+                let want = output_len(p.feats.frames());
                 let got = on_gpu(&p.feats).await.and_then(|o| usable_outputs(o, want));
                 match got {
                     Ok(outputs) => Run { outputs, backend: Backend::WebGpu, fallback: None },
@@ -308,44 +308,66 @@ impl Engine {
         let t0 = clock();
         let frames = p.feats.frames();
         let shares = window_shares(frames, helpers.len() + 1);
-        if shares.len() < 2 {
-            let run = Run { outputs: self.cpu_outputs(&p.feats, progress)?, backend: Backend::Cpu, fallback: None };
-            let (feats, analysis) = self.finish(p, run, clock() - t0);
-            progress("done", 1.0);
-            return Ok((feats, analysis, Vec::new()));
-        }
-        let part = |r: &std::ops::Range<usize>| {
-            p.feats.frame_range(r.clone()).ok_or_else(|| format!("frames {r:?} of {frames} (a bug: please report it)"))
-        };
         // Hand the later runs out first, so the helpers work while this worker does run 0.
         let mut sent = Vec::with_capacity(shares.len().saturating_sub(1));
         for (i, (r, helper)) in shares.iter().skip(1).zip(helpers).enumerate() {
-            sent.push((i, r.clone(), helper(part(r)?)));
+            sent.push((i, r.clone(), helper(part(&p.feats, r)?)));
         }
-        let own = part(&shares[0])?;
-        let own_share = own.frames() as f64 / frames.max(1) as f64;
-        let mut outputs = self.cpu_outputs(&own, &mut |stage, f| progress(stage, f * own_share))?;
-        let mut problems = Vec::new();
+        let own_share = shares[0].len() as f64 / frames.max(1) as f64;
+        let mut outputs = self.run_here(&p.feats, &shares[0], &mut |stage, f| progress(stage, f * own_share))?;
+        let (theirs, problems) = self.gather(&p.feats, sent, progress).await?;
+        outputs.extend(theirs);
+        let (feats, mut analysis) =
+            self.finish(p, Run { outputs, backend: Backend::Cpu, fallback: None }, clock() - t0);
+        analysis.workers = shares.len() - problems.len();
+        progress("done", 1.0);
+        Ok((feats, analysis, problems))
+    }
+
+    /// The outputs of frames `r` of `feats` computed here (the whole features as they are,
+    /// without a copy).
+    fn run_here(
+        &self,
+        feats: &Features,
+        r: &std::ops::Range<usize>,
+        progress: &mut dyn FnMut(&str, f64),
+    ) -> Result<Vec<f32>, String> {
+        if *r == (0..feats.frames()) {
+            self.cpu_outputs(feats, progress)
+        } else {
+            self.cpu_outputs(&part(feats, r)?, progress)
+        }
+    }
+
+    /// The helpers' answers for the runs `sent` (helper, frames, its posted request), joined
+    /// in order; a run whose helper failed or answered unusable outputs is computed here,
+    /// and the helper named among the problems.
+    async fn gather<Fut>(
+        &self,
+        feats: &Features,
+        sent: Vec<(usize, std::ops::Range<usize>, Result<Fut, String>)>,
+        progress: &mut dyn FnMut(&str, f64),
+    ) -> Result<(Vec<f32>, Vec<(usize, String)>), String>
+    where
+        Fut: std::future::Future<Output = Result<Vec<f32>, String>>,
+    {
+        let (mut outputs, mut problems) = (Vec::new(), Vec::new());
+        let frames = feats.frames().max(1) as f64;
         for (i, r, started) in sent {
-            let want = r.len().div_ceil(biseld::model::config::TIME_POOL) * accdoa::N_OUTPUTS;
             let answer = match started {
-                Ok(fut) => fut.await.and_then(|o| usable_outputs(o, want)),
+                Ok(fut) => fut.await.and_then(|o| usable_outputs(o, output_len(r.len()))),
                 Err(e) => Err(e),
             };
             match answer {
                 Ok(o) => outputs.extend(o),
                 Err(e) => {
                     problems.push((i, e));
-                    outputs.extend(self.cpu_outputs(&part(&r)?, &mut |_, _| {})?);
+                    outputs.extend(self.run_here(feats, &r, &mut |_, _| {})?);
                 }
             }
-            progress("model", r.end as f64 / frames.max(1) as f64);
+            progress("model", r.end as f64 / frames);
         }
-        let run = Run { outputs, backend: Backend::Cpu, fallback: None };
-        let (feats, mut analysis) = self.finish(p, run, clock() - t0);
-        analysis.workers = shares.len() - problems.len();
-        progress("done", 1.0);
-        Ok((feats, analysis, problems))
+        Ok((outputs, problems))
     }
 
     fn finish(&self, p: Prepared, run: Run, model_ms: f64) -> (Features, Analysis) {
@@ -405,6 +427,33 @@ impl Engine {
     }
 }
 
+/// Which progress reports the analysis worker passes on to the page: every change of stage,
+/// the end of a stage, and within a stage at most one every [`ProgressThrottle::INTERVAL_MS`].
+/// Each report makes the page draw its status again on the main thread: a 60-s clip sent 65
+/// reports and the main thread worked 131–535 ms during its analysis; thinned, 5–7 reports
+/// and 103–164 ms (`bench/upload_profile.mjs`, docs/BENCHMARKS.md "Browser").
+#[derive(Debug, Default)]
+pub struct ProgressThrottle {
+    last: Option<(String, f64)>,
+}
+
+impl ProgressThrottle {
+    /// Ten reports a second at most within a stage.
+    pub const INTERVAL_MS: f64 = 100.0;
+
+    /// Whether the report `(stage, fraction)` made at `now_ms` goes to the page.
+    pub fn pass(&mut self, stage: &str, fraction: f64, now_ms: f64) -> bool {
+        let pass = match &self.last {
+            Some((s, at)) => s != stage || fraction >= 1.0 || now_ms - at >= Self::INTERVAL_MS,
+            None => true,
+        };
+        if pass {
+            self.last = Some((stage.to_owned(), now_ms));
+        }
+        pass
+    }
+}
+
 /// Feature frames `0..frames` cut into at most `parts` runs of whole windows of
 /// [`ChunkConfig::default`] (250 frames; windows do not overlap), as even as whole windows
 /// allow, the last run ending at the recording's end (its last window zero-padded, as the
@@ -426,6 +475,16 @@ pub fn window_shares(frames: usize, parts: usize) -> Vec<std::ops::Range<usize>>
             r
         })
         .collect()
+}
+
+/// Frames `r` of `feats`.
+fn part(feats: &Features, r: &std::ops::Range<usize>) -> Result<Features, String> {
+    feats.frame_range(r.clone()).ok_or_else(|| format!("frames {r:?} of {} (a bug: please report it)", feats.frames()))
+}
+
+/// The number of ACCDOA output values of `frames` feature frames: `[ceil(T/5), 36]`.
+fn output_len(frames: usize) -> usize {
+    frames.div_ceil(biseld::model::config::TIME_POOL) * accdoa::N_OUTPUTS
 }
 
 /// WebGPU's outputs if they can stand for the network's: `want` values, each finite and in
@@ -534,6 +593,19 @@ impl Engine {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn progress_reports_are_thinned_within_a_stage_but_not_across_stages() {
+        let mut t = ProgressThrottle::default();
+        // Within a stage: the first report, then one per 100 ms; a stage's end always.
+        let decode: Vec<bool> = (0..10).map(|i| t.pass("decode", f64::from(i) / 10.0, f64::from(i) * 30.0)).collect();
+        assert_eq!(decode, [true, false, false, false, true, false, false, false, true, false]);
+        assert!(t.pass("decode", 1.0, 275.0));
+        // A new stage at once, even 1 ms later; "done" too.
+        assert!(t.pass("model", 0.0, 276.0));
+        assert!(!t.pass("model", 0.5, 300.0));
+        assert!(t.pass("done", 1.0, 301.0));
+    }
 
     const MODEL: &[u8] = include_bytes!("../../models/biseld.biseld");
 

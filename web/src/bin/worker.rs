@@ -16,7 +16,7 @@ mod wasm {
     use biseld::features::btff::Features;
     use biseld::pipeline::live::LiveConfig;
     use biseld_web::backend::Backend;
-    use biseld_web::engine::{Engine, LiveSession};
+    use biseld_web::engine::{Engine, LiveSession, ProgressThrottle};
     use biseld_web::gpu::js_text;
     use biseld_web::gpu::{self, Adapter, Decision, ModelWorker};
     use biseld_web::protocol::{
@@ -160,8 +160,15 @@ mod wasm {
         post(&FromWorker::Backend { name, note: note.into(), pending });
     }
 
+    thread_local! {
+        static PROGRESS: RefCell<ProgressThrottle> = RefCell::default();
+    }
+
+    /// A progress report to the page, thinned ([`ProgressThrottle`]).
     fn post_progress(stage: &str, fraction: f64) {
-        post(&FromWorker::Progress { stage: stage.into(), fraction });
+        if PROGRESS.with(|t| t.borrow_mut().pass(stage, fraction, now())) {
+            post(&FromWorker::Progress { stage: stage.into(), fraction });
+        }
     }
 
     /// Applies the page's latest backend choice (again, if the choice changed while it
