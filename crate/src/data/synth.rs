@@ -279,7 +279,22 @@ pub struct SynthConfig {
     /// The rooms of the `test-room` and `valid-room` splits.
     #[serde(default)]
     pub rooms: RoomRanges,
+    /// Times each recorded (not generated) clip is dealt in the train split's decks; 1 (the
+    /// default) deals every clip once, so a class's recorded and generated clips weigh alike.
+    #[serde(default = "one", skip_serializing_if = "is_one")]
+    pub recorded_weight: usize,
 }
+
+fn one() -> usize {
+    1
+}
+
+fn is_one(w: &usize) -> bool {
+    *w == 1
+}
+
+/// The largest `recorded_weight`.
+pub const MAX_RECORDED_WEIGHT: usize = 32;
 
 impl Default for SynthConfig {
     fn default() -> Self {
@@ -292,6 +307,7 @@ impl Default for SynthConfig {
             gain_db: 10.0,
             counts: SplitCounts::from_train(DEFAULT_TRAIN_FILES),
             rooms: RoomRanges::default(),
+            recorded_weight: 1,
         }
     }
 }
@@ -316,6 +332,9 @@ impl SynthConfig {
             return bad(format!("off-grid distance {}: give a non-negative angle", self.offgrid_min_deg));
         }
         self.rooms.validate().map_err(|e| SynthError::Config { detail: e.to_string() })?;
+        if !(1..=MAX_RECORDED_WEIGHT).contains(&self.recorded_weight) {
+            return bad(format!("recorded weight {}: give 1 … {MAX_RECORDED_WEIGHT}", self.recorded_weight));
+        }
         Ok(())
     }
 
@@ -478,9 +497,11 @@ impl Planner {
             let cs = s.clip_split();
             let mut per_class = vec![Vec::new(); SLOTS];
             let recorded_only = s == SynthSplit::TestRecorded;
+            // Recorded clips are dealt `recorded_weight` times in the train split's decks.
+            let repeat = |synthetic: bool| if s == SynthSplit::Train && !synthetic { cfg.recorded_weight } else { 1 };
             for (i, c) in corpus.clips.iter().enumerate() {
                 if c.split == cs && c.class < SLOTS && !(recorded_only && c.synthetic) {
-                    per_class[c.class].push(i);
+                    per_class[c.class].extend(std::iter::repeat_n(i, repeat(c.synthetic)));
                 }
             }
             if cfg.counts.get(s) > 0 {
@@ -1221,6 +1242,40 @@ pub(crate) mod tests {
             let e = p.events.iter().find(|e| e.class == crate::class::FEMALE_SCREAM).unwrap();
             assert!(pairs.insert((e.clip, e.direction)), "pair repeated within a cycle");
         }
+    }
+
+    #[test]
+    fn the_recorded_weight_deals_recorded_train_clips_more_often() {
+        // Each class has one generated and one recorded clip per split: at weight 3 a train
+        // deck holds the recorded clip 3 times, so it is dealt in 3 of 4 files; other splits
+        // keep one of each.
+        let (corpus, _) = tiny_corpus();
+        let hrtf = toy_hrtf();
+        let share = |weight: usize, split: SynthSplit| {
+            let counts = SplitCounts { test: 1, ..SplitCounts::from_train(1) };
+            let cfg = SynthConfig { recorded_weight: weight, counts, ..small_cfg(None) };
+            let planner = Planner::new(&corpus, &hrtf, &cfg).unwrap();
+            let deck = 4 * planner.directions(split).len() as u64;
+            let recorded = (0..deck)
+                .map(|i| planner.plan(split, i))
+                .filter(|p| {
+                    !corpus.clips[p.events.iter().find(|e| e.class == crate::class::DOG).unwrap().clip].synthetic
+                })
+                .count();
+            recorded as f64 / deck as f64
+        };
+        assert_eq!(share(1, SynthSplit::Train), 0.5);
+        assert_eq!(share(3, SynthSplit::Train), 0.75);
+        assert_eq!(share(3, SynthSplit::Test), 0.5);
+        let cfg = SynthConfig { recorded_weight: 0, ..small_cfg(None) };
+        let e = Planner::new(&corpus, &hrtf, &cfg).unwrap_err();
+        assert!(e.to_string().contains("recorded weight 0"), "{e}");
+        // Configurations written before the weight existed read as weight 1, and weight 1
+        // writes nothing new.
+        let json = serde_json::to_value(small_cfg(None)).unwrap();
+        assert!(json.get("recorded_weight").is_none());
+        let back: SynthConfig = serde_json::from_value(json).unwrap();
+        assert_eq!(back.recorded_weight, 1);
     }
 
     #[test]

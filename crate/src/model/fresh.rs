@@ -42,7 +42,7 @@ use crate::data::render::Convolver;
 use crate::data::room::{BrirConfig, RoomRanges, RoomRenderer};
 use crate::data::synth::{
     measure_snr, permute, render_parts_in, ClipSource, DirectionSet, FilePlan, Planner, SplitCounts, SynthConfig,
-    SynthSplit, FILE_SAMPLES, FRAME_SAMPLES, SLOTS,
+    SynthSplit, FILE_SAMPLES, FRAME_SAMPLES, MAX_RECORDED_WEIGHT, SLOTS,
 };
 use crate::features::btff::{Btff, BtffConfig};
 use crate::hrtf::HrirSet;
@@ -99,6 +99,14 @@ pub struct FreshConfig {
     /// Probability that a file is rendered through one of the variations (else the set itself).
     #[serde(default)]
     pub head_fraction: f32,
+    /// Times each recorded clip is dealt in a class's deck (generated clips: once); 1 in
+    /// configurations written before the weight existed.
+    #[serde(default = "one")]
+    pub recorded_weight: usize,
+}
+
+fn one() -> usize {
+    1
 }
 
 impl Default for FreshConfig {
@@ -117,6 +125,7 @@ impl Default for FreshConfig {
             rooms: RoomRanges::default(),
             head_variants: DEFAULT_HEAD_VARIANTS,
             head_fraction: DEFAULT_HEAD_FRACTION,
+            recorded_weight: 1,
         }
     }
 }
@@ -145,6 +154,9 @@ impl FreshConfig {
             return bad(format!("{} files per block: give 1 … 64", self.files_per_block));
         }
         self.rooms.validate().map_err(|e| DataError::Config(e.to_string()))?;
+        if !(1..=MAX_RECORDED_WEIGHT).contains(&self.recorded_weight) {
+            return bad(format!("recorded weight {}: give 1 … {MAX_RECORDED_WEIGHT}", self.recorded_weight));
+        }
         if self.head_variants > 256 || (self.head_fraction > 0.0 && self.head_variants == 0) {
             return bad(format!(
                 "{} head variations for a head fraction of {}: give 1 … 256 variations when the fraction is above 0",
@@ -220,6 +232,7 @@ impl FreshData {
             directions: cfg.directions,
             gain_db: cfg.gain_db,
             counts: SplitCounts { train: 1, ..SplitCounts::none() },
+            recorded_weight: cfg.recorded_weight,
             ..SynthConfig::default()
         };
         let planner = Planner::new(&corpus, &hrtf, &synth)?;
@@ -795,12 +808,28 @@ mod tests {
     }
 
     #[test]
+    fn the_recorded_weight_reaches_the_stream() {
+        // One generated and one recorded train clip per class: weight 3 deals the recorded one
+        // in about 3 of 4 events, weight 1 in about half.
+        let share = |w: usize| {
+            let d = data(FreshConfig { recorded_weight: w, ..plain() });
+            let events: Vec<bool> =
+                (0..200).flat_map(|i| d.draw(i).0.events).map(|e| !d.corpus.clips[e.clip].synthetic).collect();
+            events.iter().filter(|&&r| r).count() as f64 / events.len() as f64
+        };
+        let (one, three) = (share(1), share(3));
+        assert!((one - 0.5).abs() < 0.1 && (three - 0.75).abs() < 0.1, "{one} {three}");
+    }
+
+    #[test]
     fn bad_settings_are_refused() {
         for cfg in [
             FreshConfig { clean_fraction: 1.5, ..FreshConfig::default() },
             FreshConfig { snr_db: (10.0, 0.0), ..FreshConfig::default() },
             FreshConfig { eq_db: -1.0, ..FreshConfig::default() },
             FreshConfig { files_per_block: 0, ..FreshConfig::default() },
+            FreshConfig { recorded_weight: 0, ..FreshConfig::default() },
+            FreshConfig { recorded_weight: 33, ..FreshConfig::default() },
         ] {
             let (corpus, clips) = tiny_corpus();
             let r = FreshData::new(cfg, Arc::new(corpus), Arc::new(toy_hrtf()), Arc::new(clips), BtffConfig::default());

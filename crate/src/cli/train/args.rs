@@ -182,6 +182,11 @@ pub struct FreshArgs {
     /// default is 0.5; on --resume it changes the stored share from the next step on.
     #[arg(long)]
     pub head_fraction: Option<f32>,
+    /// With --fresh: deal each recorded (not generated) training clip this many times in its
+    /// class's deck, so recorded sounds weigh more (1 … 32). A new run's default is 1; on
+    /// --resume it changes the stored weight from the next step on.
+    #[arg(long)]
+    pub recorded_weight: Option<usize>,
 }
 
 /// Optimizer steps per fresh-data epoch unless --epoch-steps says otherwise: 672 × batch 8 =
@@ -253,6 +258,16 @@ pub fn run_config(a: &Args, init: Option<&ModelFile>) -> anyhow::Result<(PathBuf
             }
             fresh.validate()?;
         }
+        if let Some(w) = a.fresh_data.recorded_weight {
+            let Some(fresh) = config.fresh.as_mut() else {
+                bail!(
+                    "--recorded-weight: {} trains on a fixed training set; weigh clips with --fresh",
+                    run_dir.display()
+                );
+            };
+            fresh.recorded_weight = w;
+            fresh.validate()?;
+        }
     } else if a.fresh_data.fresh {
         config.fresh = Some(FreshConfig {
             seed: a.optim.seed,
@@ -266,6 +281,7 @@ pub fn run_config(a: &Args, init: Option<&ModelFile>) -> anyhow::Result<(PathBuf
             mirror: a.features.mirror,
             room_fraction: a.fresh_data.room_fraction.unwrap_or(DEFAULT_ROOM_FRACTION),
             head_fraction: a.fresh_data.head_fraction.unwrap_or(DEFAULT_HEAD_FRACTION),
+            recorded_weight: a.fresh_data.recorded_weight.unwrap_or(1),
             ..FreshConfig::default()
         });
         config.epoch_steps = Some(a.fresh_data.epoch_steps);
@@ -371,6 +387,8 @@ mod tests {
             "--fresh",
             "--room-fraction",
             "0.25",
+            "--recorded-weight",
+            "4",
             "--max-minutes",
             "3",
         ])
@@ -379,6 +397,7 @@ mod tests {
         assert_eq!((a.stop.epochs, a.stop.max_minutes, a.optim.lr), (7, Some(3.0), 0.5));
         assert!(a.features.mirror && a.fresh_data.fresh);
         assert_eq!(a.fresh_data.room_fraction, Some(0.25));
+        assert_eq!(a.fresh_data.recorded_weight, Some(4));
         assert!(Cli::try_parse_from(["biseld", "--data", "d", "--resume", "r", "--dump-batches", "x"]).is_err());
     }
 }
