@@ -22,13 +22,13 @@ import { gzipSync } from "node:zlib";
 import { cpus, loadavg } from "node:os";
 import { execSync } from "node:child_process";
 import { serve, launch, chooseBackend, IDLE, DIST } from "../tests/browser/harness.mjs";
+import { watchDone } from "./upload_watch.mjs";
 
 const OUT = process.env.OUT_DIR ?? "/tmp/browser_bench";
 const CLIP60 = process.env.CLIP60 ?? join(OUT, "clip60.wav");
 const RUNS = Number(process.env.RUNS ?? 3);
 const LIVE_S = Number(process.env.LIVE_S ?? 20);
 const QUERY = process.env.QUERY ?? "";
-const DONE = '[data-testid="analysis-status"][data-state="done"]';
 
 const median = (a) => { const s = [...a].sort((x, y) => x - y), n = s.length; return n ? (n % 2 ? s[(n - 1) / 2] : (s[n / 2 - 1] + s[n / 2]) / 2) : NaN; };
 const pct = (a, p) => { const s = [...a].sort((x, y) => x - y); return s.length ? s[Math.min(s.length - 1, Math.ceil((p / 100) * s.length) - 1)] : NaN; };
@@ -160,16 +160,10 @@ async function analysis60(server, { runs: nRuns = RUNS, backend = null } = {}) {
     }
     console.error(`switched to ${backend} in ${Date.now() - t} ms: ${note}`);
   }
-  await page.evaluate((done) => {
-    window.__an = {};
+  await watchDone(page);
+  await page.evaluate(() => {
     document.addEventListener("change", (e) => { if (e.target.dataset?.testid === "upload") window.__an = { t0: performance.now() }; }, true);
-    new MutationObserver(() => {
-      const a = window.__an;
-      if (a.t0 === undefined || a.t1 !== undefined) return;
-      if (!document.querySelector(done)) a.left = true; // the previous run's "done" is not this one
-      else if (a.left) a.t1 = performance.now();
-    }).observe(document, { subtree: true, childList: true, attributes: true, characterData: true });
-  }, DONE);
+  });
   const runs = [];
   for (let i = 0; i < nRuns; i++) {
     await page.waitForSelector('[data-testid="upload"]:not([disabled])');

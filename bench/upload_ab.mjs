@@ -10,11 +10,11 @@ import { createServer } from "node:http";
 import { readFile, stat } from "node:fs/promises";
 import { join, normalize, extname } from "node:path";
 import { launch, IDLE } from "../tests/browser/harness.mjs";
+import { watchDone } from "./upload_watch.mjs";
 
 const CLIP60 = process.env.CLIP60 ?? "/tmp/browser_bench/clip60.wav";
 const PAIRS = Number(process.env.PAIRS ?? 12);
 const QUERY = process.env.QUERY ?? "";
-const DONE = '[data-testid="analysis-status"][data-state="done"]';
 const TYPES = { ".html": "text/html", ".js": "text/javascript", ".wasm": "application/wasm", ".json": "application/json", ".css": "text/css" };
 const median = (a) => { const s = [...a].sort((x, y) => x - y), n = s.length; return n % 2 ? s[(n - 1) / 2] : (s[n / 2 - 1] + s[n / 2]) / 2; };
 
@@ -34,21 +34,13 @@ async function serveDir(dir) {
   return `http://127.0.0.1:${server.address().port}/`;
 }
 
-/** A page of the build at `url`, idle, with the done-watcher of bench/browser_bench.mjs. */
+/** A page of the build at `url`, idle, with the done-watcher (bench/upload_watch.mjs). */
 async function open(context, url) {
   const page = await context.newPage();
   page.on("pageerror", (e) => console.error("page error:", e.message));
   await page.goto(url + QUERY);
   await page.waitForSelector(IDLE, { timeout: 120000 });
-  await page.evaluate((done) => {
-    window.__an = {};
-    new MutationObserver(() => {
-      const a = window.__an;
-      if (a.t0 === undefined || a.t1 !== undefined) return;
-      if (!document.querySelector(done)) a.left = true;
-      else if (a.left) a.t1 = performance.now();
-    }).observe(document, { subtree: true, childList: true, attributes: true, characterData: true });
-  }, DONE);
+  await watchDone(page);
   return page;
 }
 

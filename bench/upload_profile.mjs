@@ -7,9 +7,9 @@
 //   BISELD_DIST=/tmp/biseld-dist-release CLIP60=/tmp/browser_bench/clip60.wav node bench/upload_profile.mjs
 // Knobs: RUNS (default 3), QUERY (e.g. "?workers=1").
 import { serve, launch, IDLE } from "../tests/browser/harness.mjs";
+import { watchDone } from "./upload_watch.mjs";
 
 const CLIP60 = process.env.CLIP60 ?? "/tmp/browser_bench/clip60.wav";
-const DONE = '[data-testid="analysis-status"][data-state="done"]';
 const server = await serve();
 const context = await launch();
 const page = await context.newPage();
@@ -26,16 +26,7 @@ await page.addInitScript(() => {
 });
 await page.goto(server.url + (process.env.QUERY ?? ""));
 await page.waitForSelector(IDLE, { timeout: 120000 });
-// As bench/browser_bench.mjs: done is the status's "done" state after it has left it.
-await page.evaluate((done) => {
-  window.__an = {};
-  new MutationObserver(() => {
-    const a = window.__an;
-    if (a.t0 === undefined || a.t1 !== undefined) return;
-    if (!document.querySelector(done)) a.left = true;
-    else if (a.left) a.t1 = performance.now();
-  }).observe(document, { subtree: true, childList: true, attributes: true, characterData: true });
-}, DONE);
+await watchDone(page);
 const cdp = await context.newCDPSession(page);
 await cdp.send("Performance.enable");
 const metric = async () => Object.fromEntries((await cdp.send("Performance.getMetrics")).metrics.map((m) => [m.name, m.value]));
