@@ -285,7 +285,8 @@ pub struct SynthConfig {
     pub recorded_weight: usize,
 }
 
-fn one() -> usize {
+/// Serde's default of a weight that configurations written before it lack.
+pub(crate) fn one() -> usize {
     1
 }
 

@@ -101,12 +101,8 @@ pub struct FreshConfig {
     pub head_fraction: f32,
     /// Times each recorded clip is dealt in a class's deck (generated clips: once); 1 in
     /// configurations written before the weight existed.
-    #[serde(default = "one")]
+    #[serde(default = "crate::data::synth::one")]
     pub recorded_weight: usize,
-}
-
-fn one() -> usize {
-    1
 }
 
 impl Default for FreshConfig {
