@@ -26,7 +26,9 @@ pub struct Args {
     #[arg(long)]
     pub hrtf: PathBuf,
     /// Output folder: train/ valid/ test/ test-h/ test-v/ test-offgrid/ test-room/
-    /// test-recorded/ valid-room/ and meta.json (docs/DATA.md, "Splits").
+    /// test-recorded/ valid-room/ valid-recorded/ and meta.json (docs/DATA.md, "Splits").
+    /// A set there made by an older build without some of these splits is extended with
+    /// them; its files stay.
     #[arg(long)]
     pub out: PathBuf,
     /// Training files; valid = test = test-offgrid = ⌈3N/14⌉, test-h = test-v = ⌈3N/28⌉.
@@ -56,8 +58,9 @@ pub struct Args {
     #[arg(long)]
     pub restart: bool,
     /// Write only these splits (comma-separated: train, valid, test, test-h, test-v,
-    /// test-offgrid, test-room, test-recorded, valid-room); the others get 0 files. A file depends on (seed, split, index) only, so
-    /// these are the files a full set with the same seed has (the GPU job's validation set).
+    /// test-offgrid, test-room, test-recorded, valid-room, valid-recorded); the others get 0
+    /// files. A file depends on (seed, split, index) only, so these are the files a full set
+    /// with the same seed has (the GPU job's validation set).
     #[arg(long, value_delimiter = ',')]
     pub splits: Vec<String>,
 }
@@ -223,14 +226,18 @@ pub fn run(a: Args) -> anyhow::Result<()> {
     let paper = matches!(a.preset, Some(PresetArg::Paper));
     let counts = if paper { SplitCounts::paper(snr_db.is_some()) } else { SplitCounts::from_train(a.files) };
     let mut counts = only_splits(counts, &a.splits)?;
-    // `test-recorded` needs recorded test clips; a corpus without any skips it unless asked for.
-    let recorded = corpus.clips.iter().any(|c| c.split == biseld::data::corpus::Split::Test && !c.synthetic);
-    if !recorded && counts.test_recorded > 0 {
-        if a.splits.iter().any(|s| s.trim() == SynthSplit::TestRecorded.name()) {
-            bail!("--splits test-recorded: the corpus has no recorded test clips (all are procedural or synthesized speech); build a corpus with recordings");
+    // The recorded-only splits need recorded clips; a corpus without any skips them unless asked for.
+    for s in SynthSplit::ALL.into_iter().filter(|s| s.recorded_only()) {
+        let cs = s.clip_split();
+        if counts.get(s) == 0 || corpus.clips.iter().any(|c| c.split == cs && !c.synthetic) {
+            continue;
         }
-        eprintln!("test-recorded: the corpus has no recorded test clips, so this set has no test-recorded files");
-        counts.test_recorded = 0;
+        let (name, clips) = (s.name(), cs.name());
+        if a.splits.iter().any(|n| n.trim() == name) {
+            bail!("--splits {name}: the corpus has no recorded {clips} clips (all are procedural or synthesized speech); build a corpus with recordings");
+        }
+        eprintln!("{name}: the corpus has no recorded {clips} clips, so this set has no {name} files");
+        *counts.get_mut(s) = 0;
     }
     let cfg = SynthConfig {
         seed: a.seed,
@@ -306,17 +313,25 @@ fn prepare_out(a: &Args, meta_path: &Path, settings: &Settings, materialize: boo
     if meta_path.exists() && !a.restart {
         let old: Meta = serde_json::from_slice(&std::fs::read(meta_path)?)
             .with_context(|| format!("{} is unreadable: use --restart or another --out", meta_path.display()))?;
-        if old.settings != *settings {
+        let added = added_splits(&old.settings, settings);
+        if old.settings != *settings && added.is_empty() {
             bail!(
                 "{} holds a Binaural Set made with other settings (seed, SNR, directions, counts, HRTF or corpus differ): use --restart to replace it, or another --out",
                 a.out.display()
             );
         }
-        if old.complete {
+        if !added.is_empty() {
+            eprintln!(
+                "{} was made without the split(s) {}: adding them (its other files stay)",
+                a.out.display(),
+                added.join(", ")
+            );
+        } else if old.complete {
             eprintln!("{} is already complete ({} files); nothing to do", a.out.display(), old.total_files);
             return Ok(false);
+        } else {
+            eprintln!("resuming the unfinished set in {}", a.out.display());
         }
-        eprintln!("resuming the unfinished set in {}", a.out.display());
     }
     for s in SynthSplit::ALL {
         let dir = a.out.join(s.name());
@@ -334,6 +349,22 @@ fn prepare_out(a: &Args, meta_path: &Path, settings: &Settings, materialize: boo
         }
     }
     Ok(true)
+}
+
+/// The splits `new` adds to a set made with `old`: not empty only when the two settings differ
+/// in nothing but splits that `old` has no files of (a set made by a build that lacked them).
+/// Every file depends on (seed, split, index) only, so the files there stay valid.
+fn added_splits(old: &Settings, new: &Settings) -> Vec<&'static str> {
+    let mut same_but_counts = old.clone();
+    same_but_counts.config.counts = new.config.counts;
+    if same_but_counts != *new {
+        return Vec::new();
+    }
+    let (o, n) = (old.config.counts, new.config.counts);
+    if SynthSplit::ALL.iter().any(|&s| o.get(s) != n.get(s) && o.get(s) != 0) {
+        return Vec::new();
+    }
+    SynthSplit::ALL.into_iter().filter(|&s| o.get(s) != n.get(s)).map(SynthSplit::name).collect()
 }
 
 /// Renders and writes every file of the set that is not there yet; returns how many were
@@ -401,18 +432,19 @@ fn pretty(m: &Meta) -> anyhow::Result<Vec<u8>> {
 
 #[cfg(test)]
 #[allow(clippy::unwrap_used)]
-mod tests {
+pub(crate) mod tests {
     use super::*;
 
     /// A corpus folder: [`biseld::data::corpus::tiny`] written out.
-    fn write_corpus(dir: &Path) {
+    pub(crate) fn write_corpus(dir: &Path) {
         for (path, bytes) in biseld::data::corpus::tiny::files() {
             std::fs::create_dir_all(dir.join(&path).parent().unwrap()).unwrap();
             std::fs::write(dir.join(&path), bytes).unwrap();
         }
     }
 
-    fn args(corpus: &Path, out: &Path, seed: u64) -> Args {
+    /// One training file (so one of each other split), 20 dB SNR, seed `seed`.
+    pub(crate) fn args(corpus: &Path, out: &Path, seed: u64) -> Args {
         Args {
             corpus: corpus.to_path_buf(),
             hrtf: Path::new(env!("CARGO_MANIFEST_DIR")).join("../public/hrtf/mit_kemar.hrir"),
@@ -457,7 +489,8 @@ mod tests {
         run(args(&corpus, &b, 5)).unwrap();
         let la = listing(&a);
         // 1 train + 1 valid + 1 test + 1 test-h + 1 test-v + 1 off-grid + 1 test-room + 1
-        // valid-room, WAV + CSV each (no test-recorded: the test corpus has no recordings).
+        // valid-room, WAV + CSV each (no test-recorded or valid-recorded: the test corpus has
+        // no recordings).
         assert_eq!(la.len(), 8 * 2 + 1);
         assert_eq!(la, listing(&b), "same seed → byte-identical files");
         let meta: Meta = serde_json::from_slice(&std::fs::read(a.join("meta.json")).unwrap()).unwrap();
@@ -494,6 +527,42 @@ mod tests {
         // A missing corpus is a clear error.
         let e = run(args(&root.join("nope"), &root.join("c"), 5)).unwrap_err();
         assert!(format!("{e:#}").contains("biseld corpus build"), "{e:#}");
+        let _ = std::fs::remove_dir_all(&root);
+    }
+
+    #[test]
+    fn a_set_without_a_split_is_extended_with_it() {
+        let root = std::env::temp_dir().join(format!("biseld-synth-add-{}", std::process::id()));
+        let _ = std::fs::remove_dir_all(&root);
+        let corpus = root.join("corpus");
+        write_corpus(&corpus);
+        let (old, full) = (root.join("old"), root.join("full"));
+        run(args(&corpus, &full, 5)).unwrap();
+        // A set as a build without `valid-room` made it: that split has no files.
+        let mut a = args(&corpus, &old, 5);
+        a.splits =
+            ["train", "valid", "test", "test-h", "test-v", "test-offgrid", "test-room"].map(String::from).to_vec();
+        run(a).unwrap();
+        assert_eq!(std::fs::read_dir(old.join("valid-room")).unwrap().count(), 0);
+        let before = std::fs::read(old.join("train/train_00000.wav")).unwrap();
+        run(args(&corpus, &old, 5)).unwrap();
+        let (lo, lf) = (listing(&old), listing(&full));
+        assert_eq!(lo.len(), lf.len(), "the missing split was added");
+        for ((no, xo), (nf, xf)) in lo.iter().zip(&lf) {
+            assert_eq!(no, nf);
+            if no != "meta.json" {
+                assert!(xo == xf, "{no} differs from the full set's");
+            }
+        }
+        assert_eq!(std::fs::read(old.join("train/train_00000.wav")).unwrap(), before);
+        let meta: Meta = serde_json::from_slice(&std::fs::read(old.join("meta.json")).unwrap()).unwrap();
+        assert!(meta.complete);
+        assert_eq!(meta.counts.valid_room, 1);
+        // Another count of a split that has files is still refused.
+        let mut two = args(&corpus, &old, 5);
+        two.files = 20;
+        let e = run(two).unwrap_err();
+        assert!(format!("{e:#}").contains("--restart"), "{e:#}");
         let _ = std::fs::remove_dir_all(&root);
     }
 }

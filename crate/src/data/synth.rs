@@ -111,10 +111,13 @@ pub enum SynthSplit {
     /// The validation clips and directions in random shoebox rooms: with `valid`, what a
     /// model trained on rooms is chosen on.
     ValidRoom,
+    /// The validation directions with the recorded validation clips only (anechoic): with
+    /// `valid` and `valid-room`, what a model meant for recorded sounds is chosen on.
+    ValidRecorded,
 }
 
 impl SynthSplit {
-    pub const ALL: [SynthSplit; 9] = [
+    pub const ALL: [SynthSplit; 10] = [
         SynthSplit::Train,
         SynthSplit::Valid,
         SynthSplit::Test,
@@ -124,6 +127,7 @@ impl SynthSplit {
         SynthSplit::TestRoom,
         SynthSplit::TestRecorded,
         SynthSplit::ValidRoom,
+        SynthSplit::ValidRecorded,
     ];
 
     /// Folder name.
@@ -138,6 +142,7 @@ impl SynthSplit {
             SynthSplit::TestRoom => "test-room",
             SynthSplit::TestRecorded => "test-recorded",
             SynthSplit::ValidRoom => "valid-room",
+            SynthSplit::ValidRecorded => "valid-recorded",
         }
     }
 
@@ -145,9 +150,15 @@ impl SynthSplit {
     pub fn clip_split(self) -> Split {
         match self {
             SynthSplit::Train => Split::Train,
-            SynthSplit::Valid | SynthSplit::ValidRoom => Split::Valid,
+            SynthSplit::Valid | SynthSplit::ValidRoom | SynthSplit::ValidRecorded => Split::Valid,
             _ => Split::Test,
         }
+    }
+
+    /// Whether only the recorded clips (no procedural sounds, no speech synthesis) are dealt;
+    /// a class with none leaves its slot silent.
+    pub fn recorded_only(self) -> bool {
+        matches!(self, SynthSplit::TestRecorded | SynthSplit::ValidRecorded)
     }
 
     fn key(self) -> u64 {
@@ -170,11 +181,14 @@ pub struct SplitCounts {
     pub test_recorded: usize,
     #[serde(default)]
     pub valid_room: usize,
+    #[serde(default)]
+    pub valid_recorded: usize,
 }
 
 impl SplitCounts {
     /// `train` training files and the others in the thesis's 14:3:3 ratio:
-    /// valid = valid-room = test = test-offgrid = test-room = test-recorded = ⌈3·train/14⌉,
+    /// valid = valid-room = valid-recorded = test = test-offgrid = test-room = test-recorded
+    /// = ⌈3·train/14⌉,
     /// test-h = test-v = ⌈3·train/28⌉.
     pub fn from_train(train: usize) -> Self {
         let t = (3 * train).div_ceil(14);
@@ -189,6 +203,7 @@ impl SplitCounts {
             test_room: t,
             test_recorded: t,
             valid_room: t,
+            valid_recorded: t,
         }
     }
 
@@ -204,6 +219,7 @@ impl SplitCounts {
             test_room: 0,
             test_recorded: 0,
             valid_room: 0,
+            valid_recorded: 0,
         }
     }
 
@@ -219,6 +235,7 @@ impl SplitCounts {
             SynthSplit::TestRoom => &mut self.test_room,
             SynthSplit::TestRecorded => &mut self.test_recorded,
             SynthSplit::ValidRoom => &mut self.valid_room,
+            SynthSplit::ValidRecorded => &mut self.valid_recorded,
         }
     }
 
@@ -235,6 +252,7 @@ impl SplitCounts {
             test_room: 144 * k,
             test_recorded: 144 * k,
             valid_room: 144 * k,
+            valid_recorded: 144 * k,
         }
     }
 
@@ -249,6 +267,7 @@ impl SplitCounts {
             SynthSplit::TestRoom => self.test_room,
             SynthSplit::TestRecorded => self.test_recorded,
             SynthSplit::ValidRoom => self.valid_room,
+            SynthSplit::ValidRecorded => self.valid_recorded,
         }
     }
 
@@ -342,7 +361,9 @@ impl SynthConfig {
     /// The direction set of a split.
     pub fn direction_set(&self, split: SynthSplit) -> DirectionSet {
         match split {
-            SynthSplit::Train | SynthSplit::Valid | SynthSplit::ValidRoom => self.directions,
+            SynthSplit::Train | SynthSplit::Valid | SynthSplit::ValidRoom | SynthSplit::ValidRecorded => {
+                self.directions
+            }
             SynthSplit::Test => DirectionSet::Grid48,
             SynthSplit::TestH => DirectionSet::Horizontal,
             SynthSplit::TestV => DirectionSet::Median,
@@ -497,7 +518,7 @@ impl Planner {
         for s in SynthSplit::ALL {
             let cs = s.clip_split();
             let mut per_class = vec![Vec::new(); SLOTS];
-            let recorded_only = s == SynthSplit::TestRecorded;
+            let recorded_only = s.recorded_only();
             // Recorded clips are dealt `recorded_weight` times in the train split's decks.
             let repeat = |synthetic: bool| if s == SynthSplit::Train && !synthetic { cfg.recorded_weight } else { 1 };
             for (i, c) in corpus.clips.iter().enumerate() {
@@ -512,7 +533,8 @@ impl Planner {
                     }
                 }
                 if per_class.iter().all(|v| v.is_empty()) {
-                    return Err(SynthError::NoClips { split: "test (recorded)", class: 0, name: "any class" });
+                    let split = if cs == Split::Valid { "valid (recorded)" } else { "test (recorded)" };
+                    return Err(SynthError::NoClips { split, class: 0, name: "any class" });
                 }
             }
             clips.push(per_class);
@@ -533,7 +555,7 @@ impl Planner {
         Ok(Self { cfg: cfg.clone(), clips, dirs, backgrounds, background_len, hrtf_dirs })
     }
 
-    /// Classes with clips in a split (all twelve, but for `test-recorded`).
+    /// Classes with clips in a split (all twelve, but for `test-recorded` and `valid-recorded`).
     pub fn classes(&self, split: SynthSplit) -> Vec<usize> {
         (0..SLOTS).filter(|&c| !self.clips[split as usize][c].is_empty()).collect()
     }
@@ -579,7 +601,7 @@ impl Planner {
         for (slot, &class) in order.iter().enumerate() {
             let clips = &self.clips[s][class];
             if clips.is_empty() {
-                // Only in `test-recorded`: a class with no recorded clip leaves its slot silent.
+                // Only in the recorded-only splits: a class with no recorded clip leaves its slot silent.
                 continue;
             }
             let deck = (clips.len() * dirs.len()) as u64;
@@ -974,7 +996,8 @@ pub(crate) mod tests {
                         path: format!("events/{}/{}/{id}.wav", split.name(), crate::CLASS_NAMES[class]),
                         source: "test tone".into(),
                         family: id.clone(),
-                        // The second clip of each class stands for a recorded one (`test-recorded`).
+                        // The second clip of each class stands for a recorded one (`test-recorded`,
+                        // `valid-recorded`).
                         synthetic: k == 0,
                         sample_rate_orig: 32000,
                         bandwidth_hz: f,
@@ -1063,7 +1086,7 @@ pub(crate) mod tests {
                     }
                     _ => assert!(d.elevation >= -40.0),
                 }
-                if split == SynthSplit::TestRecorded {
+                if split.recorded_only() {
                     assert!(!corpus.clips[e.clip].synthetic, "recorded clips only");
                 }
             }
