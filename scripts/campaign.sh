@@ -43,10 +43,11 @@ resume() {
     log "biseld corpus build --out $DATA/corpus"
     "$BIN" corpus build --out "$DATA/corpus"
   fi
-  if ! grep -q '"complete": true' "$DATA/binaural/meta.json" 2>/dev/null; then
-    log "biseld synth --out $DATA/binaural (the validation and test files)"
-    "$BIN" synth --corpus "$DATA/corpus" --hrtf public/hrtf/mit_kemar.hrir --out "$DATA/binaural"
-  fi
+  # Always: a complete set is left as it is, an older one gains the splits it lacks
+  # (valid-recorded, which the run validates on).
+  log "biseld synth --out $DATA/binaural (the validation and test files)"
+  "$BIN" synth --corpus "$DATA/corpus" --hrtf public/hrtf/mit_kemar.hrir --out "$DATA/binaural"
+
   if [ ! -f "$RUN/ckpt/state.json" ]; then
     [ -f "$STATE/ckpt/state.json" ] || { echo "$STATE holds no resume state" >&2; exit 1; }
     log "copying the committed resume state $STATE into $RUN"

@@ -72,13 +72,42 @@ pub struct EpochStats {
     pub batches: usize,
 }
 
-/// An epoch's end: its validation scores, its figures (`None` for epoch 0, the starting
-/// weights) and whether its score is the best so far.
+/// A validation split: its name and its recordings.
+#[derive(Debug, Clone, PartialEq)]
+pub struct EvalSet {
+    pub name: String,
+    pub recordings: Vec<EvalRecording>,
+}
+
+/// An epoch's end: its validation scores on the first split, the SELD error on each other
+/// split, the score the run chooses on (the mean SELD error over all splits), its figures
+/// (`None` for epoch 0, the starting weights) and whether that score is the best so far.
 #[derive(Debug, Clone, Copy)]
 pub struct EpochEnd<'a> {
     pub scores: &'a Scores,
+    pub others: &'a [(String, f64)],
+    pub selected: f64,
     pub trained: Option<EpochStats>,
     pub best: bool,
+}
+
+/// One validation of the trainer's weights on every split of `valid`.
+struct Validation {
+    first: Scores,
+    others: Vec<(String, f64)>,
+    selected: f64,
+}
+
+fn validate(trainer: &Trainer, valid: &[EvalSet], metrics: MetricsConfig) -> Result<Validation, TrainError> {
+    let (head, rest) = valid.split_first().ok_or_else(|| TrainError::Config("no validation split".into()))?;
+    let first = trainer.evaluate(&head.recordings, metrics)?;
+    let mut others = Vec::with_capacity(rest.len());
+    for set in rest {
+        others.push((set.name.clone(), trainer.evaluate(&set.recordings, metrics)?.joint.seld_error));
+    }
+    let sum = first.joint.seld_error + others.iter().map(|(_, e)| e).sum::<f64>();
+    let selected = sum / valid.len() as f64;
+    Ok(Validation { first, others, selected })
 }
 
 /// What the caller does with a run's progress. An error ends the run with
@@ -112,20 +141,22 @@ pub enum FitError<E> {
     Hook(E),
 }
 
-/// Trains `trainer` on `batches`, validating on `valid` after every epoch, until
+/// Trains `trainer` on `batches`, validating on every split of `valid` after every epoch
+/// (the best epoch has the lowest mean SELD error over them), until
 /// [`Trainer::should_stop`], the deadline or the stop flag. A resumed trainer continues
 /// inside the epoch its checkpoint stands in.
 pub fn fit<H: FitHooks>(
     trainer: &mut Trainer,
     batches: &mut Batches,
-    valid: &[EvalRecording],
+    valid: &[EvalSet],
     opts: &FitOptions<'_>,
     hooks: &mut H,
 ) -> Result<FitEnd, FitError<H::Error>> {
     if opts.validate_start {
-        let scores = trainer.evaluate(valid, opts.metrics)?;
-        let best = trainer.record_validation(scores.joint.seld_error);
-        hooks.epoch_end(trainer, &EpochEnd { scores: &scores, trained: None, best }).map_err(FitError::Hook)?;
+        let v = validate(trainer, valid, opts.metrics)?;
+        let best = trainer.record_validation(v.selected);
+        let end = EpochEnd { scores: &v.first, others: &v.others, selected: v.selected, trained: None, best };
+        hooks.epoch_end(trainer, &end).map_err(FitError::Hook)?;
         hooks.checkpoint(&trainer.checkpoint()?, CheckpointReason::Epoch).map_err(FitError::Hook)?;
     }
     let mut last_checkpoint = Instant::now();
@@ -136,15 +167,16 @@ pub fn fit<H: FitHooks>(
             return Ok(FitEnd::Stopped);
         };
         let v0 = Instant::now();
-        let scores = trainer.evaluate(valid, opts.metrics)?;
-        let best = trainer.record_validation(scores.joint.seld_error);
+        let v = validate(trainer, valid, opts.metrics)?;
+        let best = trainer.record_validation(v.selected);
         let stats = EpochStats {
             loss,
             epoch_s: trained_s + v0.elapsed().as_secs_f64(),
             waited_s,
             batches: batches.per_epoch(trainer.config.batch),
         };
-        hooks.epoch_end(trainer, &EpochEnd { scores: &scores, trained: Some(stats), best }).map_err(FitError::Hook)?;
+        let end = EpochEnd { scores: &v.first, others: &v.others, selected: v.selected, trained: Some(stats), best };
+        hooks.epoch_end(trainer, &end).map_err(FitError::Hook)?;
         hooks.checkpoint(&trainer.checkpoint()?, CheckpointReason::Epoch).map_err(FitError::Hook)?;
         last_checkpoint = Instant::now();
         if opts.deadline.is_some_and(|d| Instant::now() >= d) {
@@ -284,6 +316,8 @@ mod tests {
         steps: Vec<(u64, f32, usize)>,
         checkpoints: Vec<(Checkpoint, CheckpointReason)>,
         epochs: Vec<(usize, Option<EpochStats>, bool, f64)>,
+        /// Per epoch: the other splits' SELD errors and the score chosen on.
+        selected: Vec<(Vec<(String, f64)>, f64)>,
         stop_at: Option<u64>,
         flag: Option<&'static AtomicBool>,
         refuse_checkpoints: bool,
@@ -314,6 +348,7 @@ mod tests {
 
         fn epoch_end(&mut self, t: &Trainer, end: &EpochEnd<'_>) -> Result<(), String> {
             self.epochs.push((t.state.epoch, end.trained, end.best, end.scores.joint.seld_error));
+            self.selected.push((end.others.to_vec(), end.selected));
             Ok(())
         }
     }
@@ -322,9 +357,14 @@ mod tests {
         TrainConfig { max_epochs: epochs, patience: 100, ..tiny() }
     }
 
+    /// The validation split: [`recordings`].
+    fn valid() -> Vec<EvalSet> {
+        vec![EvalSet { name: "valid".into(), recordings: recordings(3, 9) }]
+    }
+
     /// Validation recordings: toy sequences with the label rows of their targets.
-    fn valid() -> Vec<EvalRecording> {
-        toy(3, 9)
+    fn recordings(n: usize, seed: u64) -> Vec<EvalRecording> {
+        toy(n, seed)
             .into_iter()
             .map(|s: Sequence| {
                 let right = s.targets[0] > 0.5;
@@ -418,6 +458,33 @@ mod tests {
         let scores = |h: &Memory| h.epochs.iter().map(|&(e, _, b, s)| (e, b, s.to_bits())).collect::<Vec<_>>();
         assert_eq!(scores(&ha), scores(&hb));
         assert!(ha.epochs.iter().all(|(_, t, _, _)| t.is_some_and(|t| t.batches == 4 && t.loss.is_finite())));
+    }
+
+    #[test]
+    fn several_validation_splits_choose_on_their_mean() {
+        let stop = AtomicBool::new(false);
+        let sets = vec![
+            EvalSet { name: "valid".into(), recordings: recordings(3, 9) },
+            EvalSet { name: "valid-room".into(), recordings: recordings(4, 5) },
+        ];
+        let mut t = Trainer::new(config(3), Device::flex()).unwrap();
+        let mut h = Memory::default();
+        fit(&mut t, &mut Batches::Fixed(toy(16, 1)), &sets, &options(&stop), &mut h).unwrap();
+        assert_eq!(h.epochs.len(), 3);
+        let mut best = f64::INFINITY;
+        for ((_, _, is_best, first), (others, selected)) in h.epochs.iter().zip(&h.selected) {
+            assert_eq!(others.len(), 1);
+            assert_eq!(others[0].0, "valid-room");
+            assert_eq!(*selected, (first + others[0].1) / 2.0);
+            assert_eq!(*is_best, *selected < best, "the best epoch is the lowest mean");
+            best = best.min(*selected);
+        }
+        assert_eq!(t.state.best_seld, best);
+        // The figures are each split's own: the room split scored alone gives the same.
+        let room_alone = t.evaluate(&sets[1].recordings, MetricsConfig::default()).unwrap().joint.seld_error;
+        let v = validate(&t, &sets, MetricsConfig::default()).unwrap();
+        assert_eq!(v.others[0].1, room_alone);
+        assert!(matches!(validate(&t, &[], MetricsConfig::default()), Err(TrainError::Config(_))));
     }
 
     #[test]

@@ -63,6 +63,22 @@ pub struct TrainConfig {
     /// it existed read back its defaults, what they trained with).
     #[serde(default)]
     pub recipe: Recipe,
+    /// The validation splits of the data folder, [`VALID`] first: every epoch is scored on
+    /// each, and the best epoch is the one with the lowest mean of their SELD errors (`biseld
+    /// train --valid-splits`). Runs made before it validated on [`VALID`] alone.
+    #[serde(default = "valid_only", skip_serializing_if = "is_valid_only")]
+    pub valid_splits: Vec<String>,
+}
+
+/// The validation split every run is scored on (the first of [`TrainConfig::valid_splits`]).
+pub const VALID: &str = "valid";
+
+fn valid_only() -> Vec<String> {
+    vec![VALID.to_string()]
+}
+
+fn is_valid_only(v: &[String]) -> bool {
+    v == [VALID]
 }
 
 impl TrainConfig {
@@ -81,6 +97,7 @@ impl TrainConfig {
             fresh: None,
             epoch_steps: None,
             recipe: Recipe::default(),
+            valid_splits: valid_only(),
         }
     }
 }

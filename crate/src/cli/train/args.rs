@@ -70,6 +70,34 @@ pub struct StopArgs {
     /// Stop (after a checkpoint) once this much training time has passed in this run (this process).
     #[arg(long)]
     pub max_minutes: Option<f64>,
+    /// The validation splits of --data, comma-separated, `valid` first, from `valid`,
+    /// `valid-room` and `valid-recorded` (default: valid): every epoch is scored on each, and
+    /// the best epoch (best.biseld, early stopping) is the one with the lowest mean SELD error
+    /// over them. On --resume it changes the stored list, and the best epoch is chosen afresh
+    /// from there (the scores before were of another validation).
+    #[arg(long, value_delimiter = ',')]
+    pub valid_splits: Option<Vec<String>>,
+}
+
+/// The splits `--valid-splits` may name (metrics.csv has a column for each).
+pub const VALID_SPLITS: [&str; 3] = ["valid", "valid-room", "valid-recorded"];
+
+/// `--valid-splits`, checked: known names, `valid` first, none twice.
+pub fn valid_splits(names: &[String]) -> anyhow::Result<Vec<String>> {
+    let names: Vec<String> = names.iter().map(|n| n.trim().to_string()).filter(|n| !n.is_empty()).collect();
+    if let Some(n) = names.iter().find(|n| !VALID_SPLITS.contains(&n.as_str())) {
+        bail!("--valid-splits: unknown split {n:?}; choose from {}", VALID_SPLITS.join(", "));
+    }
+    if names.first().map(String::as_str) != Some(VALID_SPLITS[0]) {
+        bail!(
+            "--valid-splits {}: the list starts with valid (its scores fill metrics.csv's main columns)",
+            names.join(",")
+        );
+    }
+    if (1..names.len()).any(|i| names[..i].contains(&names[i])) {
+        bail!("--valid-splits {}: a split is named twice", names.join(","));
+    }
+    Ok(names)
 }
 
 /// The optimizer, its learning-rate schedule and the loss (a new run's recipe, stored in its
@@ -149,7 +177,8 @@ pub struct DataArgs {
 pub struct FreshArgs {
     /// Fresh data every step: render new 60-s files from --corpus and --hrtf on the fly
     /// (random clip, direction, gain, background and SNR, colour EQ, shift and mirror per
-    /// file; docs/MODEL.md) instead of reading DIR/train. Validation stays DIR/valid.
+    /// file; docs/MODEL.md) instead of reading DIR/train. Validation stays DIR/valid (and
+    /// the other splits of --valid-splits).
     #[arg(long)]
     pub fresh: bool,
     /// With --fresh: the corpus folder (`biseld corpus build`). A resumed run reads it
@@ -202,8 +231,18 @@ pub fn parse_range(s: &str) -> anyhow::Result<(f64, f64)> {
     Ok((a, b))
 }
 
+/// A run's folder and configuration, from the arguments.
+pub struct RunConfig {
+    pub dir: PathBuf,
+    pub config: TrainConfig,
+    pub resuming: bool,
+    /// A resumed run was given other validation splits than it had: its best score so far
+    /// is of another validation.
+    pub new_validation: bool,
+}
+
 /// The run folder, its configuration and whether it is resumed, from the arguments.
-pub fn run_config(a: &Args, init: Option<&ModelFile>) -> anyhow::Result<(PathBuf, TrainConfig, bool)> {
+pub fn run_config(a: &Args, init: Option<&ModelFile>) -> anyhow::Result<RunConfig> {
     let (run_dir, mut config, resuming) = match (&a.resume, &a.out) {
         (Some(r), _) => {
             let cfg: TrainConfig = serde_json::from_slice(
@@ -292,7 +331,13 @@ pub fn run_config(a: &Args, init: Option<&ModelFile>) -> anyhow::Result<(PathBuf
         _ => 0,
     };
     config.recipe = recipe(a, config.recipe, config.epoch_steps.unwrap_or(EPOCH_STEPS), resume_step)?;
-    Ok((run_dir, config, resuming))
+    let mut new_validation = false;
+    if let Some(names) = &a.stop.valid_splits {
+        let names = valid_splits(names)?;
+        new_validation = resuming && names != config.valid_splits;
+        config.valid_splits = names;
+    }
+    Ok(RunConfig { dir: run_dir, config, resuming, new_validation })
 }
 
 /// The learning-rate schedules of `--lr-schedule`.
@@ -399,5 +444,42 @@ mod tests {
         assert_eq!(a.fresh_data.room_fraction, Some(0.25));
         assert_eq!(a.fresh_data.recorded_weight, Some(4));
         assert!(Cli::try_parse_from(["biseld", "--data", "d", "--resume", "r", "--dump-batches", "x"]).is_err());
+    }
+
+    #[test]
+    fn valid_splits_are_checked() {
+        let v = |s: &str| valid_splits(&s.split(',').map(String::from).collect::<Vec<_>>());
+        assert_eq!(v("valid, valid-room,valid-recorded").unwrap(), ["valid", "valid-room", "valid-recorded"]);
+        assert_eq!(v("valid").unwrap(), ["valid"]);
+        for (bad, says) in [
+            ("valid-room,valid", "starts with valid"),
+            ("valid,test-room", "unknown split \"test-room\""),
+            ("valid,valid-room,valid-room", "named twice"),
+            ("", "starts with valid"),
+        ] {
+            let e = v(bad).unwrap_err().to_string();
+            assert!(e.contains(says), "{bad}: {e}");
+        }
+    }
+
+    /// On --resume other validation splits replace the stored ones and say the best epoch is
+    /// chosen afresh; the same ones, or none given, change nothing.
+    #[test]
+    fn other_valid_splits_on_resume_start_a_new_choice() {
+        let dir = std::env::temp_dir().join(format!("biseld-valid-splits-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        let config = TrainConfig::new(ModelConfig::preset("crnn").unwrap());
+        std::fs::write(dir.join("config.json"), serde_json::to_vec(&config).unwrap()).unwrap();
+        let resume = |extra: &[&str]| {
+            let mut v = vec!["biseld", "--data", "d", "--resume", dir.to_str().unwrap()];
+            v.extend_from_slice(extra);
+            run_config(&Cli::try_parse_from(v).unwrap().args, None).unwrap()
+        };
+        let r = resume(&["--valid-splits", "valid,valid-recorded"]);
+        assert!(r.resuming && r.new_validation);
+        assert_eq!(r.config.valid_splits, ["valid", "valid-recorded"]);
+        assert!(!resume(&["--valid-splits", "valid"]).new_validation);
+        assert!(!resume(&[]).new_validation);
+        let _ = std::fs::remove_dir_all(&dir);
     }
 }

@@ -12,6 +12,7 @@ use biseld::data::labels::LabelRow;
 use biseld::data::synth::{ClipSource as _, MemoryClips};
 use biseld::features::btff::{BtffConfig, Features};
 use biseld::model::batch::{sequences, Batches, EvalRecording, Prefetch, Sequence};
+use biseld::model::fit::EvalSet;
 use biseld::model::fresh::{FreshBatches, FreshConfig, FreshData, Workspace};
 use biseld::model::mirror::Mirror;
 use biseld::model::train::TrainConfig;
@@ -184,7 +185,7 @@ pub fn dump_batches(batches: &mut Batches, config: &TrainConfig, epochs: usize, 
 /// fixed set's sequences (standardized with the `--init` file's statistics or its own, and
 /// the mirror augmentation set up).
 pub fn training_data(a: &Args, setup: &mut Setup) -> anyhow::Result<(Batches, Standardization)> {
-    let Setup { run_dir, config, resuming, init, btff } = setup;
+    let Setup { run_dir, config, resuming, init, btff, .. } = setup;
     if let Some(fc) = config.fresh.clone() {
         let data = fresh_data(a, run_dir, &fc, btff, *resuming)?;
         let stats = fresh_standardization(run_dir, &data, init.as_ref())?;
@@ -225,21 +226,27 @@ pub fn training_data(a: &Args, setup: &mut Setup) -> anyhow::Result<(Batches, St
     Ok((Batches::Fixed(data), stats))
 }
 
-/// The standardized features of DIR/valid (cached under RUN/cache).
-pub fn validation_set(
+/// The standardized features of each validation split DIR/SPLIT of the run's configuration
+/// (cached under RUN/cache).
+pub fn validation_sets(
     a: &Args,
     run_dir: &Path,
+    splits: &[String],
     btff: &BtffConfig,
     stats: &Standardization,
-) -> anyhow::Result<Vec<EvalRecording>> {
-    let valid_cache = cache_dir(run_dir, "valid", btff)?;
-    let mut valid = Vec::new();
-    for it in &list_split(&a.data, "valid", a.features.max_files)? {
-        let f = features_cached(it, btff, Some(&valid_cache))?;
-        let frames = f.frames();
-        let mut x = f.into_vec();
-        stats.apply(&mut x);
-        valid.push(EvalRecording { features: x, frames, labels: it.labels.clone() });
+) -> anyhow::Result<Vec<EvalSet>> {
+    let mut sets = Vec::new();
+    for split in splits {
+        let cache = cache_dir(run_dir, split, btff)?;
+        let mut recordings = Vec::new();
+        for it in &list_split(&a.data, split, a.features.max_files)? {
+            let f = features_cached(it, btff, Some(&cache))?;
+            let frames = f.frames();
+            let mut x = f.into_vec();
+            stats.apply(&mut x);
+            recordings.push(EvalRecording { features: x, frames, labels: it.labels.clone() });
+        }
+        sets.push(EvalSet { name: split.clone(), recordings });
     }
-    Ok(valid)
+    Ok(sets)
 }

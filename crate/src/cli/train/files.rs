@@ -5,9 +5,8 @@
 use std::path::{Path, PathBuf};
 
 use anyhow::{bail, Context as _};
-use biseld::metrics::Scores;
 use biseld::model::batch::Batches;
-use biseld::model::fit::{CheckpointReason, EpochEnd, EpochStats, FitHooks, Step};
+use biseld::model::fit::{CheckpointReason, EpochEnd, FitHooks, Step};
 use biseld::model::train::{Checkpoint, TrainState, Trainer};
 use biseld::model::{ModelFile, ModelHeader, Standardization};
 
@@ -115,7 +114,8 @@ impl<'a> RunFiles<'a> {
         let mut h = ModelHeader::new(config.model.clone(), self.setup.btff, self.stats.clone());
         h.training = serde_json::json!({
             "model": config.model.name(), "epochs": tr.state.epoch, "best_epoch": tr.state.best_epoch,
-            "best_val_seld_error": tr.state.best_seld, "train_sequences": self.train_desc,
+            "best_val_seld_error": tr.state.best_seld, "valid_splits": config.valid_splits,
+            "train_sequences": self.train_desc,
             "lr": config.lr, "batch": config.batch, "seed": config.seed, "training_s": tr.state.elapsed_s,
             "mirror": config.mirror.is_some() || config.fresh.as_ref().is_some_and(|f| f.mirror),
             "steps": tr.state.steps, "recipe": config.recipe,
@@ -171,8 +171,15 @@ impl FitHooks for RunFiles<'_> {
             None => ("(--init weights)".to_string(), String::new()),
         };
         let cone = &scores.cone;
+        // With several validation splits: each other one's SELD error and the mean chosen on.
+        let others: String = if end.others.is_empty() {
+            String::new()
+        } else {
+            let each: String = end.others.iter().map(|(n, e)| format!(" {n} {e:.4}")).collect();
+            format!("  SELD{each} mean {:.4}", end.selected)
+        };
         eprintln!(
-            "epoch {:>4}  {what}  val ER {:.3} F {:.1}% LE {:.1}° LR {:.1}% SELD {:.4}{}  lateral {:.1}° polar {} front/back {}{tail}",
+            "epoch {:>4}  {what}  val ER {:.3} F {:.1}% LE {:.1}° LR {:.1}% SELD {:.4}{others}{}  lateral {:.1}° polar {} front/back {}{tail}",
             trainer.state.epoch,
             s.er,
             100.0 * s.f,
@@ -184,7 +191,7 @@ impl FitHooks for RunFiles<'_> {
             cone.polar_error.map_or("-".into(), |p| format!("{p:.1}°")),
             scores.front_back_confusion.map_or("-".into(), |f| format!("{:.1}%", 100.0 * f)),
         );
-        append(&self.csv_path, metrics_row(trainer, scores, end.trained.as_ref()).as_bytes())?;
+        append(&self.csv_path, metrics_row(trainer, end).as_bytes())?;
         let file = ModelFile::from_model(self.header(trainer), &trainer.inference_model())?.to_bytes();
         let run_dir = &self.setup.run_dir;
         if end.best {
@@ -202,15 +209,23 @@ impl FitHooks for RunFiles<'_> {
     }
 }
 
-/// The `metrics.csv` columns ([`metrics_row`] writes them in this order).
+/// The `metrics.csv` columns ([`metrics_row`] writes them in this order): the scores on
+/// `valid`, then the SELD error on `valid-room` and `valid-recorded` where the run validates
+/// on them (`--valid-splits`) and the score the best epoch is chosen on (their mean with
+/// `valid`'s; `valid`'s alone when it validates on nothing else).
 const METRICS_HEADER: &str = "epoch,train_loss,ER20,F20,LE_CD,LR_CD,SED_error,DOA_error,SELD_error,epoch_s,total_s,\
-lateral_error,polar_error,front_back";
-/// The header of runs started before the cone-of-confusion columns were added.
+lateral_error,polar_error,front_back,SELD_valid_room,SELD_valid_recorded,SELD_selected";
+/// The headers of runs started before the cone-of-confusion columns (V1) and before the
+/// other validation splits' columns (V2) were added.
 const METRICS_HEADER_V1: &str = "epoch,train_loss,ER20,F20,LE_CD,LR_CD,SED_error,DOA_error,SELD_error,epoch_s,total_s";
+const METRICS_HEADER_V2: &str = "epoch,train_loss,ER20,F20,LE_CD,LR_CD,SED_error,DOA_error,SELD_error,epoch_s,total_s,\
+lateral_error,polar_error,front_back";
 
 /// One `metrics.csv` row (empty fields where a value does not exist: no loss for epoch 0,
-/// no polar error or front/back rate without a qualifying pair).
-fn metrics_row(trainer: &Trainer, scores: &Scores, trained: Option<&EpochStats>) -> String {
+/// no polar error or front/back rate without a qualifying pair, no score of a split the run
+/// does not validate on).
+fn metrics_row(trainer: &Trainer, end: &EpochEnd<'_>) -> String {
+    let (scores, trained) = (end.scores, end.trained.as_ref());
     let s = &scores.joint;
     let (loss, epoch_s) = match trained {
         Some(e) => (format!("{:.6}", e.loss), e.epoch_s),
@@ -218,8 +233,11 @@ fn metrics_row(trainer: &Trainer, scores: &Scores, trained: Option<&EpochStats>)
     };
     let polar = scores.cone.polar_error.map_or(String::new(), |p| format!("{p:.4}"));
     let fb = scores.front_back_confusion.map_or(String::new(), |f| format!("{f:.6}"));
+    let split =
+        |name: &str| end.others.iter().find(|(n, _)| n == name).map_or(String::new(), |(_, e)| format!("{e:.6}"));
+    let (room, recorded) = (split("valid-room"), split("valid-recorded"));
     format!(
-        "{},{loss},{:.6},{:.6},{:.4},{:.6},{:.6},{:.6},{:.6},{epoch_s:.2},{:.1},{:.4},{polar},{fb}\n",
+        "{},{loss},{:.6},{:.6},{:.4},{:.6},{:.6},{:.6},{:.6},{epoch_s:.2},{:.1},{:.4},{polar},{fb},{room},{recorded},{:.6}\n",
         trainer.state.epoch,
         s.er,
         s.f,
@@ -229,28 +247,33 @@ fn metrics_row(trainer: &Trainer, scores: &Scores, trained: Option<&EpochStats>)
         s.doa_error,
         s.seld_error,
         trainer.state.elapsed_s,
-        scores.cone.lateral_error
+        scores.cone.lateral_error,
+        end.selected
     )
 }
 
 /// Creates `metrics.csv` with its header, or, for a run resumed after `done` epochs, drops
 /// rows its checkpoint does not cover (a run killed between appending an epoch's row and
 /// writing that epoch's checkpoint redoes the epoch), so no epoch is listed twice. A file
-/// with the older header (no cone-of-confusion columns) gets the new one, its rows empty
-/// fields there.
+/// with an older header gets the new one, its rows empty fields in the columns added since.
 fn prepare_metrics_csv(csv_path: &Path, done: Option<usize>) -> anyhow::Result<()> {
     if let (Some(done), true) = (done, csv_path.exists()) {
         let text = std::fs::read_to_string(csv_path)?;
-        let old_header = text.lines().next() == Some(METRICS_HEADER_V1);
+        let header = text.lines().next().unwrap_or_default();
+        // The fields an older row lacks.
+        let missing = [METRICS_HEADER_V1, METRICS_HEADER_V2]
+            .iter()
+            .find(|h| **h == header)
+            .map(|h| ",".repeat(METRICS_HEADER.split(',').count() - h.split(',').count()));
         let kept: String = text
             .lines()
             .enumerate()
             .filter(|(i, l)| {
                 *i == 0 || l.split(',').next().and_then(|e| e.parse::<usize>().ok()).is_some_and(|e| e <= done)
             })
-            .map(|(i, l)| match (i, old_header) {
-                (0, true) => format!("{METRICS_HEADER}\n"),
-                (_, true) => format!("{l},,,\n"),
+            .map(|(i, l)| match (i, &missing) {
+                (0, Some(_)) => format!("{METRICS_HEADER}\n"),
+                (_, Some(m)) => format!("{l}{m}\n"),
                 _ => format!("{l}\n"),
             })
             .collect();
@@ -271,9 +294,10 @@ pub fn read_init(path: &Path) -> anyhow::Result<ModelFile> {
         .with_context(|| format!("--init: {} is not a usable BiSELD model file", path.display()))
 }
 
-/// Training curve, two panels: train loss (relative to the first epoch) and validation SELD
-/// error per epoch; below, the validation direction errors on the cone of confusion
-/// (lateral and polar, degrees) and the front/back confusion rate (%).
+/// Training curve against hours of training (the run's clock), two panels: train loss
+/// (relative to the first epoch) and the validation SELD error of every split the run
+/// validates on, with the mean it chooses on; below, the `valid` direction errors on the
+/// cone of confusion (lateral and polar, degrees) and the front/back confusion rate (%).
 fn plot_curve(csv: &Path, png: &Path) -> anyhow::Result<()> {
     use plotters::prelude::*;
     let text = std::fs::read_to_string(csv)?;
@@ -298,42 +322,49 @@ fn plot_curve(csv: &Path, png: &Path) -> anyhow::Result<()> {
         let root = BitMapBackend::with_buffer(buf, (w, h)).into_drawing_area();
         root.fill(&WHITE).map_err(plot::err)?;
         let (top, bottom) = root.split_vertically(420);
-        let max_e = rows.last().map_or(1.0, |r| r[0]).max(1.0);
+        // x: hours of training (total_s, col 10).
+        let hours = |r: &Vec<f64>| col(r, 10) / 3600.0;
+        let max_x = rows.iter().map(hours).filter(|h| h.is_finite()).fold(0.0f64, f64::max).max(1e-3);
+        let series = |i: usize, scale: f64| -> Vec<(f64, f64)> {
+            rows.iter().map(|r| (hours(r), col(r, i) * scale)).filter(|(h, v)| h.is_finite() && v.is_finite()).collect()
+        };
         let l0 = rows.iter().map(|r| r[1]).find(|l| l.is_finite()).unwrap_or(1.0).max(1e-12);
-        let max_y =
-            rows.iter().flat_map(|r| [r[1] / l0, r[8]]).filter(|v| v.is_finite()).fold(0.0f64, f64::max).max(1e-3)
-                * 1.05;
+        // SELD error on valid (col 8), valid-room (14), valid-recorded (15), the mean (16).
+        let (loss, seld) = (series(1, 1.0 / l0), [series(8, 1.0), series(14, 1.0), series(15, 1.0), series(16, 1.0)]);
+        let max_y = loss.iter().chain(seld.iter().flatten()).map(|p| p.1).fold(0.0f64, f64::max).max(1e-3) * 1.05;
         let mut chart = ChartBuilder::on(&top)
             .caption(
-                "training: loss relative to the first epoch (blue), validation SELD error (orange)",
-                ("sans-serif", 18),
+                "loss relative to the first epoch (blue); validation SELD error: valid (orange), valid-room (violet), valid-recorded (red), mean (black)",
+                ("sans-serif", 14),
             )
             .margin(10)
             .x_label_area_size(30)
             .y_label_area_size(50)
-            .build_cartesian_2d(0.0..max_e, 0.0..max_y)
+            .build_cartesian_2d(0.0..max_x, 0.0..max_y)
             .map_err(plot::err)?;
-        chart.configure_mesh().x_desc("epoch").draw().map_err(plot::err)?;
-        let losses = rows.iter().filter(|r| r[1].is_finite()).map(|r| (r[0], r[1] / l0));
-        chart.draw_series(LineSeries::new(losses, &BLUE)).map_err(plot::err)?;
-        chart.draw_series(LineSeries::new(rows.iter().map(|r| (r[0], r[8])), &orange)).map_err(plot::err)?;
+        chart.configure_mesh().x_desc("hours of training").draw().map_err(plot::err)?;
+        chart.draw_series(LineSeries::new(loss, &BLUE)).map_err(plot::err)?;
+        let [valid, room, recorded, mean] = seld;
+        // The mean only where it differs from valid's (a run that validates on valid alone).
+        let mean: Vec<(f64, f64)> =
+            mean.into_iter().filter(|&(h, m)| valid.iter().any(|&(hv, v)| hv == h && (v - m).abs() > 1e-9)).collect();
+        for (pts, color) in [(valid, orange), (room, RGBColor(130, 60, 200)), (recorded, RED), (mean, BLACK)] {
+            chart.draw_series(LineSeries::new(pts, &color)).map_err(plot::err)?;
+        }
         // Lateral (col 11) and polar (col 12) error in degrees, front/back (col 13) in %.
-        let series = |i: usize, scale: f64| -> Vec<(f64, f64)> {
-            rows.iter().map(|r| (r[0], col(r, i) * scale)).filter(|(_, v)| v.is_finite()).collect()
-        };
         let (lat, pol, fb) = (series(11, 1.0), series(12, 1.0), series(13, 100.0));
         let max_d = lat.iter().chain(&pol).chain(&fb).map(|p| p.1).fold(0.0f64, f64::max).max(10.0) * 1.05;
         let mut chart = ChartBuilder::on(&bottom)
             .caption(
-                "validation: lateral error (blue) and polar error (orange), degrees; front/back confusion (green), %",
+                "valid: lateral error (blue) and polar error (orange), degrees; front/back confusion (green), %",
                 ("sans-serif", 16),
             )
             .margin(10)
             .x_label_area_size(30)
             .y_label_area_size(50)
-            .build_cartesian_2d(0.0..max_e, 0.0..max_d)
+            .build_cartesian_2d(0.0..max_x, 0.0..max_d)
             .map_err(plot::err)?;
-        chart.configure_mesh().x_desc("epoch").draw().map_err(plot::err)?;
+        chart.configure_mesh().x_desc("hours of training").draw().map_err(plot::err)?;
         for (pts, color) in [(lat, BLUE), (pol, orange), (fb, green)] {
             chart.draw_series(LineSeries::new(pts, &color)).map_err(plot::err)?;
         }
@@ -348,25 +379,29 @@ fn plot_curve(csv: &Path, png: &Path) -> anyhow::Result<()> {
 mod tests {
     use super::*;
 
-    /// A resumed run's `metrics.csv` of the older format: the rows past the checkpoint go,
-    /// the header becomes the new one, the kept rows get empty cone fields; a second call
-    /// changes nothing; the curve plots both formats.
+    /// A resumed run's `metrics.csv` of an older format: the rows past the checkpoint go,
+    /// the header becomes the new one, the kept rows get empty fields in the new columns; a
+    /// second call changes nothing; the curve plots every format.
     #[test]
     fn metrics_csv_of_an_older_run_gets_the_new_columns() {
         let d = std::env::temp_dir().join(format!("biseld-metrics-csv-{}", std::process::id()));
         std::fs::create_dir_all(&d).unwrap();
         let csv = d.join("metrics.csv");
         let row = |e: usize| format!("{e},0.01,0.9,0.1,40.0,0.2,0.9,0.5,0.7,300.00,{}.0", 300 * e);
-        std::fs::write(&csv, format!("{METRICS_HEADER_V1}\n{}\n{}\n{}\n", row(1), row(2), row(3))).unwrap();
-        prepare_metrics_csv(&csv, Some(2)).unwrap();
-        let want = format!("{METRICS_HEADER}\n{},,,\n{},,,\n", row(1), row(2));
-        assert_eq!(std::fs::read_to_string(&csv).unwrap(), want);
-        prepare_metrics_csv(&csv, Some(2)).unwrap();
-        assert_eq!(std::fs::read_to_string(&csv).unwrap(), want);
-        assert_eq!(METRICS_HEADER.split(',').count(), 14);
-        // A new-format row, as `metrics_row` writes it, after the old ones: the plot reads both.
-        let mut text = want.clone();
-        text.push_str(&format!("{},12.5,30.25,0.125\n", row(3)));
+        let cone = ",12.5,30.25,0.125";
+        for (header, old_row, added) in [(METRICS_HEADER_V1, "", ",,,,,,"), (METRICS_HEADER_V2, cone, ",,,")] {
+            let rows: Vec<String> = (1..=3).map(|e| format!("{}{old_row}", row(e))).collect();
+            std::fs::write(&csv, format!("{header}\n{}\n", rows.join("\n"))).unwrap();
+            prepare_metrics_csv(&csv, Some(2)).unwrap();
+            let want = format!("{METRICS_HEADER}\n{}{added}\n{}{added}\n", rows[0], rows[1]);
+            assert_eq!(std::fs::read_to_string(&csv).unwrap(), want);
+            prepare_metrics_csv(&csv, Some(2)).unwrap();
+            assert_eq!(std::fs::read_to_string(&csv).unwrap(), want, "a second call changes nothing");
+        }
+        assert_eq!(METRICS_HEADER.split(',').count(), 17);
+        // A row as `metrics_row` writes it for a run on three splits, after the old ones.
+        let mut text = std::fs::read_to_string(&csv).unwrap();
+        text.push_str(&format!("{}{cone},0.41,0.52,0.5433\n", row(3)));
         std::fs::write(&csv, &text).unwrap();
         plot_curve(&csv, &d.join("curve.png")).unwrap();
         let png = std::fs::read(d.join("curve.png")).unwrap();

@@ -1,11 +1,12 @@
 //! `biseld train`: trains BiSELDnet on a Binaural Set folder (docs/CONVENTIONS.md §7–§8).
 //!
-//! Data: `DIR/{train,valid}/*.wav` with same-name `.csv` labels. The BTFF of every file is
+//! Data: `DIR/{train,valid}/*.wav` with same-name `.csv` labels (and the other validation
+//! splits of `--valid-splits`). The BTFF of every file is
 //! computed once and cached as NPY under `RUN/cache/` (with the BTFF configuration beside
 //! it), so epochs and resumed runs do not recompute it. Writes into `RUN/`:
 //! `config.json` (the training configuration), `metrics.csv` (one row per epoch),
 //! `steps.csv` (the loss of every optimizer step),
-//! `best.biseld` (best validation SELD error) and `last.biseld` (model files), `ckpt/`
+//! `best.biseld` (best validation SELD error, the mean over the validation splits) and `last.biseld` (model files), `ckpt/`
 //! (weights, Adam state and progress; rewritten every epoch and at least every
 //! `--checkpoint-minutes` inside an epoch) and `curve.png`.
 
@@ -38,6 +39,8 @@ pub struct Setup {
     run_dir: PathBuf,
     config: TrainConfig,
     resuming: bool,
+    /// Resumed with other validation splits (`--valid-splits`).
+    new_validation: bool,
     init: Option<ModelFile>,
     btff: BtffConfig,
 }
@@ -51,16 +54,28 @@ pub fn run(a: Args) -> anyhow::Result<()> {
     if let Some(dir) = &a.dump_batches {
         return data::dump_batches(&mut batches, &setup.config, a.stop.epochs, dir);
     }
-    let valid = data::validation_set(&a, &setup.run_dir, &setup.btff, &stats)?;
+    let valid = data::validation_sets(&a, &setup.run_dir, &setup.config.valid_splits, &setup.btff, &stats)?;
+    let n_valid: usize = valid.iter().map(|v| v.recordings.len()).sum();
+    let per_split: Vec<String> = valid.iter().map(|v| format!("{} {}", v.name, v.recordings.len())).collect();
     eprintln!(
-        "data ready in {:.1} s ({} validation files; cache {})",
+        "data ready in {:.1} s ({n_valid} validation files: {}; cache {})",
         t0.elapsed().as_secs_f64(),
-        valid.len(),
+        per_split.join(", "),
         setup.run_dir.join("cache").display()
     );
     write_atomic(&setup.run_dir.join("config.json"), &serde_json::to_vec_pretty(&setup.config)?)?;
     let mut trainer = make_trainer(&a, &setup)?;
-    announce(&trainer, &setup.config, &batches, valid.len());
+    if setup.new_validation {
+        // The best score so far is of another validation: the next epoch starts a new choice.
+        trainer.state.best_seld = f64::INFINITY;
+        trainer.state.epochs_since_best = 0;
+        eprintln!(
+            "validation on {} from now on: the best epoch is chosen afresh (best.biseld so far is epoch {})",
+            setup.config.valid_splits.join(" + "),
+            trainer.state.best_epoch
+        );
+    }
+    announce(&trainer, &setup.config, &batches, n_valid);
     let mut files = RunFiles::new(&setup, stats, &batches, &trainer)?;
     let opts = FitOptions {
         checkpoint_every_s: a.stop.checkpoint_minutes.max(0.1) * 60.0,
@@ -105,7 +120,7 @@ fn setup(a: &Args) -> anyhow::Result<Setup> {
         (None, Some(p)) => Some(files::read_init(p)?),
         _ => None,
     };
-    let (run_dir, config, resuming) = args::run_config(a, init.as_ref())?;
+    let args::RunConfig { dir: run_dir, config, resuming, new_validation } = args::run_config(a, init.as_ref())?;
     std::fs::create_dir_all(&run_dir).with_context(|| format!("cannot create {}", run_dir.display()))?;
     let btff = BtffConfig::default().with_sc_scale(a.features.sc_scale.into());
     if let (None, Some(p)) = (&init, &config.init) {
@@ -117,7 +132,7 @@ fn setup(a: &Args) -> anyhow::Result<Setup> {
     if let Ok(meta) = std::fs::read_to_string(a.data.join("meta.json")) {
         eprintln!("data: {} (meta.json {} bytes)", a.data.display(), meta.len());
     }
-    Ok(Setup { run_dir, config, resuming, init, btff })
+    Ok(Setup { run_dir, config, resuming, new_validation, init, btff })
 }
 
 /// The trainer: from the run's checkpoint, or new (with the `--init` weights).
