@@ -466,6 +466,12 @@ pub struct EventPlan {
     /// Index into the HRTF set's directions.
     pub direction: usize,
     pub gain_db: f32,
+    /// Pitch and speed change (the fresh trainer's augmentation; `None` in the written
+    /// splits): the clip is taken as sampled at this rate and resampled to 32 kHz, so a rate
+    /// above 32 kHz plays it higher and shorter by the ratio, below lower and longer
+    /// ([`play_at`]).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub rate_hz: Option<u32>,
 }
 
 /// Everything that defines one data file.
@@ -609,7 +615,7 @@ impl Planner {
             let card = permute(index % deck, deck, key(&[seed, split.key(), class as u64, cycle, 2]));
             let (ci, di) = ((card / dirs.len() as u64) as usize, (card % dirs.len() as u64) as usize);
             let gain_db = ((rng.unit() * 2.0 - 1.0) * f64::from(self.cfg.gain_db)) as f32;
-            events.push(EventPlan { slot, class, clip: clips[ci], direction: dirs[di], gain_db });
+            events.push(EventPlan { slot, class, clip: clips[ci], direction: dirs[di], gain_db, rate_hz: None });
         }
         let background = match self.cfg.snr_db {
             Some(_) => {
@@ -753,6 +759,10 @@ pub fn render_parts_in(
     };
     for (k, ev) in plan.events.iter().enumerate() {
         let (clip, x) = event_samples(corpus, source, ev)?;
+        let (x, clip_active) = match ev.rate_hz {
+            Some(rate) => play_at(&x, &clip.active, rate)?,
+            None => (x, clip.active.clone()),
+        };
         let offset = ev.slot * EVENT_SAMPLES;
         match room.as_mut() {
             Some((r, renderer, scratch, room_conv)) => {
@@ -774,7 +784,7 @@ pub fn render_parts_in(
             }
         }
         let d = hrtf.directions()[ev.direction];
-        for (j, &on) in clip.active.iter().enumerate() {
+        for (j, &on) in clip_active.iter().enumerate() {
             if on {
                 let frame = ev.slot * EVENT_FRAMES + j;
                 active[frame] = true;
@@ -786,6 +796,35 @@ pub fn render_parts_in(
     let events = Stereo { left, right, sample_rate: crate::SAMPLE_RATE };
     let background = background_at_snr(corpus, source, plan, &events, &active)?;
     Ok(RenderedParts { events, background, active, labels })
+}
+
+/// The lowest and highest rate of [`play_at`]: an octave either way of 32 kHz.
+pub const PLAY_RATES_HZ: (u32, u32) = (16_000, 64_000);
+
+/// A clip's samples and active frames played as if sampled at `rate` Hz: resampled from
+/// `rate` to 32 kHz (band-limited, `dsp::audio::resample`), then cut or padded with silence
+/// to the slot's [`EVENT_SAMPLES`]; an output frame is active where the input frame it
+/// started from at its middle was.
+pub fn play_at(x: &[f32], active: &[bool], rate: u32) -> Result<(Vec<f32>, Vec<bool>), SynthError> {
+    let (lo, hi) = PLAY_RATES_HZ;
+    if !(lo..=hi).contains(&rate) {
+        return Err(SynthError::Config { detail: format!("playback rate {rate} Hz: give {lo} … {hi} Hz") });
+    }
+    let sr = crate::SAMPLE_RATE;
+    // The stereo resampler with the clip in both channels (one is kept).
+    let input = Stereo { left: x.to_vec(), right: x.to_vec(), sample_rate: rate };
+    let mut y = crate::dsp::audio::resample(&input, sr)
+        .map_err(|e| SynthError::Config { detail: format!("playback at {rate} Hz: {e}") })?
+        .left;
+    y.resize(EVENT_SAMPLES, 0.0);
+    let ratio = f64::from(rate) / f64::from(sr);
+    let on = (0..active.len())
+        .map(|j| {
+            let from = ((j as f64 + 0.5) * ratio).floor() as usize;
+            active.get(from).copied().unwrap_or(false)
+        })
+        .collect();
+    Ok((y, on))
 }
 
 /// The clip an event plays, checked, and its samples at the event's gain.
@@ -1053,6 +1092,43 @@ pub(crate) mod tests {
 
     fn small_cfg(snr: Option<f32>) -> SynthConfig {
         SynthConfig { seed: 42, snr_db: snr, counts: SplitCounts::from_train(4), ..SynthConfig::default() }
+    }
+
+    /// A 1-kHz tone active in frames 10..30, played at 35.2 kHz (×1.1) and 28.8 kHz (×0.9):
+    /// its pitch and timing scale by the ratio, the active frames with them.
+    #[test]
+    fn a_clip_played_at_another_rate_changes_pitch_and_timing_together() {
+        let frame = FRAME_SAMPLES;
+        let x: Vec<f32> = (0..EVENT_SAMPLES)
+            .map(|n| {
+                if (10 * frame..30 * frame).contains(&n) {
+                    (std::f32::consts::TAU * 1000.0 * n as f32 / 32000.0).sin()
+                } else {
+                    0.0
+                }
+            })
+            .collect();
+        let active: Vec<bool> = (0..EVENT_FRAMES).map(|j| (10..30).contains(&j)).collect();
+        for (rate, first, last) in [(35_200u32, 9, 26), (28_800, 11, 32)] {
+            let r = f64::from(rate) / 32000.0;
+            let (y, on) = play_at(&x, &active, rate).unwrap();
+            assert_eq!((y.len(), on.len()), (EVENT_SAMPLES, EVENT_FRAMES));
+            let frames: Vec<usize> = (0..EVENT_FRAMES).filter(|&j| on[j]).collect();
+            assert_eq!(
+                (frames[0], *frames.last().unwrap(), frames.len()),
+                (first, last, last - first + 1),
+                "{rate} Hz"
+            );
+            // Pitch: zero crossings over the steady middle of the played tone.
+            let (a, b) = ((first + 2) * frame, (last - 1) * frame);
+            let crossings = y[a..b].windows(2).filter(|w| (w[0] < 0.0) != (w[1] < 0.0)).count();
+            let f = crossings as f64 / 2.0 / ((b - a) as f64 / 32000.0);
+            assert!((f / (1000.0 * r) - 1.0).abs() < 0.01, "{rate} Hz: the tone at {f:.1} Hz");
+            // Silence where the played clip is silent (past its end and before its start).
+            let quiet = |s: &[f32]| s.iter().fold(0f32, |m, v| m.max(v.abs()));
+            assert!(quiet(&y[..(first - 1) * frame]) < 1e-3 && quiet(&y[(last + 2) * frame..]) < 1e-3, "{rate} Hz");
+        }
+        assert!(play_at(&x, &active, 8_000).is_err(), "out of the range: an error, not a guess");
     }
 
     #[test]

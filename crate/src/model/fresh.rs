@@ -14,6 +14,9 @@
 //!   source's own spectrum cannot be read as a direction's. The same filter on both ears
 //!   leaves the interaural transfer as it was (the band-level ITD and ILD maps move only as
 //!   much as a source's own colour moves them: see the test);
+//! - **pitch** (`pitch_semitones` > 0): each event's clip is played up to that many
+//!   semitones higher or lower and shorter or longer by the same ratio (resampled before the
+//!   HRTF, so the direction's cues are untouched; its active frames follow the new timing);
 //! - **mirror** (`mirror`): with probability ½ the ears are swapped and the azimuths negated
 //!   (exact for a left–right symmetric HRTF set such as MIT KEMAR);
 //! - **shift** (`shift_fraction`): with that probability the file is rotated by a random
@@ -103,6 +106,23 @@ pub struct FreshConfig {
     /// configurations written before the weight existed.
     #[serde(default = "crate::data::synth::one")]
     pub recorded_weight: usize,
+    /// Pitch augmentation: each event's clip is played up to this many semitones higher or
+    /// lower, and shorter or longer by the same ratio (uniform in semitones, the rate on a
+    /// 400-Hz grid; [`crate::data::synth::play_at`]); 0 (off) in configurations written
+    /// before it existed.
+    #[serde(default)]
+    pub pitch_semitones: f32,
+}
+
+/// The largest `pitch_semitones`: half an octave.
+pub const MAX_PITCH_SEMITONES: f32 = 6.0;
+
+/// The playback rate of a pitch draw `u` (uniform in [0, 1)) within ±`semitones`: on a
+/// 400-Hz grid, `None` where it rounds to 32 kHz (the clip as it is).
+pub fn pitch_rate(semitones: f32, u: f64) -> Option<u32> {
+    let s = (2.0 * u - 1.0) * f64::from(semitones);
+    let rate = (f64::from(crate::SAMPLE_RATE) * (s / 12.0).exp2() / 400.0).round() as u32 * 400;
+    (rate != crate::SAMPLE_RATE).then_some(rate)
 }
 
 impl Default for FreshConfig {
@@ -122,6 +142,7 @@ impl Default for FreshConfig {
             head_variants: DEFAULT_HEAD_VARIANTS,
             head_fraction: DEFAULT_HEAD_FRACTION,
             recorded_weight: 1,
+            pitch_semitones: 0.0,
         }
     }
 }
@@ -145,6 +166,9 @@ impl FreshConfig {
         }
         if !(0.0..=24.0).contains(&self.eq_db) {
             return bad(format!("colour EQ ±{} dB: give 0 … 24 dB", self.eq_db));
+        }
+        if !(0.0..=MAX_PITCH_SEMITONES).contains(&self.pitch_semitones) {
+            return bad(format!("pitch ±{} semitones: give 0 … {MAX_PITCH_SEMITONES}", self.pitch_semitones));
         }
         if self.files_per_block == 0 || self.files_per_block > 64 {
             return bad(format!("{} files per block: give 1 … 64", self.files_per_block));
@@ -292,6 +316,12 @@ impl FreshData {
         let mut head_rng = SplitMix64(key(&[self.cfg.seed, n, 0x4845_4144]));
         let varied = head_rng.unit() < f64::from(self.cfg.head_fraction) && !self.heads.is_empty();
         let head = varied.then(|| head_rng.below(self.heads.len() as u64) as usize);
+        if self.cfg.pitch_semitones > 0.0 {
+            let mut pitch_rng = SplitMix64(key(&[self.cfg.seed, n, 0x5049_5443]));
+            for ev in &mut plan.events {
+                ev.rate_hz = pitch_rate(self.cfg.pitch_semitones, pitch_rng.unit());
+            }
+        }
         (plan, FileDraw { snr_db, shift_frames, mirrored, eq_seed, head })
     }
 
@@ -539,7 +569,9 @@ impl BatchSource for FreshBatches {
 #[allow(clippy::unwrap_used)]
 mod tests {
     use super::*;
+    use crate::data::corpus::EVENT_FRAMES;
     use crate::data::synth::tests::{tiny_corpus, toy_hrtf};
+    use crate::data::synth::EventPlan;
     use crate::features::btff::ch;
     use crate::model::batch::Prefetch;
 
@@ -817,6 +849,48 @@ mod tests {
         assert!((one - 0.5).abs() < 0.1 && (three - 0.75).abs() < 0.1, "{one} {three}");
     }
 
+    /// Pitch draws come from a generator of their own: the plans are as without them but for
+    /// the rates, which stay within the range on the 400-Hz grid; the labels follow the
+    /// played clips.
+    #[test]
+    fn pitch_draws_change_the_rates_and_nothing_else() {
+        let base = data(plain());
+        let pitched = data(FreshConfig { pitch_semitones: 2.0, ..plain() });
+        let (lo, hi) = (32_000.0 * (-2.0f64 / 12.0).exp2(), 32_000.0 * (2.0f64 / 12.0).exp2());
+        let mut rates = Vec::new();
+        for n in 0..30u64 {
+            let (p0, d0) = base.draw(n);
+            let (p1, d1) = pitched.draw(n);
+            assert_eq!(d0, d1);
+            assert!(p0.events.iter().all(|e| e.rate_hz.is_none()));
+            for (a, b) in p0.events.iter().zip(&p1.events) {
+                assert_eq!(EventPlan { rate_hz: None, ..b.clone() }, *a);
+                let r = b.rate_hz.unwrap_or(32_000);
+                assert!(r % 400 == 0 && f64::from(r) >= lo - 200.0 && f64::from(r) <= hi + 200.0, "{r} Hz");
+                rates.push(r);
+            }
+        }
+        assert!(rates.iter().any(|&r| r < 30_000) && rates.iter().any(|&r| r > 34_000), "{rates:?}");
+        // A file's labels are those of the played clips (the tiny corpus's clips are active in
+        // frames 10..30 of 50: faster clips end earlier, slower ones later).
+        let mut w = Workspace::default();
+        let n = (0..30u64).find(|&n| pitched.draw(n).0.events.iter().any(|e| e.rate_hz.is_some())).unwrap();
+        let (plan, _) = pitched.draw(n);
+        let mut conv = Convolver::new(16);
+        let (_, labels, _) =
+            crate::data::synth::render_file(&pitched.corpus, &pitched.hrtf, &plan, pitched.clips.as_ref(), &mut conv)
+                .unwrap();
+        for e in &plan.events {
+            let frames = labels.iter().filter(|r| r.frame as usize / EVENT_FRAMES == e.slot).count();
+            let want = 20.0 * 32_000.0 / f64::from(e.rate_hz.unwrap_or(32_000));
+            assert!((frames as f64 - want).abs() <= 1.0, "slot {}: {frames} frames, ~{want:.1} wanted", e.slot);
+        }
+        assert_eq!(pitched.file(n, &mut w).unwrap().len(), 12);
+        assert_eq!(pitch_rate(2.0, 0.5), None, "no shift: the clip as it is");
+        assert_eq!(pitch_rate(2.0, 1.0), Some(36_000), "+2 semitones: 35,919 Hz on the grid");
+        assert_eq!(pitch_rate(2.0, 0.0), Some(28_400));
+    }
+
     #[test]
     fn bad_settings_are_refused() {
         for cfg in [
@@ -826,6 +900,8 @@ mod tests {
             FreshConfig { files_per_block: 0, ..FreshConfig::default() },
             FreshConfig { recorded_weight: 0, ..FreshConfig::default() },
             FreshConfig { recorded_weight: 33, ..FreshConfig::default() },
+            FreshConfig { pitch_semitones: -1.0, ..FreshConfig::default() },
+            FreshConfig { pitch_semitones: 7.0, ..FreshConfig::default() },
         ] {
             let (corpus, clips) = tiny_corpus();
             let r = FreshData::new(cfg, Arc::new(corpus), Arc::new(toy_hrtf()), Arc::new(clips), BtffConfig::default());

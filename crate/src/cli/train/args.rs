@@ -216,6 +216,11 @@ pub struct FreshArgs {
     /// --resume it changes the stored weight from the next step on.
     #[arg(long)]
     pub recorded_weight: Option<usize>,
+    /// With --fresh: play each event's clip up to this many semitones higher or lower (and
+    /// shorter or longer by the same ratio), drawn per event (0 … 6; a new run's default is
+    /// 0, off); on --resume it changes the stored range from the next step on.
+    #[arg(long)]
+    pub pitch_semitones: Option<f32>,
 }
 
 /// Optimizer steps per fresh-data epoch unless --epoch-steps says otherwise: 672 × batch 8 =
@@ -277,36 +282,7 @@ pub fn run_config(a: &Args, init: Option<&ModelFile>) -> anyhow::Result<RunConfi
         if a.fresh_data.fresh && config.fresh.is_none() {
             bail!("{} was started on a fixed training set: a resumed run keeps its data; start a new run (--init) with --fresh", run_dir.display());
         }
-        if let Some(r) = a.fresh_data.room_fraction {
-            let Some(fresh) = config.fresh.as_mut() else {
-                bail!("--room-fraction: {} trains on a fixed training set, which has no rooms", run_dir.display());
-            };
-            fresh.room_fraction = r;
-            fresh.validate()?;
-        }
-        if let Some(h) = a.fresh_data.head_fraction {
-            let Some(fresh) = config.fresh.as_mut() else {
-                bail!(
-                    "--head-fraction: {} trains on a fixed training set, which has no head variations",
-                    run_dir.display()
-                );
-            };
-            fresh.head_fraction = h;
-            if h > 0.0 && fresh.head_variants == 0 {
-                fresh.head_variants = DEFAULT_HEAD_VARIANTS;
-            }
-            fresh.validate()?;
-        }
-        if let Some(w) = a.fresh_data.recorded_weight {
-            let Some(fresh) = config.fresh.as_mut() else {
-                bail!(
-                    "--recorded-weight: {} trains on a fixed training set; weigh clips with --fresh",
-                    run_dir.display()
-                );
-            };
-            fresh.recorded_weight = w;
-            fresh.validate()?;
-        }
+        resume_fresh_flags(a, &mut config, &run_dir)?;
     } else if a.fresh_data.fresh {
         config.fresh = Some(FreshConfig {
             seed: a.optim.seed,
@@ -321,6 +297,7 @@ pub fn run_config(a: &Args, init: Option<&ModelFile>) -> anyhow::Result<RunConfi
             room_fraction: a.fresh_data.room_fraction.unwrap_or(DEFAULT_ROOM_FRACTION),
             head_fraction: a.fresh_data.head_fraction.unwrap_or(DEFAULT_HEAD_FRACTION),
             recorded_weight: a.fresh_data.recorded_weight.unwrap_or(1),
+            pitch_semitones: a.fresh_data.pitch_semitones.unwrap_or(0.0),
             ..FreshConfig::default()
         });
         config.epoch_steps = Some(a.fresh_data.epoch_steps);
@@ -338,6 +315,44 @@ pub fn run_config(a: &Args, init: Option<&ModelFile>) -> anyhow::Result<RunConfi
         config.valid_splits = names;
     }
     Ok(RunConfig { dir: run_dir, config, resuming, new_validation })
+}
+
+/// The run's fresh-data settings for `flag`, or the error that a fixed training set has none.
+fn fresh_of<'c>(
+    config: &'c mut TrainConfig,
+    run_dir: &std::path::Path,
+    flag: &str,
+    why: &str,
+) -> anyhow::Result<&'c mut FreshConfig> {
+    let dir = run_dir.display();
+    config.fresh.as_mut().with_context(|| format!("{flag}: {dir} trains on a fixed training set{why}"))
+}
+
+/// On `--resume`, the fresh-data flags given change the stored settings from the next step
+/// on; a run on a fixed training set has none of them, and a flag for it is an error that
+/// says so.
+fn resume_fresh_flags(a: &Args, config: &mut TrainConfig, run_dir: &std::path::Path) -> anyhow::Result<()> {
+    let f = &a.fresh_data;
+    if let Some(r) = f.room_fraction {
+        fresh_of(config, run_dir, "--room-fraction", ", which has no rooms")?.room_fraction = r;
+    }
+    if let Some(h) = f.head_fraction {
+        let fresh = fresh_of(config, run_dir, "--head-fraction", ", which has no head variations")?;
+        fresh.head_fraction = h;
+        if h > 0.0 && fresh.head_variants == 0 {
+            fresh.head_variants = DEFAULT_HEAD_VARIANTS;
+        }
+    }
+    if let Some(w) = f.recorded_weight {
+        fresh_of(config, run_dir, "--recorded-weight", "; weigh clips with --fresh")?.recorded_weight = w;
+    }
+    if let Some(p) = f.pitch_semitones {
+        fresh_of(config, run_dir, "--pitch-semitones", "; vary pitch with --fresh")?.pitch_semitones = p;
+    }
+    if let Some(fresh) = config.fresh.as_ref() {
+        fresh.validate()?;
+    }
+    Ok(())
 }
 
 /// The learning-rate schedules of `--lr-schedule`.
@@ -434,6 +449,8 @@ mod tests {
             "0.25",
             "--recorded-weight",
             "4",
+            "--pitch-semitones",
+            "2",
             "--max-minutes",
             "3",
         ])
@@ -443,6 +460,7 @@ mod tests {
         assert!(a.features.mirror && a.fresh_data.fresh);
         assert_eq!(a.fresh_data.room_fraction, Some(0.25));
         assert_eq!(a.fresh_data.recorded_weight, Some(4));
+        assert_eq!(a.fresh_data.pitch_semitones, Some(2.0));
         assert!(Cli::try_parse_from(["biseld", "--data", "d", "--resume", "r", "--dump-batches", "x"]).is_err());
     }
 
@@ -480,6 +498,38 @@ mod tests {
         assert_eq!(r.config.valid_splits, ["valid", "valid-recorded"]);
         assert!(!resume(&["--valid-splits", "valid"]).new_validation);
         assert!(!resume(&[]).new_validation);
+        let _ = std::fs::remove_dir_all(&dir);
+    }
+
+    /// On --resume the fresh-data flags change the stored settings, checked; a run on a
+    /// fixed training set refuses them by name.
+    #[test]
+    fn fresh_flags_on_resume_change_the_stored_settings() {
+        let dir = std::env::temp_dir().join(format!("biseld-fresh-flags-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        let write = |fresh: Option<FreshConfig>| {
+            let config = TrainConfig { fresh, ..TrainConfig::new(ModelConfig::preset("crnn").unwrap()) };
+            std::fs::write(dir.join("config.json"), serde_json::to_vec(&config).unwrap()).unwrap();
+        };
+        let resume = |extra: &[&str]| {
+            let mut v = vec!["biseld", "--data", "d", "--resume", dir.to_str().unwrap()];
+            v.extend_from_slice(extra);
+            run_config(&Cli::try_parse_from(v).unwrap().args, None)
+        };
+        write(Some(FreshConfig { head_variants: 0, head_fraction: 0.0, ..FreshConfig::default() }));
+        let r = resume(&["--pitch-semitones", "2", "--recorded-weight", "4", "--head-fraction", "0.5"]).unwrap();
+        let f = r.config.fresh.unwrap();
+        assert_eq!((f.pitch_semitones, f.recorded_weight, f.head_fraction), (2.0, 4, 0.5));
+        assert_eq!(f.head_variants, DEFAULT_HEAD_VARIANTS, "variations made for a fraction above 0");
+        let e = resume(&["--pitch-semitones", "9"]).err().unwrap();
+        assert!(format!("{e:#}").contains("pitch ±9 semitones"), "{e:#}");
+        write(None);
+        let e = resume(&["--pitch-semitones", "2"]).err().unwrap();
+        assert!(
+            format!("{e:#}").contains("--pitch-semitones: ")
+                && format!("{e:#}").contains("fixed training set; vary pitch"),
+            "{e:#}"
+        );
         let _ = std::fs::remove_dir_all(&dir);
     }
 }
