@@ -1,12 +1,12 @@
 //! `biseld train`: trains BiSELDnet on a Binaural Set folder (docs/CONVENTIONS.md §7–§8).
 //!
 //! Data: `DIR/{train,valid}/*.wav` with same-name `.csv` labels (and the other validation
-//! splits of `--valid-splits`). The BTFF of every file is
-//! computed once and cached as NPY under `RUN/cache/` (with the BTFF configuration beside
-//! it), so epochs and resumed runs do not recompute it. Writes into `RUN/`:
-//! `config.json` (the training configuration), `metrics.csv` (one row per epoch),
-//! `steps.csv` (the loss of every optimizer step),
-//! `best.biseld` (best validation SELD error, the mean over the validation splits) and `last.biseld` (model files), `ckpt/`
+//! splits of `--valid-splits`). The BTFF of every file is computed once and cached as NPY
+//! under `RUN/cache/` (with the BTFF configuration beside it), so epochs and resumed runs do
+//! not recompute it. Writes into `RUN/`: `config.json` (the training configuration),
+//! `metrics.csv` (one row per epoch), `steps.csv` (the loss of every optimizer step),
+//! `best.biseld` (the best validation SELD error: the mean over the validation splits) and
+//! `last.biseld` (model files), `ckpt/`
 //! (weights, Adam state and progress; rewritten every epoch and at least every
 //! `--checkpoint-minutes` inside an epoch) and `curve.png`.
 
