@@ -1,5 +1,5 @@
-//! What fresh training data costs per file: anechoic, in a room, through a varied head, and the
-//! training mix (half rooms, half varied heads), rendered and turned into BTFF sequences on one
+//! What fresh training data costs per file: anechoic, in a room, through a varied head, the
+//! training mix (half rooms, half varied heads), pitched, and the campaign's mix, rendered and turned into BTFF sequences on one
 //! thread, as the trainer's prefetch thread does (docs/CONDITIONS.md, "Measured").
 //!
 //! cargo run --release -p biseld --example fresh_speed -- CORPUS_DIR HRTF.hrir [FILES]
@@ -48,6 +48,11 @@ fn run() -> Result<(), String> {
         ("every file in a room", FreshConfig { room_fraction: 1.0, ..plain.clone() }),
         ("every file through a varied head", FreshConfig { head_fraction: 1.0, head_variants: 32, ..plain.clone() }),
         ("the default mix (rooms 0.5, heads 0.5)", FreshConfig::default()),
+        ("every event pitched (±2 semitones)", FreshConfig { pitch_semitones: 2.0, ..plain.clone() }),
+        (
+            "the campaign's mix (rooms 0.5, heads 0.5, pitch ±1)",
+            FreshConfig { pitch_semitones: 1.0, ..FreshConfig::default() },
+        ),
     ];
     println!("| files | s per file, one thread |");
     println!("|---|---|");
